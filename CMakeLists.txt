@@ -1,0 +1,50 @@
+# iCART Garage: top-level build.
+#
+# One library target per module; dependencies point one way:
+#   control  <- sim (rig physics) <- experiment (in-process paper experiment)
+#   control  <- robot_agent -> api
+#   layout   <- planner <- server -> db, api
+#   layout   <- sim
+# control and planner know nothing of the server; the server knows nothing of
+# the simulator. Third-party libraries (OMPL, FCL, SQLite, Beast) are linked
+# PRIVATE and stay out of public headers.
+cmake_minimum_required(VERSION 3.25)
+project(icart_garage VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
+set(CMAKE_ARCHIVE_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
+
+option(ICART_WERROR "Treat warnings in our own code as errors" ON)
+option(ICART_BUILD_TESTS "Build the GoogleTest suites" ON)
+option(ICART_BUILD_BENCH "Build the benchmarks under bench/" ON)
+set(ICART_SANITIZE "" CACHE STRING "Sanitizers for our code, e.g. address,undefined")
+
+list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
+include(IcartDeps)
+include(IcartTargets)
+
+add_subdirectory(control)
+add_subdirectory(layout)
+add_subdirectory(sim)
+add_subdirectory(experiment)
+add_subdirectory(planner)
+add_subdirectory(api)
+add_subdirectory(db)
+add_subdirectory(server)
+add_subdirectory(robot_agent)
+
+if(ICART_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(ICART_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()
