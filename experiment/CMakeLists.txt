@@ -1,0 +1,1 @@
+# Module 'experiment' (being written).
