@@ -1,0 +1,155 @@
+#pragma once
+// The SQLite store of the garage server.
+//
+// - WAL journal, foreign keys on, a busy timeout, synchronous=FULL: a
+//   transaction that returned from commit is on disk.
+// - A schema version (PRAGMA user_version) with migrations applied in order
+//   at open, each in its own transaction (see docs/server.md for the list).
+// - Every write is one transaction (Store::write); a job's state change and
+//   its job_events row are written together (Tx::set_job_state).
+// - Thread-safe: one write connection and one read connection, each behind
+//   its own mutex; WAL lets reads proceed while a write commits.
+// SQLite types never appear here.
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "icart/api/messages.hpp"
+
+namespace icart::db {
+
+/// Latest schema version this build knows.
+inline constexpr int kSchemaVersion = 3;
+
+/// An SQLite failure or a misuse of the store (e.g. an invalid transition).
+class StoreError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+struct SlotRow {
+  std::string id;
+  api::Pose2 pose;
+  double length_m = 0, width_m = 0;
+  api::SlotState state = api::SlotState::free;
+  std::string plate;
+  std::int64_t job_id = 0;
+};
+
+struct BayRow {
+  std::string id;
+  std::string kind;  ///< entry, exit, both
+  api::Pose2 pose;
+};
+
+struct TokenRow {
+  std::int64_t id = 0;
+  std::string role;
+  std::string label;
+  std::int64_t created_ms = 0;
+};
+
+struct RobotRow {
+  std::string id;
+  api::Pose2 last_pose;
+  std::int64_t last_seen_ms = 0;
+  bool has_secret = false;
+};
+
+struct JobFilter {
+  std::optional<api::JobState> state;
+  std::optional<std::string> plate;
+  std::int64_t after_id = 0;  ///< cursor: jobs with id > after_id, ascending
+  int limit = 50;
+};
+
+/// Milliseconds since the Unix epoch.
+std::int64_t now_ms();
+
+class Store;
+
+/// The operations of one write transaction; only valid inside Store::write.
+class Tx {
+ public:
+  std::optional<api::VehicleView> vehicle(const std::string& plate);
+  std::optional<SlotRow> slot(const std::string& id);
+  std::optional<api::JobView> job(std::int64_t id);
+  /// Id of an unfinished job that targets this slot, 0 if none.
+  std::int64_t active_job_for_slot(const std::string& slot);
+  /// Id of an unfinished job for this plate, 0 if none.
+  std::int64_t active_job_for_plate(const std::string& plate);
+
+  /// Inserts a job in state queued with its creation event; returns its id.
+  std::int64_t insert_job(const api::JobView& j);
+  /// Changes a job's state and records the event. Throws StoreError if the
+  /// job is not in `from` or the transition is not allowed.
+  void set_job_state(std::int64_t id, api::JobState from, api::JobState to,
+                     const std::string& reason);
+  void set_job_assignment(std::int64_t id, const std::string& slot, const std::string& leader,
+                          const std::string& follower);
+  void set_job_progress(std::int64_t id, double progress);
+  void put_vehicle(const api::VehicleView& v);
+  void set_slot(const std::string& id, api::SlotState state, const std::string& plate,
+                std::int64_t job_id);
+  void put_robot_secret(const std::string& id, const std::string& secret);
+  void add_token(const std::string& token_hash, const std::string& role, const std::string& label);
+
+ private:
+  friend class Store;
+  explicit Tx(void* conn) : conn_(conn) {}
+  void* conn_;
+};
+
+class Store {
+ public:
+  struct Options {
+    int target_version = kSchemaVersion;  ///< lower only in migration tests
+    int busy_timeout_ms = 5000;
+  };
+
+  /// Opens (creating if needed) and migrates. Throws StoreError.
+  explicit Store(const std::string& path);
+  Store(const std::string& path, Options options);
+  ~Store();
+  Store(const Store&) = delete;
+  Store& operator=(const Store&) = delete;
+
+  [[nodiscard]] int schema_version() const;
+
+  /// Runs fn inside BEGIN IMMEDIATE ... COMMIT; rolls back and rethrows if fn
+  /// throws. Returns once the commit is durable.
+  void write(const std::function<void(Tx&)>& fn);
+
+  /// Loads the garage definition: inserts new slots and bays, updates the
+  /// geometry of existing ones and keeps their state.
+  void sync_garage(const std::string& name, const std::vector<SlotRow>& slots,
+                   const std::vector<BayRow>& bays);
+
+  // ---- reads (read connection) ----
+  std::optional<api::JobView> job(std::int64_t id);
+  std::vector<api::JobEventView> job_events(std::int64_t id);
+  std::vector<api::JobView> jobs(const JobFilter& f);
+  /// Every job not in a terminal state, oldest first.
+  std::vector<api::JobView> unfinished_jobs();
+  std::vector<SlotRow> slots();
+  std::vector<BayRow> bays();
+  std::optional<api::VehicleView> vehicle(const std::string& plate);
+  std::optional<TokenRow> find_token(const std::string& token_hash);
+  std::optional<std::string> robot_secret(const std::string& id);
+  std::vector<RobotRow> robots();
+  /// Counts of jobs by state (all states present, 0 if none).
+  std::vector<std::pair<api::JobState, std::int64_t>> job_counts();
+
+  /// Last pose a robot reported (for restart recovery); one small transaction.
+  void note_robot_pose(const std::string& id, const api::Pose2& pose);
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace icart::db

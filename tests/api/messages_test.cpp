@@ -1,0 +1,134 @@
+#include "icart/api/messages.hpp"
+
+#include <gtest/gtest.h>
+
+using namespace icart::api;
+
+TEST(JobRequest, ParsesParkWithOptionalSlot) {
+  auto p = decode_job_request(
+      R"({"kind":"park","plate":"AB-123","car":{"length_m":4.5,"width_m":1.8},"entry_bay":"E1","slot":"S3"})");
+  ASSERT_TRUE(p.ok()) << p.error.message;
+  EXPECT_EQ(p.value->kind, JobKind::park);
+  EXPECT_EQ(p.value->plate, "AB-123");
+  EXPECT_DOUBLE_EQ(p.value->car.length_m, 4.5);
+  EXPECT_EQ(p.value->bay, "E1");
+  EXPECT_EQ(*p.value->slot, "S3");
+  // Round trip.
+  auto again = decode_job_request(encode(*p.value));
+  ASSERT_TRUE(again.ok());
+  EXPECT_EQ(*again.value->slot, "S3");
+}
+
+TEST(JobRequest, ParsesRetrieve) {
+  auto p = decode_job_request(R"({"kind":"retrieve","plate":"AB-123","exit_bay":"X1"})");
+  ASSERT_TRUE(p.ok()) << p.error.message;
+  EXPECT_EQ(p.value->kind, JobKind::retrieve);
+  EXPECT_EQ(p.value->bay, "X1");
+}
+
+struct BadCase {
+  const char* body;
+  const char* code;
+  const char* field;
+};
+
+TEST(JobRequest, RejectsBadInputNamingTheField) {
+  const BadCase cases[] = {
+      {R"({"kind":"park","plate":"A","car":{"length_m":4,"width_m":2},"entry_bay":"E1","colour":"red"})",
+       "unknown_field", "colour"},
+      {R"({"kind":"park","plate":"A","car":{"length_m":4,"width_m":2,"mass":1},"entry_bay":"E1"})",
+       "unknown_field", "car.mass"},
+      {R"({"kind":"park","plate":7,"car":{"length_m":4,"width_m":2},"entry_bay":"E1"})", "wrong_type",
+       "plate"},
+      {R"({"kind":"park","plate":"A","car":{"length_m":"4","width_m":2},"entry_bay":"E1"})",
+       "wrong_type", "car.length_m"},
+      {R"({"kind":"park","plate":"A","car":{"length_m":40,"width_m":2},"entry_bay":"E1"})",
+       "invalid_value", "car.length_m"},
+      {R"({"kind":"park","plate":"A","entry_bay":"E1"})", "missing_field", "car"},
+      {R"({"kind":"park","plate":"a b","car":{"length_m":4,"width_m":2},"entry_bay":"E1"})",
+       "invalid_value", "plate"},
+      {R"({"kind":"fly","plate":"A"})", "invalid_value", "kind"},
+      {R"({"kind":"retrieve","plate":"A","exit_bay":"X1","slot":"S1"})", "unknown_field", "slot"},
+      {R"({"kind":"retrieve","plate":"A"})", "missing_field", "exit_bay"},
+      {R"({"kind":"park","plate":"A","car":{"length_m":4,"width_m":2},"exit_bay":"X1"})",
+       "unknown_field", "exit_bay"},
+      {R"([1,2])", "wrong_type", ""},
+      {R"({"kind":"park",)", "malformed_json", ""},
+  };
+  for (const auto& c : cases) {
+    auto p = decode_job_request(c.body);
+    ASSERT_FALSE(p.ok()) << c.body;
+    EXPECT_EQ(p.error.status, 400) << c.body;
+    EXPECT_EQ(p.error.code, c.code) << c.body;
+    EXPECT_EQ(p.error.field, c.field) << c.body;
+  }
+}
+
+TEST(Views, RoundTrip) {
+  JobView j;
+  j.id = 5;
+  j.kind = JobKind::park;
+  j.plate = "X-1";
+  j.state = JobState::transporting;
+  j.car = {4, 1.8};
+  j.leader = "R1";
+  j.progress = 0.5;
+  JobDetail d{j, {{5, 1, std::nullopt, JobState::queued, "", 10},
+                  {5, 2, JobState::queued, JobState::planning, "", 11}}};
+  auto back = decode_job_detail(encode(d));
+  ASSERT_TRUE(back.ok()) << back.error.message;
+  EXPECT_EQ(back.value->job.state, JobState::transporting);
+  EXPECT_EQ(back.value->job.leader, "R1");
+  ASSERT_EQ(back.value->events.size(), 2u);
+  EXPECT_FALSE(back.value->events[0].from);
+  EXPECT_EQ(*back.value->events[1].from, JobState::queued);
+
+  JobPage page{{j, j}, 9};
+  auto pb = decode_job_page(encode(page));
+  ASSERT_TRUE(pb.ok());
+  EXPECT_EQ(pb.value->jobs.size(), 2u);
+  EXPECT_EQ(*pb.value->next_cursor, 9);
+
+  ApiError e{409, "slot_occupied", "slot", "S1 is occupied"};
+  auto eb = decode_error(encode(e));
+  ASSERT_TRUE(eb.ok());
+  EXPECT_EQ(eb.value->field, "slot");
+}
+
+TEST(StateMachine, NormalCourseAndExits) {
+  JobState s = JobState::queued;
+  int steps = 0;
+  while (s != JobState::done) {
+    const JobState n = next_normal_state(s);
+    EXPECT_TRUE(is_valid_transition(s, n)) << to_string(s);
+    EXPECT_TRUE(is_valid_transition(s, JobState::failed));
+    EXPECT_TRUE(is_valid_transition(s, JobState::cancelled));
+    s = n;
+    ++steps;
+  }
+  EXPECT_EQ(steps, 8);
+  EXPECT_FALSE(is_valid_transition(JobState::done, JobState::failed));
+  EXPECT_FALSE(is_valid_transition(JobState::queued, JobState::lifting));
+  EXPECT_TRUE(is_valid_transition(JobState::approaching, JobState::queued));
+  EXPECT_FALSE(is_valid_transition(JobState::transporting, JobState::queued));
+  for (auto st : {"queued", "planning", "approaching", "docking", "lifting", "transporting",
+                  "lowering", "returning", "done", "failed", "cancelled"}) {
+    EXPECT_EQ(to_string(*job_state_from(st)), st);
+  }
+}
+
+TEST(LineProtocol, RequestAndResponse) {
+  auto q = decode_line_request(
+      R"({"id":7,"token":"t","method":"POST","path":"/api/v1/jobs","body":{"kind":"retrieve"}})");
+  ASSERT_TRUE(q.ok()) << q.error.message;
+  EXPECT_EQ(q.value->id_json, "7");
+  EXPECT_EQ(q.value->body, R"({"kind":"retrieve"})");
+  EXPECT_FALSE(decode_line_request(R"({"method":"DELETE","path":"/"})").ok());
+  EXPECT_FALSE(decode_line_request(R"({"method":"GET","path":"/","extra":1})").ok());
+  const std::string line = encode_line_response({"\"a\"", 201, R"({"id":1})"});
+  auto r = decode_line_response(line);
+  ASSERT_TRUE(r.ok());
+  EXPECT_EQ(r.value->status, 201);
+  EXPECT_EQ(r.value->id_json, "\"a\"");
+  EXPECT_EQ(line.find('\n'), std::string::npos);
+}

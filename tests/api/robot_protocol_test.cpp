@@ -1,0 +1,66 @@
+#include "icart/api/robot_protocol.hpp"
+
+#include <gtest/gtest.h>
+
+#include "icart/api/crypto.hpp"
+
+using namespace icart::api;
+using namespace icart::api::robot;
+
+TEST(RobotProtocol, EveryMessageRoundTrips) {
+  StepAssign sa;
+  sa.job_id = 3;
+  sa.step_id = "3:approach:R1";
+  sa.kind = StepKind::ret;
+  sa.role = Role::follower;
+  sa.trajectory = {{0, 1, 2, 0.1}, {0.5, 1.5, 2, 0.1}};
+  const std::vector<Message> all = {
+      Hello{"R1", kProtocolVersion, "127.0.0.1:7000"},
+      Challenge{"00ff"},
+      AuthResponse{"abcd"},
+      AuthResult{true, "", 250, 1000},
+      Heartbeat{9},
+      HeartbeatAck{9},
+      StateReport{{1, 2, 3}, RobotMode::busy, true, 3, "3:lift"},
+      RoleAssign{3, Role::leader, "R2", "127.0.0.1:7001"},
+      sa,
+      StepProgress{3, "x", 0.25},
+      StepCompleted{3, "x"},
+      StepFailed{3, "x", "blocked"},
+      Stop{3, "cancel"},
+      Stopped{3, "force_limit"},
+  };
+  for (const auto& m : all) {
+    const std::string wire = encode(m);
+    auto back = decode(wire);
+    ASSERT_TRUE(back.ok()) << wire << ": " << back.error.message;
+    EXPECT_EQ(back.value->index(), m.index());
+    EXPECT_EQ(encode(*back.value), wire);
+  }
+  auto back = decode(encode(sa));
+  const auto& s = std::get<StepAssign>(*back.value);
+  EXPECT_EQ(s.kind, StepKind::ret);
+  ASSERT_EQ(s.trajectory.size(), 2u);
+  EXPECT_DOUBLE_EQ(s.trajectory[1].x, 1.5);
+}
+
+TEST(RobotProtocol, RejectsMalformedMessages) {
+  EXPECT_EQ(decode(R"({"type":"warp"})").error.field, "type");
+  EXPECT_EQ(decode(R"({"type":"heartbeat","seq":"1"})").error.code, "wrong_type");
+  EXPECT_EQ(decode(R"({"type":"heartbeat","seq":1,"x":2})").error.code, "unknown_field");
+  EXPECT_EQ(decode(R"({"type":"step_progress","job_id":1,"step_id":"a","fraction":2})").error.field,
+            "fraction");
+  EXPECT_FALSE(decode(R"({"type":"step_assign","job_id":1,"step_id":"a","kind":"lift","role":"leader","trajectory":[[1,2,3]]})").ok());
+  EXPECT_FALSE(decode(R"({"type":"step_assign","job_id":1,"step_id":"a","kind":"lift","role":"leader","trajectory":[[1,0,0,0],[0,0,0,0]]})").ok());
+  EXPECT_FALSE(decode("not json").ok());
+  EXPECT_FALSE(decode("[]").ok());
+}
+
+TEST(RobotProtocol, ChallengeMacBindsSecretRobotAndNonce) {
+  const std::string mac = challenge_mac("s3cret", "R1", "abcd");
+  EXPECT_EQ(mac, hmac_sha256_hex("s3cret", "icart-robot-auth-v1|R1|abcd"));
+  EXPECT_NE(mac, challenge_mac("s3cret", "R2", "abcd"));
+  EXPECT_NE(mac, challenge_mac("s3cret", "R1", "abce"));
+  EXPECT_NE(mac, challenge_mac("other", "R1", "abcd"));
+  EXPECT_EQ(mac.find("s3cret"), std::string::npos);
+}

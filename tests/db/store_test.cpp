@@ -1,0 +1,227 @@
+#include "icart/db/store.hpp"
+
+#include <gtest/gtest.h>
+#include <sqlite3.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <string>
+
+namespace fs = std::filesystem;
+using namespace icart;
+
+namespace {
+struct TempDb {
+  fs::path dir;
+  TempDb() {
+    char tmpl[] = "/tmp/icart-db-XXXXXX";
+    dir = mkdtemp(tmpl);
+  }
+  ~TempDb() { fs::remove_all(dir); }
+  std::string path() const { return (dir / "garage.db").string(); }
+};
+
+void seed_garage(db::Store& s) {
+  s.sync_garage("test",
+                {{"S1", {10, 2, 0}, 5.5, 2.5, api::SlotState::free, "", 0},
+                 {"S2", {10, 6, 0}, 4.5, 2.2, api::SlotState::free, "", 0}},
+                {{"E1", "entry", {0, 0, 0}}, {"X1", "exit", {0, 5, 0}}});
+}
+
+api::JobView park(const std::string& plate) {
+  api::JobView j;
+  j.kind = api::JobKind::park;
+  j.plate = plate;
+  j.bay = "E1";
+  j.car = {4.4, 1.8};
+  return j;
+}
+
+int64_t count(const std::string& path, const char* sql) {
+  sqlite3* d = nullptr;
+  sqlite3_open(path.c_str(), &d);
+  sqlite3_stmt* s = nullptr;
+  sqlite3_prepare_v2(d, sql, -1, &s, nullptr);
+  int64_t n = -1;
+  if (sqlite3_step(s) == SQLITE_ROW) n = sqlite3_column_int64(s, 0);
+  sqlite3_finalize(s);
+  sqlite3_close(d);
+  return n;
+}
+}  // namespace
+
+TEST(Store, CreatesLatestSchemaWithWalAndForeignKeys) {
+  TempDb t;
+  db::Store s(t.path());
+  EXPECT_EQ(s.schema_version(), db::kSchemaVersion);
+  EXPECT_EQ(count(t.path(), "PRAGMA user_version"), db::kSchemaVersion);
+  sqlite3* d = nullptr;
+  sqlite3_open(t.path().c_str(), &d);
+  sqlite3_stmt* st = nullptr;
+  sqlite3_prepare_v2(d, "PRAGMA journal_mode", -1, &st, nullptr);
+  ASSERT_EQ(sqlite3_step(st), SQLITE_ROW);
+  EXPECT_STREQ(reinterpret_cast<const char*>(sqlite3_column_text(st, 0)), "wal");
+  sqlite3_finalize(st);
+  sqlite3_close(d);
+}
+
+TEST(Store, ForeignKeysRejectJobForUnknownBay) {
+  TempDb t;
+  db::Store s(t.path());
+  seed_garage(s);
+  auto j = park("AB-1");
+  j.bay = "NOPE";
+  EXPECT_THROW(s.write([&](db::Tx& tx) { tx.insert_job(j); }), db::StoreError);
+  EXPECT_EQ(count(t.path(), "SELECT COUNT(*) FROM jobs"), 0);
+}
+
+TEST(Store, MigratesFromVersionOneKeepingData) {
+  TempDb t;
+  {
+    db::Store old(t.path(), db::Store::Options{1, 5000});
+    EXPECT_EQ(old.schema_version(), 1);
+  }
+  // Write v1-shaped rows directly, as an old server would have.
+  sqlite3* d = nullptr;
+  ASSERT_EQ(sqlite3_open(t.path().c_str(), &d), SQLITE_OK);
+  const char* seed = R"sql(
+    INSERT INTO garage(id,name) VALUES(1,'old');
+    INSERT INTO bays(id,kind,x,y,theta) VALUES('E1','entry',0,0,0);
+    INSERT INTO slots(id,x,y,theta,length_m,width_m) VALUES('S1',1,2,0,5,2.4);
+    INSERT INTO jobs(kind,plate,state,bay,slot,car_length_m,car_width_m,created_ms,updated_ms)
+      VALUES('park','OLD-1','queued','E1','S1',4.2,1.7,1,1);
+    INSERT INTO job_events(job_id,from_state,to_state,at_ms) VALUES(1,NULL,'queued',1);
+    INSERT INTO api_tokens(token_hash,role,created_ms) VALUES('abc','admin',1);
+  )sql";
+  ASSERT_EQ(sqlite3_exec(d, seed, nullptr, nullptr, nullptr), SQLITE_OK);
+  sqlite3_close(d);
+
+  db::Store s(t.path());
+  EXPECT_EQ(s.schema_version(), db::kSchemaVersion);
+  auto j = s.job(1);
+  ASSERT_TRUE(j);
+  EXPECT_EQ(j->plate, "OLD-1");
+  EXPECT_EQ(j->state, api::JobState::queued);
+  EXPECT_EQ(j->leader, "");  // column added by migration 2 with its default
+  EXPECT_EQ(j->progress, 0);
+  auto tok = s.find_token("abc");
+  ASSERT_TRUE(tok);
+  EXPECT_EQ(tok->role, "admin");
+  EXPECT_EQ(tok->label, "");  // added by migration 3
+  EXPECT_EQ(s.job_events(1).size(), 1u);
+}
+
+TEST(Store, RefusesNewerSchema) {
+  TempDb t;
+  { db::Store s(t.path()); }
+  sqlite3* d = nullptr;
+  sqlite3_open(t.path().c_str(), &d);
+  sqlite3_exec(d, "PRAGMA user_version=99", nullptr, nullptr, nullptr);
+  sqlite3_close(d);
+  EXPECT_THROW(db::Store s(t.path()), db::StoreError);
+}
+
+TEST(Store, JobStateChangeWritesEventInSameTransaction) {
+  TempDb t;
+  db::Store s(t.path());
+  seed_garage(s);
+  int64_t id = 0;
+  s.write([&](db::Tx& tx) { id = tx.insert_job(park("AB-1")); });
+  s.write([&](db::Tx& tx) {
+    tx.set_job_state(id, api::JobState::queued, api::JobState::planning, "");
+  });
+  auto ev = s.job_events(id);
+  ASSERT_EQ(ev.size(), 2u);
+  EXPECT_FALSE(ev[0].from);
+  EXPECT_EQ(ev[1].from, api::JobState::queued);
+  EXPECT_EQ(ev[1].to, api::JobState::planning);
+  EXPECT_EQ(s.job(id)->state, api::JobState::planning);
+}
+
+TEST(Store, InvalidTransitionThrowsAndRollsBack) {
+  TempDb t;
+  db::Store s(t.path());
+  seed_garage(s);
+  int64_t id = 0;
+  s.write([&](db::Tx& tx) { id = tx.insert_job(park("AB-1")); });
+  // queued -> lifting skips states.
+  EXPECT_THROW(s.write([&](db::Tx& tx) {
+                 tx.set_job_state(id, api::JobState::queued, api::JobState::lifting, "");
+               }),
+               db::StoreError);
+  // Wrong "from": the job is queued, not planning. The earlier write in the
+  // same transaction must roll back too.
+  EXPECT_THROW(s.write([&](db::Tx& tx) {
+                 tx.set_job_progress(id, 0.5);
+                 tx.set_job_state(id, api::JobState::planning, api::JobState::approaching, "");
+               }),
+               db::StoreError);
+  EXPECT_EQ(s.job(id)->state, api::JobState::queued);
+  EXPECT_EQ(s.job(id)->progress, 0);
+  EXPECT_EQ(s.job_events(id).size(), 1u);
+}
+
+TEST(Store, FiltersAndPaginatesJobs) {
+  TempDb t;
+  db::Store s(t.path());
+  seed_garage(s);
+  s.write([&](db::Tx& tx) {
+    for (int i = 0; i < 7; ++i) tx.insert_job(park("P-" + std::to_string(i)));
+  });
+  s.write([&](db::Tx& tx) { tx.set_job_state(3, api::JobState::queued, api::JobState::cancelled, "x"); });
+  db::JobFilter f;
+  f.limit = 3;
+  auto p1 = s.jobs(f);
+  ASSERT_EQ(p1.size(), 3u);
+  f.after_id = p1.back().id;
+  auto p2 = s.jobs(f);
+  ASSERT_EQ(p2.size(), 3u);
+  EXPECT_EQ(p2.front().id, 4);
+  f.after_id = 0;
+  f.state = api::JobState::cancelled;
+  auto c = s.jobs(f);
+  ASSERT_EQ(c.size(), 1u);
+  EXPECT_EQ(c[0].id, 3);
+  EXPECT_EQ(s.unfinished_jobs().size(), 6u);
+}
+
+TEST(Store, SlotsVehiclesTokensRobots) {
+  TempDb t;
+  db::Store s(t.path());
+  seed_garage(s);
+  seed_garage(s);  // idempotent
+  EXPECT_EQ(s.slots().size(), 2u);
+  EXPECT_EQ(s.bays().size(), 2u);
+  s.write([&](db::Tx& tx) {
+    tx.set_slot("S1", api::SlotState::occupied, "AB-1", 0);
+    tx.put_vehicle({"AB-1", api::VehicleState::parked, "S1", {4.4, 1.8}, 0, 0});
+    tx.add_token("h1", "operator", "kiosk");
+    tx.put_robot_secret("R1", "sekrit");
+    EXPECT_THROW(tx.add_token("h2", "root", ""), db::StoreError);
+    EXPECT_THROW(tx.set_slot("NOPE", api::SlotState::free, "", 0), db::StoreError);
+  });
+  // Re-syncing the garage keeps slot state.
+  seed_garage(s);
+  EXPECT_EQ(s.slots()[0].state, api::SlotState::occupied);
+  EXPECT_EQ(s.vehicle("AB-1")->slot, "S1");
+  EXPECT_FALSE(s.vehicle("ZZ"));
+  EXPECT_EQ(s.find_token("h1")->label, "kiosk");
+  EXPECT_FALSE(s.find_token("h2"));
+  EXPECT_EQ(*s.robot_secret("R1"), "sekrit");
+  s.note_robot_pose("R1", {1, 2, 3});
+  ASSERT_EQ(s.robots().size(), 1u);
+  EXPECT_DOUBLE_EQ(s.robots()[0].last_pose.y, 2);
+}
+
+TEST(Store, CommittedWritesSurviveReopen) {
+  TempDb t;
+  {
+    db::Store s(t.path());
+    seed_garage(s);
+    s.write([&](db::Tx& tx) {
+      for (int i = 0; i < 100; ++i) tx.insert_job(park("Q-" + std::to_string(i)));
+    });
+  }
+  db::Store s(t.path());
+  EXPECT_EQ(s.unfinished_jobs().size(), 100u);
+}
