@@ -1,2 +1,5 @@
-# Module 'layout': see docs/architecture.md. Target icart::layout is defined here once
-# the module has sources (icart_add_library(layout SOURCES ...)).
+# Module 'layout': the garage layout format (docs/garage-format.md), plane geometry and
+# the trajectory value type shared by planner, server, simulator and robot agents.
+icart_add_library(layout
+  SOURCES src/geometry.cpp src/json_lines.cpp src/layout.cpp src/validate.cpp src/trajectory.cpp
+  PRIVATE_DEPS nlohmann_json::nlohmann_json)
