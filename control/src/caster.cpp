@@ -1,0 +1,55 @@
+#include "icart/control/caster.hpp"
+
+#include <Eigen/Dense>
+#include <stdexcept>
+
+namespace icart::control {
+
+CasterKinematics::CasterKinematics(const CasterGeometry& geometry) : geom_(geometry) {
+  if (!(geom_.wheel_radius > 0.0)) throw std::invalid_argument("caster: wheel_radius must be positive");
+  if ((geom_.positions[0] - geom_.positions[1]).norm() < 1e-6)
+    throw std::invalid_argument("caster: the two casters must not coincide");
+  Eigen::Matrix<double, 4, 3> a;
+  for (int i = 0; i < 2; ++i) {
+    const Vec2& r = geom_.positions[static_cast<std::size_t>(i)];
+    a.row(2 * i) << 1.0, 0.0, -r.y();
+    a.row(2 * i + 1) << 0.0, 1.0, r.x();
+  }
+  pinv_ = (a.transpose() * a).inverse() * a.transpose();
+}
+
+CasterState CasterKinematics::inverse(const Vec3& t, const std::array<double, 2>& current) const noexcept {
+  constexpr double kPi = 3.14159265358979323846;
+  CasterState out;
+  for (std::size_t i = 0; i < 2; ++i) {
+    const Vec2& r = geom_.positions[i];
+    const Vec2 v(t.x() - t.z() * r.y(), t.y() + t.z() * r.x());
+    const double speed = v.norm();
+    double steer = current[i];
+    if (speed > geom_.hold_speed) {
+      steer = std::atan2(v.y(), v.x());
+      if (std::abs(wrapAngle(steer - current[i])) > 0.5 * kPi) steer = wrapAngle(steer + kPi);
+    }
+    out.steer[i] = steer;
+    out.wheel_rate[i] = (v.x() * std::cos(steer) + v.y() * std::sin(steer)) / geom_.wheel_radius;
+  }
+  return out;
+}
+
+Vec3 CasterKinematics::forward(const CasterState& m) const noexcept {
+  Eigen::Matrix<double, 4, 1> v;
+  for (std::size_t i = 0; i < 2; ++i) {
+    const double s = m.wheel_rate[i] * geom_.wheel_radius;
+    v(static_cast<Eigen::Index>(2 * i)) = s * std::cos(m.steer[i]);
+    v(static_cast<Eigen::Index>(2 * i + 1)) = s * std::sin(m.steer[i]);
+  }
+  return pinv_ * v;
+}
+
+Vec3 integrateTwist(const Vec3& pose, const Vec3& t, double dt) noexcept {
+  const double mid = pose.z() + 0.5 * t.z() * dt;
+  const Vec2 v = rotate(mid, t.head<2>());
+  return {pose.x() + v.x() * dt, pose.y() + v.y() * dt, wrapAngle(pose.z() + t.z() * dt)};
+}
+
+}  // namespace icart::control

@@ -1,0 +1,87 @@
+#include "icart/control/controllers.hpp"
+
+#include <stdexcept>
+
+namespace icart::control {
+
+LeaderController::LeaderController(const ControllerParams& p)
+    : params_(p), imp_(p.impedance, p.dt), href_(p.estimator, p.dt) {
+  if (!(p.improved_tau > 0.0)) throw std::invalid_argument("leader: improved_tau must be positive");
+}
+
+LeaderController::State LeaderController::initial(const Vec3& x0) const noexcept {
+  State s;
+  s.href = ReferenceModel::initial(x0);
+  s.reference = x0;
+  return s;
+}
+
+ControlTarget LeaderController::step(State& s, const Vec3& x_d, const Vec3& xd_rate, const Vec3& x,
+                                     const Vec3& f) const noexcept {
+  const bool improved = params_.mode == Compensation::kImproved;
+  Vec3 r = x_d;
+  Vec3 r_rate = xd_rate;
+  Vec3 shift_rate = Vec3::Zero();
+  if (improved) {
+    r = poseDiff(x_d, s.shift);
+    r.z() = wrapAngle(r.z());
+  }
+  s.reference = r;
+  s.dx_fr = ReferenceModel::frictionDisplacement(s.href, x, r);
+  href_.step(s.href, r);
+  if (improved && xd_rate.head<2>().norm() > params_.improved_min_speed) {
+    shift_rate = (0.5 * s.dx_fr - s.shift) / params_.improved_tau;
+    s.shift += params_.dt * shift_rate;
+    r_rate -= shift_rate;
+  }
+  imp_.step(s.imp, deadband(f, params_.force_deadband));
+  ControlTarget out;
+  out.pose = r + s.imp.dx;
+  out.pose.z() = wrapAngle(out.pose.z());
+  out.rate = r_rate + s.imp.dv;
+  return out;
+}
+
+FollowerController::FollowerController(const ControllerParams& p)
+    : params_(p), imp_(p.impedance, p.dt), est_(p.estimator, p.dt) {}
+
+FollowerController::State FollowerController::initial(const Vec3& x0) const noexcept {
+  State s;
+  s.est.x_ef = x0;
+  return s;
+}
+
+ControlTarget FollowerController::step(State& s, const Vec3& dx_fr, const Vec3& f) const noexcept {
+  imp_.step(s.imp, deadband(f, params_.force_deadband));
+  s.u = trajectoryError(params_.mode, s.imp.dx, dx_fr);
+  const Vec3 est_rate = est_.rate(s.est, s.u);
+  est_.step(s.est, s.u);
+  ControlTarget out;
+  out.pose = s.est.x_ef + s.imp.dx;
+  out.pose.z() = wrapAngle(out.pose.z());
+  out.rate = est_rate + s.imp.dv;
+  return out;
+}
+
+BaseTracker::BaseTracker(const BaseTrackerParams& p) : params_(p) {
+  if (!(p.kp.minCoeff() >= 0.0)) throw std::invalid_argument("base tracker: kp must be non-negative");
+  if (!(p.max_speed > 0.0) || !(p.max_yaw_rate > 0.0))
+    throw std::invalid_argument("base tracker: max_speed and max_yaw_rate must be positive");
+}
+
+Vec3 BaseTracker::bodyTwist(const ControlTarget& target, const Vec3& base_in_car, const Vec3& base_pose) const noexcept {
+  const Vec3 base_target = compose(target.pose, base_in_car);
+  const Vec2 r = base_target.head<2>() - target.pose.head<2>();
+  const Vec2 v_ff = pointVelocity(target.rate, r);
+  const Vec3 err = poseDiff(base_target, base_pose);
+  Vec2 v = v_ff + params_.kp.head<2>().cwiseProduct(err.head<2>());
+  double w = target.rate.z() + params_.kp.z() * err.z();
+  const double speed = v.norm();
+  if (speed > params_.max_speed) v *= params_.max_speed / speed;
+  if (w > params_.max_yaw_rate) w = params_.max_yaw_rate;
+  if (w < -params_.max_yaw_rate) w = -params_.max_yaw_rate;
+  const Vec2 vb = rotate(-base_pose.z(), v);
+  return {vb.x(), vb.y(), w};
+}
+
+}  // namespace icart::control

@@ -1,0 +1,67 @@
+#pragma once
+/// @file The paper's experiment in one process: the leader is given a
+/// quintic move, both controllers run at the control rate against the
+/// simulated rig, and the leader sends dx_fr to the follower at the link rate.
+#include "icart/control/estimator.hpp"
+#include "icart/experiment/config.hpp"
+
+#include <string>
+#include <vector>
+
+namespace icart::experiment {
+
+/// One logged instant (world frame; forces are the true coupling wrenches on
+/// each robot, moved to the car centre).
+struct LogRow {
+  double t = 0.0;
+  control::Vec3 x_d;     ///< the leader's reference (x_d, or x_d - c when improved)
+  control::Vec3 x_ef;    ///< the follower's estimate of it
+  control::Vec3 x;       ///< actual pose of the car centre
+  control::Vec3 f_l;     ///< wrench on the leader
+  control::Vec3 f_f;     ///< wrench on the follower
+  control::Vec3 dx_fr;   ///< dx_fr as held by the follower
+};
+
+/// The figures the paper's experiment is judged by.
+struct Summary {
+  std::string mode;
+  control::Vec3 final_pose;         ///< [m, m, rad]
+  double shortfall_mm = 0.0;        ///< move length minus the distance travelled along it
+  double final_error_mm = 0.0;      ///< |x_d(end) - x(end)| along the move
+  double max_estimation_error_mm = 0.0;    ///< max |r - x_ef| along the move
+  double final_estimation_error_mm = 0.0;  ///< at the end of the run
+  double leader_force_N = 0.0;      ///< mean force on the leader along the move, middle window
+  double follower_force_N = 0.0;    ///< same for the follower
+  double max_internal_force_N = 0.0;  ///< max |f_l - f_f| / 2 (translation)
+  double friction_N = 0.0;          ///< rolling friction of the assembly (config)
+  double compliance_shortfall_mm = 0.0;  ///< F_fr / K along the move: the no-compensation prediction
+  double reference_shift_mm = 0.0;  ///< improved: final |c| along the move
+  bool converged = true;            ///< false if the run was aborted by a safety limit
+  std::string abort_reason;
+  double abort_time = 0.0;
+  double sim_time_s = 0.0;
+  double wall_time_s = 0.0;
+  double real_time_factor = 0.0;
+};
+
+struct Result {
+  Summary summary;
+  std::vector<LogRow> log;  ///< at config.log_rate (empty if not asked for)
+};
+
+/// Runs the experiment. Throws std::invalid_argument on an inconsistent config.
+Result run(const ExperimentConfig& config, control::Compensation mode, bool keep_log = true);
+
+/// Parses "off" | "on" | "improved" | "paper-sign"; throws std::invalid_argument otherwise.
+control::Compensation parseMode(const std::string& s);
+std::string modeName(control::Compensation mode);
+
+/// The summary as one JSON object (keys documented in docs/experiment.md).
+std::string summaryJson(const Summary& s);
+
+/// CSV time series (header + one row per log entry).
+void writeCsv(const std::string& path, const std::vector<LogRow>& log);
+/// An SVG figure laid out like the paper's Figs. 9 and 10.
+void writeSvg(const std::string& path, const std::vector<LogRow>& log, const std::string& title);
+
+}  // namespace icart::experiment

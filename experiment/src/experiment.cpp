@@ -1,0 +1,218 @@
+#include "icart/experiment/experiment.hpp"
+
+#include "icart/control/caster.hpp"
+#include "icart/control/controllers.hpp"
+#include "icart/control/quintic.hpp"
+#include "icart/sim/rig.hpp"
+
+#include <Eigen/LU>
+#include <chrono>
+#include <cmath>
+#include <deque>
+#include <nlohmann/json.hpp>
+#include <stdexcept>
+
+namespace icart::experiment {
+
+using control::Vec2;
+using control::Vec3;
+
+control::Compensation parseMode(const std::string& s) {
+  if (s == "off") return control::Compensation::kOff;
+  if (s == "on") return control::Compensation::kOn;
+  if (s == "improved") return control::Compensation::kImproved;
+  if (s == "paper-sign") return control::Compensation::kPaperSign;
+  throw std::invalid_argument("unknown compensation mode '" + s + "' (off, on, improved, paper-sign)");
+}
+
+std::string modeName(control::Compensation m) {
+  switch (m) {
+    case control::Compensation::kOff: return "off";
+    case control::Compensation::kOn: return "on";
+    case control::Compensation::kImproved: return "improved";
+    case control::Compensation::kPaperSign: return "paper-sign";
+  }
+  return "?";
+}
+
+namespace {
+
+/// One robot's view of itself: odometry from its own encoders, its sensed
+/// wrench moved to the car centre, and its base command.
+struct RobotIo {
+  Vec3 odom;
+  Vec3 anchor;  // base pose in the car frame
+
+  // Trapezoidal odometry: the wheel rates change linearly under the
+  // acceleration limit, so the mean of two readings is the period's twist.
+  void integrate(const control::CasterKinematics& kin, const control::CasterState& enc, double dt) {
+    const Vec3 twist = kin.forward(enc);
+    odom = control::integrateTwist(odom, 0.5 * (twist + last_twist), dt);
+    last_twist = twist;
+  }
+  Vec3 stiffness;  // its own coupling's stiffness
+  Vec3 last_twist = Vec3::Zero();
+  Vec3 controlPoint(const Vec3& body_wrench) const {
+    return control::BaseTracker::controlPoint(odom, anchor, body_wrench, stiffness);
+  }
+  Vec3 wrenchAtCar(const Vec3& body_wrench) const {
+    const Vec2 fw = control::rotate(odom.z(), body_wrench.head<2>());
+    return control::shiftWrench(Vec3(fw.x(), fw.y(), body_wrench.z()), odom.head<2>(),
+                                controlPoint(body_wrench).head<2>());
+  }
+  control::CasterState command(const control::BaseTracker& tracker, const control::CasterKinematics& kin,
+                               const control::ControlTarget& target, const control::CasterState& enc) const {
+    const Vec3 twist = tracker.bodyTwist(target, anchor, odom);
+    control::CasterState cmd = kin.inverse(twist, enc.steer);
+    // Drive each wheel only with the part of its velocity along where the
+    // caster points now, so a caster still turning does not fight the other.
+    for (std::size_t i = 0; i < 2; ++i)
+      cmd.wheel_rate[i] *= std::max(0.0, std::cos(control::wrapAngle(cmd.steer[i] - enc.steer[i])));
+    return cmd;
+  }
+};
+
+Vec3 trueWrenchAtCar(const sim::Rig& rig, int i) {
+  const Vec3& pose = rig.base(i).pose();
+  const Vec3 w = rig.trueWrench(i);
+  const Vec2 fw = control::rotate(pose.z(), w.head<2>());
+  return control::shiftWrench(Vec3(fw.x(), fw.y(), w.z()), pose.head<2>(), rig.assembly().pose().head<2>());
+}
+
+}  // namespace
+
+Result run(const ExperimentConfig& cfg, control::Compensation mode, bool keep_log) {
+  control::ControllerParams cp = cfg.controller;
+  cp.mode = mode;
+  cp.dt = 1.0 / cfg.control_rate;
+  const double dt = cp.dt;
+  const control::LeaderController leader(cp);
+  const control::FollowerController follower(cp);
+  const control::BaseTracker tracker(cfg.tracker);
+  const control::CasterKinematics kin(cfg.rig.geometry);
+
+  const Vec3 start = Vec3::Zero();
+  const Vec3 goal = start + cfg.move;
+  const control::QuinticMove move(start, goal, cfg.move_time, cfg.start_time);
+  sim::Rig rig(cfg.rig, start);
+
+  RobotIo io[2] = {{rig.base(0).pose(), cfg.rig.anchors[0], cfg.rig.coupling.stiffness},
+                   {rig.base(1).pose(), cfg.rig.anchors[1], cfg.rig.coupling.stiffness}};
+  auto ls = leader.initial(io[0].controlPoint(Vec3::Zero()));
+  auto fs = follower.initial(io[1].controlPoint(Vec3::Zero()));
+
+  const Vec3 dir3 = cfg.move.norm() > 0 ? Vec3(cfg.move / cfg.move.norm()) : Vec3(0, 1, 0);
+  const Vec2 dir = dir3.head<2>().norm() > 0 ? Vec2(dir3.head<2>().normalized()) : Vec2(0, 1);
+  auto along = [&](const Vec3& v) { return v.head<2>().dot(dir); };
+
+  const long n_ticks = std::lround(cfg.duration / dt);
+  const long link_period = std::max(1L, std::lround(cfg.control_rate / cfg.link_rate));
+  const long log_period = std::max(1L, std::lround(cfg.control_rate / cfg.log_rate));
+  std::deque<std::pair<long, Vec3>> in_flight;  // (delivery tick, dx_fr)
+  Vec3 held = Vec3::Zero();
+
+  Result res;
+  Summary& s = res.summary;
+  s.mode = modeName(mode);
+  s.friction_N = cfg.rig.assembly.friction_force;
+  {
+    const Eigen::Matrix2d kxy = cfg.controller.impedance.K.block<2, 2>(0, 0);
+    const Vec2 k = kxy.inverse() * (cfg.rig.assembly.friction_force * dir);
+    s.compliance_shortfall_mm = 1000.0 * k.dot(dir);
+  }
+  if (keep_log) res.log.reserve(static_cast<std::size_t>(n_ticks / log_period + 2));
+  const double t_mid0 = cfg.start_time + cfg.middle_begin * cfg.move_time;
+  const double t_mid1 = cfg.start_time + cfg.middle_end * cfg.move_time;
+  double sum_fl = 0.0, sum_ff = 0.0;
+  long n_mid = 0;
+
+  const auto wall0 = std::chrono::steady_clock::now();
+  long k = 0;
+  for (; k <= n_ticks; ++k) {
+    const double t = static_cast<double>(k) * dt;
+    const auto ref = move.at(t);
+    const control::CasterState enc_l = rig.encoders(0);
+    const control::CasterState enc_f = rig.encoders(1);
+    if (k > 0) {
+      io[0].integrate(kin, enc_l, dt);
+      io[1].integrate(kin, enc_f, dt);
+    }
+    const Vec3 f_l = io[0].wrenchAtCar(rig.sensorWrench(0));
+    const Vec3 f_f = io[1].wrenchAtCar(rig.sensorWrench(1));
+
+    const control::ControlTarget tl =
+        leader.step(ls, ref.pos, ref.vel, io[0].controlPoint(rig.sensorWrench(0)), f_l);
+    if (k % link_period == 0) in_flight.emplace_back(k + cfg.link_latency_ticks, ls.dx_fr);
+    while (!in_flight.empty() && in_flight.front().first <= k) {
+      held = in_flight.front().second;
+      in_flight.pop_front();
+    }
+    const control::ControlTarget tf = follower.step(fs, held, f_f);
+
+    rig.command(0, io[0].command(tracker, kin, tl, enc_l));
+    rig.command(1, io[1].command(tracker, kin, tf, enc_f));
+
+    // Figures, from the truth.
+    const Vec3 wl = trueWrenchAtCar(rig, 0), wf = trueWrenchAtCar(rig, 1);
+    const double est_err = std::abs(along(ls.reference - fs.est.x_ef));
+    const double internal = 0.5 * (wl.head<2>() - wf.head<2>()).norm();
+    s.max_estimation_error_mm = std::max(s.max_estimation_error_mm, 1000.0 * est_err);
+    s.max_internal_force_N = std::max(s.max_internal_force_N, internal);
+    if (t >= t_mid0 && t <= t_mid1) {
+      sum_fl += along(wl);
+      sum_ff += along(wf);
+      ++n_mid;
+    }
+    if (keep_log && k % log_period == 0)
+      res.log.push_back({t, ls.reference, fs.est.x_ef, rig.assembly().pose(), wl, wf, held});
+    if (s.converged && (internal > cfg.abort_internal_force || est_err > cfg.abort_estimation_error ||
+                        !rig.assembly().pose().allFinite())) {
+      s.converged = false;
+      s.abort_reason = internal > cfg.abort_internal_force ? "internal force limit" : "estimation error limit";
+      s.abort_time = t;
+      break;
+    }
+    rig.step(dt);
+  }
+  const auto wall1 = std::chrono::steady_clock::now();
+
+  const Vec3 x = rig.assembly().pose();
+  s.final_pose = x;
+  s.shortfall_mm = 1000.0 * (cfg.move.head<2>().norm() - along(x - start));
+  s.final_error_mm = 1000.0 * std::abs(along(goal - x));
+  s.final_estimation_error_mm = 1000.0 * std::abs(along(ls.reference - fs.est.x_ef));
+  s.reference_shift_mm = 1000.0 * std::abs(along(ls.shift));
+  s.leader_force_N = n_mid ? sum_fl / static_cast<double>(n_mid) : 0.0;
+  s.follower_force_N = n_mid ? sum_ff / static_cast<double>(n_mid) : 0.0;
+  s.sim_time_s = static_cast<double>(std::min(k, n_ticks)) * dt;
+  s.wall_time_s = std::chrono::duration<double>(wall1 - wall0).count();
+  s.real_time_factor = s.wall_time_s > 0 ? s.sim_time_s / s.wall_time_s : 0.0;
+  return res;
+}
+
+std::string summaryJson(const Summary& s) {
+  nlohmann::ordered_json j;
+  j["mode"] = s.mode;
+  j["final_pose"] = {s.final_pose.x(), s.final_pose.y(), s.final_pose.z()};
+  j["shortfall_mm"] = s.shortfall_mm;
+  j["final_error_mm"] = s.final_error_mm;
+  j["max_estimation_error_mm"] = s.max_estimation_error_mm;
+  j["final_estimation_error_mm"] = s.final_estimation_error_mm;
+  j["leader_force_N"] = s.leader_force_N;
+  j["follower_force_N"] = s.follower_force_N;
+  j["max_internal_force_N"] = s.max_internal_force_N;
+  j["friction_N"] = s.friction_N;
+  j["compliance_shortfall_mm"] = s.compliance_shortfall_mm;
+  j["reference_shift_mm"] = s.reference_shift_mm;
+  j["converged"] = s.converged;
+  if (!s.converged) {
+    j["abort_reason"] = s.abort_reason;
+    j["abort_time_s"] = s.abort_time;
+  }
+  j["sim_time_s"] = s.sim_time_s;
+  j["wall_time_s"] = s.wall_time_s;
+  j["real_time_factor"] = s.real_time_factor;
+  return j.dump();
+}
+
+}  // namespace icart::experiment

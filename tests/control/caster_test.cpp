@@ -1,0 +1,67 @@
+#include "icart/control/caster.hpp"
+#include "icart/control/controllers.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+using namespace icart::control;
+
+TEST(CasterKinematics, TwistRoundTripsThroughCasters) {
+  const CasterKinematics kin(CasterGeometry{});
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  for (int i = 0; i < 1000; ++i) {
+    const Vec3 t(u(rng), u(rng), u(rng));
+    const CasterState c = kin.inverse(t, {u(rng) * 3.0, u(rng) * 3.0});
+    EXPECT_LT((kin.forward(c) - t).norm(), 1e-12) << t.transpose();
+  }
+}
+
+TEST(CasterKinematics, NoCasterTurnsMoreThanAQuarterTurn) {
+  const CasterKinematics kin(CasterGeometry{});
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  for (int i = 0; i < 1000; ++i) {
+    const std::array<double, 2> cur{u(rng) * 3.1, u(rng) * 3.1};
+    const CasterState c = kin.inverse(Vec3(u(rng), u(rng), u(rng)), cur);
+    for (std::size_t j = 0; j < 2; ++j) EXPECT_LE(std::abs(wrapAngle(c.steer[j] - cur[j])), M_PI / 2 + 1e-12);
+  }
+}
+
+TEST(CasterKinematics, SidewaysMotionSteersBothCastersTo90Degrees) {
+  const CasterKinematics kin(CasterGeometry{});
+  const CasterState c = kin.inverse(Vec3(0.0, 0.5, 0.0), {1.0, 1.0});
+  EXPECT_NEAR(c.steer[0], M_PI / 2, 1e-12);
+  EXPECT_NEAR(c.steer[1], M_PI / 2, 1e-12);
+  EXPECT_NEAR(c.wheel_rate[0], 5.0, 1e-12);  // 0.5 m/s on a 0.1 m wheel
+}
+
+TEST(CasterKinematics, NearZeroVelocityKeepsTheSteeringAngle) {
+  const CasterKinematics kin(CasterGeometry{});
+  const CasterState c = kin.inverse(Vec3(1e-5, -1e-5, 0.0), {0.4, -0.2});
+  EXPECT_DOUBLE_EQ(c.steer[0], 0.4);
+  EXPECT_DOUBLE_EQ(c.steer[1], -0.2);
+}
+
+TEST(CasterKinematics, OdometryIntegratesAStraightLineExactly) {
+  Vec3 p(1.0, 2.0, M_PI / 2);
+  for (int k = 0; k < 1000; ++k) p = integrateTwist(p, Vec3(0.5, 0.0, 0.0), 1e-3);
+  EXPECT_NEAR(p.x(), 1.0, 1e-12);
+  EXPECT_NEAR(p.y(), 2.5, 1e-12);
+}
+
+TEST(BaseTracker, FollowsATargetThatIsAlreadyReached) {
+  const BaseTracker tr(BaseTrackerParams{});
+  const Vec3 anchor(0.0, 0.8, 0.0);
+  ControlTarget t{Vec3(0, 0, 0), Vec3(0, 0.1, 0)};
+  const Vec3 base = compose(t.pose, anchor);
+  const Vec3 cmd = tr.bodyTwist(t, anchor, base);
+  EXPECT_LT((cmd - Vec3(0, 0.1, 0)).norm(), 1e-12);
+  // Rotation about the car centre moves the base sideways.
+  t.rate = Vec3(0, 0, 0.1);
+  const Vec3 rot = tr.bodyTwist(t, anchor, base);
+  EXPECT_NEAR(rot.x(), -0.08, 1e-12);
+  EXPECT_NEAR(rot.z(), 0.1, 1e-12);
+}

@@ -1,0 +1,132 @@
+// Proves the control step is real-time safe: across thousands of steps of
+// the leader, the follower, the base tracker and the caster kinematics there
+// is no heap allocation and no mutex lock, and every step is noexcept.
+//
+// malloc/calloc/realloc and pthread_mutex_lock are replaced in this binary
+// (Drake's limit_malloc idea); they count while a guard is armed.
+#include "icart/control/caster.hpp"
+#include "icart/control/controllers.hpp"
+#include "icart/control/quintic.hpp"
+
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cstdlib>
+#include <dlfcn.h>
+#include <mutex>
+#include <pthread.h>
+#include <vector>
+
+extern "C" void* __libc_malloc(size_t);
+extern "C" void* __libc_calloc(size_t, size_t);
+extern "C" void* __libc_realloc(void*, size_t);
+
+namespace {
+std::atomic<bool> g_armed{false};
+std::atomic<long> g_allocs{0};
+std::atomic<long> g_locks{0};
+using LockFn = int (*)(pthread_mutex_t*);
+LockFn g_real_lock = nullptr;
+
+struct Guard {
+  Guard() {
+    g_allocs = 0;
+    g_locks = 0;
+    g_armed = true;
+  }
+  ~Guard() { g_armed = false; }
+};
+}  // namespace
+
+extern "C" void* malloc(size_t n) {
+  if (g_armed.load(std::memory_order_relaxed)) g_allocs.fetch_add(1, std::memory_order_relaxed);
+  return __libc_malloc(n);
+}
+extern "C" void* calloc(size_t a, size_t b) {
+  if (g_armed.load(std::memory_order_relaxed)) g_allocs.fetch_add(1, std::memory_order_relaxed);
+  return __libc_calloc(a, b);
+}
+extern "C" void* realloc(void* p, size_t n) {
+  if (g_armed.load(std::memory_order_relaxed)) g_allocs.fetch_add(1, std::memory_order_relaxed);
+  return __libc_realloc(p, n);
+}
+extern "C" int pthread_mutex_lock(pthread_mutex_t* m) {
+  if (g_armed.load(std::memory_order_relaxed)) g_locks.fetch_add(1, std::memory_order_relaxed);
+  return g_real_lock(m);
+}
+
+using namespace icart::control;
+
+class RealTime : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    g_real_lock = reinterpret_cast<LockFn>(dlsym(RTLD_NEXT, "pthread_mutex_lock"));
+    ASSERT_NE(g_real_lock, nullptr);
+  }
+};
+
+TEST_F(RealTime, TheCountersSeeAllocationsAndLocks) {
+  std::mutex m;
+  long allocs = 0, locks = 0;
+  {
+    Guard g;
+    std::vector<double> v(100);
+    { std::lock_guard<std::mutex> l(m); }
+    allocs = g_allocs;
+    locks = g_locks;
+    (void)v;
+  }
+  EXPECT_GE(allocs, 1);
+  EXPECT_GE(locks, 1);
+}
+
+TEST_F(RealTime, ControlStepsNeverAllocateLockOrThrow) {
+  ControllerParams p;
+  p.impedance.M = Vec3(40, 40, 10).asDiagonal();
+  p.impedance.D = Vec3(566, 566, 200).asDiagonal();
+  p.impedance.K = Vec3(2000, 2000, 1000).asDiagonal();
+  p.force_deadband = Vec3(1.5, 1.5, 0.6);
+  p.mode = Compensation::kImproved;
+  const LeaderController leader(p);
+  const FollowerController follower(p);
+  const BaseTracker tracker(BaseTrackerParams{});
+  const CasterKinematics kin(CasterGeometry{});
+  const QuinticMove move(Vec3::Zero(), Vec3(0, 1, 0), 20.0);
+  const Vec3 v = Vec3::Zero();
+  const ControlTarget ct{};
+  const CasterState cs{};
+  const std::array<double, 2> steer{};
+  static_assert(noexcept(leader.step(std::declval<LeaderController::State&>(), v, v, v, v)));
+  static_assert(noexcept(follower.step(std::declval<FollowerController::State&>(), v, v)));
+  static_assert(noexcept(tracker.bodyTwist(ct, v, v)));
+  static_assert(noexcept(kin.inverse(v, steer)));
+  static_assert(noexcept(kin.forward(cs)));
+
+  auto ls = leader.initial(Vec3::Zero());
+  auto fs = follower.initial(Vec3::Zero());
+  Vec3 odom_l(0, 0.8, 0), odom_f(0, -0.8, 0);
+  CasterState cl, cf;
+  double sink = 0.0;
+  auto tick = [&](int k) {
+    const auto ref = move.at(k * 1e-3);
+    const Vec3 f(std::sin(k * 0.01), -40.0 + std::cos(k * 0.02), 0.1);
+    const ControlTarget tl = leader.step(ls, ref.pos, ref.vel, BaseTracker::controlPoint(odom_l, Vec3(0, 0.8, 0)), f);
+    const ControlTarget tf = follower.step(fs, ls.dx_fr, f);
+    cl = kin.inverse(tracker.bodyTwist(tl, Vec3(0, 0.8, 0), odom_l), cl.steer);
+    cf = kin.inverse(tracker.bodyTwist(tf, Vec3(0, -0.8, 0), odom_f), cf.steer);
+    odom_l = integrateTwist(odom_l, kin.forward(cl), 1e-3);
+    odom_f = integrateTwist(odom_f, kin.forward(cf), 1e-3);
+    sink += tl.pose.y() + tf.pose.y();
+  };
+  tick(0);  // warm up outside the guard
+  long allocs = 0, locks = 0;
+  {
+    Guard g;
+    for (int k = 1; k <= 20000; ++k) tick(k);
+    allocs = g_allocs;
+    locks = g_locks;
+  }
+  EXPECT_EQ(allocs, 0);
+  EXPECT_EQ(locks, 0);
+  EXPECT_TRUE(std::isfinite(sink));
+}
