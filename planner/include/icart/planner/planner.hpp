@@ -1,0 +1,155 @@
+#pragma once
+// Collision-free, time-parameterised plans for a robot pair's job (docs/planner.md).
+#include <array>
+#include <chrono>
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "icart/layout/layout.hpp"
+#include "icart/layout/trajectory.hpp"
+#include "icart/planner/reservations.hpp"
+
+namespace icart::planner {
+
+/// Outcome of planning a job.
+enum class Status {
+  Found,         ///< every segment planned, validated and clear of the reservations
+  NoPath,        ///< a segment has no path (see JobPlan::failed_part / failed_robot)
+  InvalidStart,  ///< a start is in collision or outside the garage, or there is no car to fetch
+  InvalidGoal,   ///< a goal is in collision, outside the garage, occupied or unknown
+  Timeout,       ///< the deadline passed first
+};
+
+/// The parts of a job, in order.
+enum class Part { None, Approach, Transport, Return };
+
+/// What the job does with the car.
+enum class JobKind {
+  Park,      ///< from an entry bay into a slot
+  Retrieve,  ///< from a slot to an exit bay
+};
+
+/// Name of a status / part, for logs and JSON ("found", "no_path", ...).
+const char* to_string(Status s);
+const char* to_string(Part p);
+
+/// One robot of the chosen pair: where it is now and where it goes afterwards.
+struct RobotStart {
+  std::string id;
+  layout::Pose2 pose;
+  layout::Pose2 home;
+};
+
+/// A job to plan.
+struct JobRequest {
+  std::string job_id;
+  JobKind kind = JobKind::Park;
+  std::string slot_id;
+  std::string bay_id;
+  layout::CarSpec car;                    ///< this car's size (must fit the layout's max_car)
+  std::optional<layout::Pose2> car_pose;  ///< park: measured pose in the bay (default: the bay's pose)
+  std::array<RobotStart, 2> robots;
+  double start_time = 0.0;  ///< s, on the reservation clock: the robots may leave from then on
+  std::vector<layout::Pose2> standing_robots;  ///< idle robots of other pairs (static obstacles)
+  std::chrono::steady_clock::time_point deadline;  ///< planning must end by then
+};
+
+/// Per-segment figures (the icart-plan summary).
+struct SegmentReport {
+  Part part = Part::None;
+  std::string robot_id;  ///< empty for the transport
+  double length_m = 0.0;
+  double duration_s = 0.0;
+  double wait_s = 0.0;  ///< time spent waiting for reserved motions to pass
+  double planning_ms = 0.0;
+  std::uint64_t collision_checks = 0;
+  std::string method;  ///< "lattice", "rrtconnect" or "rrtconnect-default"
+};
+
+/// The plan of one robot. `docked` is its pose during the transport: transport ⊕ dock_offset.
+struct RobotPlan {
+  std::string robot_id;
+  int side = 0;                ///< +1 left of the car's heading, -1 right
+  layout::Pose2 dock_offset;   ///< the robot's docked pose in the car frame
+  layout::Trajectory approach; ///< from its pose to the pre-dock pose, then straight sideways in
+  layout::Trajectory docked;   ///< follows the car during the transport
+  layout::Trajectory ret;      ///< straight sideways out, then home
+  std::vector<layout::Pose2> approach_path, return_path;  ///< the validated polylines
+};
+
+/// Result of Planner::plan_job. Trajectories are filled only when status == Found.
+struct JobPlan {
+  Status status = Status::NoPath;
+  Part failed_part = Part::None;
+  std::string failed_robot;
+  std::string message;  ///< human-readable reason for a failure
+  std::string job_id;
+  std::array<RobotPlan, 2> robots;
+  layout::Trajectory transport;  ///< car centre x_d(t), which the leader follows
+  std::vector<layout::Pose2> transport_path;
+  std::vector<SegmentReport> segments;
+  std::vector<Reservation> reservations;  ///< to commit into the ReservationTable
+  double planning_ms = 0.0;
+  std::uint64_t collision_checks = 0;
+  bool found() const { return status == Status::Found; }
+};
+
+/// Which geometric search the planner uses (the baselines exist for the benchmark).
+enum class Method {
+  Lattice,            ///< roadmap (SE(2) lattice, A*), shortcut; OMPL RRTConnect as fallback
+  RrtConnectDefault,  ///< plain OMPL RRTConnect with its default range and resolution
+  Reference,          ///< exhaustive fine lattice (0.25 m, 32 headings) + shortcut: the length reference
+};
+
+/// Planner settings; the defaults are what the server should use.
+struct PlannerOptions {
+  Method method = Method::Lattice;
+  double safety_margin = 0.05;        ///< every footprint grown by this in every check (m)
+  double validation_step = 0.05;      ///< dense FCL check spacing: max footprint point travel (m)
+  double lattice_resolution = 0.5;    ///< lattice cell (m)
+  int lattice_headings = 16;
+  double max_wait = 300.0;            ///< longest wait for reserved motions, per segment (s)
+  double wait_step = 0.5;             ///< wait granularity (s)
+  double dt = 0.1;                    ///< trajectory sample step (s)
+  double fallback_budget = 0.25;      ///< s of OMPL RRTConnect after the lattice found nothing
+};
+
+/// Plans jobs in one garage. Owns the collision worlds (static garage plus parked cars) and
+/// the roadmap, which is built once and reused by every query. Not thread-safe: one
+/// planning call at a time. Planning calls never throw for bad job data; they return a status.
+class Planner {
+ public:
+  /// Builds the worlds and the roadmap (about 0.1-0.5 s for a 200-slot garage).
+  explicit Planner(layout::Layout layout, PlannerOptions options = {});
+  ~Planner();
+  Planner(const Planner&) = delete;
+  Planner& operator=(const Planner&) = delete;
+
+  const layout::Layout& layout() const;
+  const PlannerOptions& options() const;
+
+  /// Records a parked car in a slot (replacing any); throws std::invalid_argument for an
+  /// unknown slot or a car larger than the layout's max_car.
+  void park_car(const std::string& slot_id, const layout::CarSpec& car);
+  /// Records that the slot is empty now; throws std::invalid_argument for an unknown slot.
+  void remove_car(const std::string& slot_id);
+  /// The car parked in a slot, if any.
+  std::optional<layout::CarSpec> car_in(const std::string& slot_id) const;
+
+  /// Plans a job against the parked cars and `reservations` (which it does not change):
+  /// two approaches, the transport, two returns, each validated by a dense FCL sweep and
+  /// time-parameterised, waiting (or detouring) where other pairs have reserved the space.
+  JobPlan plan_job(const JobRequest& request, const ReservationTable& reservations);
+
+  /// True when the footprint boxes are clear of obstacles and parked cars (FCL, no margin).
+  bool footprint_free(const std::vector<layout::Box>& boxes) const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace icart::planner

@@ -1,0 +1,265 @@
+#include "lattice.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numbers>
+#include <queue>
+
+namespace icart::planner::detail {
+
+namespace {
+constexpr int kDx[8] = {1, 1, 0, -1, -1, -1, 0, 1};
+constexpr int kDy[8] = {0, 1, 1, 1, 0, -1, -1, -1};
+constexpr double kRotWeight = 0.5;  // m of cost per rad of turning in place
+constexpr float kInf = std::numeric_limits<float>::infinity();
+// Cache bit pairs: 0 state, 1..8 translations, 9 rotation to k+1.
+inline bool known(std::uint32_t c, int i) { return (c >> (2 * i)) & 1u; }
+inline bool freebit(std::uint32_t c, int i) { return (c >> (2 * i + 1)) & 1u; }
+}  // namespace
+
+Lattice::Lattice(const FastWorld& world, Shape shape, double resolution, int headings, double margin)
+    : world_(world), shape_(shape), res_(resolution), K_(headings), margin_(margin) {
+  const auto& L = world.layout();
+  x0_ = L.outline_min.x + res_ / 2;
+  y0_ = L.outline_min.y + res_ / 2;
+  nx_ = static_cast<int>(std::floor((L.outline_max.x - L.outline_min.x) / res_));
+  ny_ = static_cast<int>(std::floor((L.outline_max.y - L.outline_min.y) / res_));
+  inscribed_ = 1e9;
+  for (int i = 0; i < shape_.n; ++i) {
+    const Box& p = shape_.parts[static_cast<std::size_t>(i)];
+    if (std::abs(p.pose.x) < 1e-9 && std::abs(p.pose.y) < 1e-9) inscribed_ = std::min(inscribed_, std::min(p.length, p.width) / 2);
+  }
+  if (inscribed_ > 1e8) inscribed_ = 0;
+  const std::size_t N = static_cast<std::size_t>(states());
+  cache_.assign(N, 0);
+  g_.assign(N, 0);
+  parent_.assign(N, -1);
+  stamp_.assign(N, 0);
+  closed_.assign(N, 0);
+  target_.assign(N, 0);
+  target_cost_.assign(N, 0);
+  clearance_.resize(static_cast<std::size_t>(nx_ * ny_));
+  for (int j = 0; j < ny_; ++j)
+    for (int i = 0; i < nx_; ++i)
+      clearance_[static_cast<std::size_t>(j * nx_ + i)] =
+          static_cast<float>(world.clearance_all_slots({x0_ + i * res_, y0_ + j * res_}));
+}
+
+double Lattice::heading(int k) const { return layout::wrap_angle(2 * std::numbers::pi * k / K_); }
+
+Pose2 Lattice::pose(int s) const {
+  const int k = s % K_, c = s / K_;
+  return {x0_ + (c % nx_) * res_, y0_ + (c / nx_) * res_, heading(k)};
+}
+
+std::vector<int> Lattice::near(const Pose2& q) const {
+  std::vector<int> out;
+  const double fx = (q.x - x0_) / res_, fy = (q.y - y0_) / res_;
+  const int i0 = static_cast<int>(std::floor(fx)), j0 = static_cast<int>(std::floor(fy));
+  const double fk = layout::wrap_angle(q.theta) / (2 * std::numbers::pi) * K_;
+  const int k0 = static_cast<int>(std::floor(fk));
+  std::vector<int> ks{((k0 % K_) + K_) % K_, (((k0 + 1) % K_) + K_) % K_};
+  if (std::abs(fk - std::round(fk)) < 1e-6) ks = {((static_cast<int>(std::round(fk)) % K_) + K_) % K_};
+  for (int dj = 0; dj <= 1; ++dj)
+    for (int di = 0; di <= 1; ++di) {
+      const int i = i0 + di, j = j0 + dj;
+      if (i < 0 || j < 0 || i >= nx_ || j >= ny_) continue;
+      for (int k : ks) out.push_back((j * nx_ + i) * K_ + k);
+    }
+  return out;
+}
+
+bool Lattice::state_free(int s, const Context& ctx, std::uint64_t& checks) {
+  std::uint32_t& c = cache_[static_cast<std::size_t>(s)];
+  const auto boxes = shape_.at(pose(s), margin_);
+  if (!known(c, 0)) {
+    bool ok = true;
+    for (int i = 0; i < shape_.n && ok; ++i) ok = world_.static_free(boxes[static_cast<std::size_t>(i)]);
+    ++checks;
+    c |= 1u | (ok ? 2u : 0u);
+  }
+  if (!freebit(c, 0)) return false;
+  ++checks;
+  for (int i = 0; i < shape_.n; ++i)
+    if (!world_.dynamic_free(boxes[static_cast<std::size_t>(i)], ctx)) return false;
+  return true;
+}
+
+// move 0..7: translation by (kDx, kDy) cells; 8: rotation to k+1; 9: rotation to k-1.
+bool Lattice::check_move(int s, int move, bool dynamic, const Context& ctx, std::uint64_t& checks) const {
+  const Pose2 p = pose(s);
+  auto ok = [&](const Box& b) { return dynamic ? world_.dynamic_free(b, ctx) : world_.static_free(b); };
+  if (move < 8) {
+    const double dx = kDx[move] * res_, dy = kDy[move] * res_;
+    const double c = std::cos(p.theta), sn = std::sin(p.theta);
+    const double du = std::abs(c * dx + sn * dy), dv = std::abs(-sn * dx + c * dy);
+    const Pose2 mid{p.x + dx / 2, p.y + dy / 2, p.theta};
+    ++checks;
+    for (int i = 0; i < shape_.n; ++i) {
+      const Box& part = shape_.parts[static_cast<std::size_t>(i)];
+      // The part swept along the move lies inside the part grown by the move's projections.
+      const Box swept = layout::inflated(Box{layout::compose(mid, part.pose), part.length + du, part.width + dv}, margin_);
+      if (!ok(swept)) return false;
+    }
+    return true;
+  }
+  const double dth = (move == 8 ? 1 : -1) * 2 * std::numbers::pi / K_;
+  const double step = 0.1;
+  const int n = std::max(2, static_cast<int>(std::ceil(shape_.radius * std::abs(dth) / step)));
+  for (int j = 0; j <= n; ++j) {
+    const Pose2 q{p.x, p.y, p.theta + dth * j / n};
+    ++checks;
+    const auto boxes = shape_.at(q, margin_ + step / 2);
+    for (int i = 0; i < shape_.n; ++i)
+      if (!ok(boxes[static_cast<std::size_t>(i)])) return false;
+  }
+  return true;
+}
+
+bool Lattice::edge_free(int s, int move, const Context& ctx, std::uint64_t& checks) {
+  int owner = s, bit = 1 + move;
+  if (move == 9) {  // rotation k -> k-1 is the cached rotation (k-1) -> k
+    const int k = s % K_;
+    owner = s - k + (k + K_ - 1) % K_;
+    bit = 9;
+  } else if (move == 8) {
+    bit = 9;
+  }
+  std::uint32_t& c = cache_[static_cast<std::size_t>(owner)];
+  const int m = move == 9 ? 8 : move;
+  if (!known(c, bit)) {
+    const bool ok = check_move(owner, m, false, ctx, checks);
+    c |= (1u << (2 * bit)) | (ok ? (1u << (2 * bit + 1)) : 0u);
+  }
+  if (!freebit(c, bit)) return false;
+  return check_move(owner, m, true, ctx, checks);
+}
+
+std::vector<float> Lattice::distance_map(const std::vector<Seed>& seeds) const {
+  std::vector<float> d(static_cast<std::size_t>(nx_ * ny_), kInf);
+  using Item = std::pair<float, int>;
+  std::priority_queue<Item, std::vector<Item>, std::greater<>> q;
+  const float need = static_cast<float>(inscribed_ + margin_);
+  for (const auto& s : seeds) {
+    const int c = cell_of(s.state);
+    if (static_cast<float>(s.cost) < d[static_cast<std::size_t>(c)]) {
+      d[static_cast<std::size_t>(c)] = static_cast<float>(s.cost);
+      q.push({static_cast<float>(s.cost), c});
+    }
+  }
+  while (!q.empty()) {
+    const auto [dc, c] = q.top();
+    q.pop();
+    if (dc > d[static_cast<std::size_t>(c)]) continue;
+    const int i = c % nx_, j = c / nx_;
+    for (int m = 0; m < 8; ++m) {
+      const int ii = i + kDx[m], jj = j + kDy[m];
+      if (ii < 0 || jj < 0 || ii >= nx_ || jj >= ny_) continue;
+      const int cc = jj * nx_ + ii;
+      if (clearance_[static_cast<std::size_t>(cc)] < need) continue;
+      const float nd = dc + static_cast<float>(res_ * ((m & 1) ? std::numbers::sqrt2 : 1.0));
+      if (nd < d[static_cast<std::size_t>(cc)]) {
+        d[static_cast<std::size_t>(cc)] = nd;
+        q.push({nd, cc});
+      }
+    }
+  }
+  return d;
+}
+
+std::optional<std::vector<int>> Lattice::search(const std::vector<Seed>& from, const std::vector<Seed>& to,
+                                                const std::vector<float>& h, const Context& ctx,
+                                                std::chrono::steady_clock::time_point deadline, SearchStats& stats) {
+  if (++gen_ == 0) {
+    std::fill(stamp_.begin(), stamp_.end(), 0);
+    std::fill(closed_.begin(), closed_.end(), 0);
+    std::fill(target_.begin(), target_.end(), 0);
+    gen_ = 1;
+  }
+  // Fallback heuristic where the relaxed map has no value: straight-line distance to the targets.
+  double tx = 0, ty = 0;
+  for (const auto& t : to) {
+    const Pose2 p = pose(t.state);
+    tx += p.x / static_cast<double>(to.size());
+    ty += p.y / static_cast<double>(to.size());
+  }
+  auto H = [&](int s) {
+    const float v = h[static_cast<std::size_t>(cell_of(s))];
+    if (v < kInf) return static_cast<double>(v);
+    const Pose2 p = pose(s);
+    return std::hypot(p.x - tx, p.y - ty);
+  };
+  constexpr double kW = 1.05;  // slightly greedy; paths are shortcut afterwards
+  for (const auto& t : to) {
+    target_[static_cast<std::size_t>(t.state)] = gen_;
+    target_cost_[static_cast<std::size_t>(t.state)] = t.cost;
+  }
+  using Item = std::pair<double, int>;
+  std::priority_queue<Item, std::vector<Item>, std::greater<>> open;
+  for (const auto& f : from) {
+    const auto fs = static_cast<std::size_t>(f.state);
+    if (stamp_[fs] != gen_ || f.cost < g_[fs]) {
+      stamp_[fs] = gen_;
+      g_[fs] = f.cost;
+      parent_[fs] = -1;
+      open.push({f.cost + kW * H(f.state), f.state});
+    }
+  }
+  const double rot_cost = kRotWeight * 2 * std::numbers::pi / K_;
+  int best_target = -1;
+  double best_total = std::numeric_limits<double>::infinity();
+  while (!open.empty()) {
+    const auto [fv, s] = open.top();
+    open.pop();
+    const auto ss = static_cast<std::size_t>(s);
+    if (closed_[ss] == gen_) continue;
+    if (fv >= best_total) break;
+    closed_[ss] = gen_;
+    if (target_[ss] == gen_) {
+      const double total = g_[ss] + target_cost_[ss];
+      if (total < best_total) {
+        best_total = total;
+        best_target = s;
+      }
+      break;
+    }
+    if ((++stats.expansions & 511u) == 0 && std::chrono::steady_clock::now() >= deadline) {
+      stats.timed_out = true;
+      return std::nullopt;
+    }
+    const int k = s % K_, c = s / K_, i = c % nx_, j = c / nx_;
+    for (int m = 0; m < 10; ++m) {
+      int ns;
+      double cost;
+      if (m < 8) {
+        const int ii = i + kDx[m], jj = j + kDy[m];
+        if (ii < 0 || jj < 0 || ii >= nx_ || jj >= ny_) continue;
+        ns = (jj * nx_ + ii) * K_ + k;
+        cost = res_ * ((m & 1) ? std::numbers::sqrt2 : 1.0);
+      } else {
+        ns = c * K_ + (m == 8 ? (k + 1) % K_ : (k + K_ - 1) % K_);
+        cost = rot_cost;
+      }
+      const auto nss = static_cast<std::size_t>(ns);
+      if (closed_[nss] == gen_) continue;
+      const double ng = g_[ss] + cost;
+      if (stamp_[nss] == gen_ && ng >= g_[nss]) continue;
+      if (!edge_free(s, m, ctx, stats.checks)) continue;
+      stamp_[nss] = gen_;
+      g_[nss] = ng;
+      parent_[nss] = s;
+      open.push({ng + kW * H(ns), ns});
+    }
+  }
+  if (best_target < 0) {
+    stats.exhausted = true;
+    return std::nullopt;
+  }
+  std::vector<int> path;
+  for (int s = best_target; s >= 0; s = parent_[static_cast<std::size_t>(s)]) path.push_back(s);
+  std::reverse(path.begin(), path.end());
+  return path;
+}
+
+}  // namespace icart::planner::detail

@@ -1,0 +1,77 @@
+#pragma once
+// The roadmap (internal): an SE(2) state lattice over the garage for one footprint,
+// searched with A*. Static-obstacle validity of states and edges is computed lazily and
+// cached for the planner's lifetime; parked cars and per-query extras are checked per query.
+#include <chrono>
+#include <cstdint>
+#include <optional>
+#include <vector>
+
+#include "world.hpp"
+
+namespace icart::planner::detail {
+
+struct SearchStats {
+  std::uint64_t checks = 0;
+  std::uint64_t expansions = 0;
+  bool exhausted = false;  ///< the whole reachable lattice was searched without success
+  bool timed_out = false;
+};
+
+class Lattice {
+ public:
+  /// `shape` must contain every footprint later planned with it.
+  Lattice(const FastWorld& world, Shape shape, double resolution, int headings, double margin);
+
+  /// One end of a search: a lattice state and the cost of reaching it from the exact pose.
+  struct Seed {
+    int state = -1;
+    double cost = 0;
+  };
+
+  int states() const { return nx_ * ny_ * K_; }
+  Pose2 pose(int state) const;
+  /// Lattice states near `q` (surrounding cells, nearest headings).
+  std::vector<int> near(const Pose2& q) const;
+  /// State valid against static obstacles and the context.
+  bool state_free(int s, const Context& ctx, std::uint64_t& checks);
+
+  /// Distance-to-seeds map over cells (m; +inf where the footprint's inscribed disc
+  /// cannot be): the A* heuristic for searches towards these seeds.
+  std::vector<float> distance_map(const std::vector<Seed>& seeds) const;
+
+  /// A* from `from` to any of `to`, guided by `h` (a distance_map of `to`). Returns the
+  /// state sequence (first in `from`, last in `to`).
+  std::optional<std::vector<int>> search(const std::vector<Seed>& from, const std::vector<Seed>& to,
+                                         const std::vector<float>& h, const Context& ctx,
+                                         std::chrono::steady_clock::time_point deadline, SearchStats& stats);
+
+  double resolution() const { return res_; }
+  int headings() const { return K_; }
+  const Shape& shape() const { return shape_; }
+
+ private:
+  int cell_of(int s) const { return s / K_; }
+  bool edge_free(int s, int move, const Context& ctx, std::uint64_t& checks);
+  bool check_move(int s, int move, bool dynamic, const Context& ctx, std::uint64_t& checks) const;
+  double heading(int k) const;
+
+  const FastWorld& world_;
+  Shape shape_;
+  double res_;
+  int K_;
+  double margin_;
+  double x0_, y0_;
+  int nx_, ny_;
+  double inscribed_;
+  std::vector<std::uint32_t> cache_;  // per state: 2 bits per check (known, free)
+  std::vector<float> clearance_;      // per cell, static + every slot's largest car
+  // A* scratch, reused across queries (generation stamps avoid clearing).
+  std::vector<double> g_;
+  std::vector<int> parent_;
+  std::vector<std::uint32_t> stamp_, closed_, target_;
+  std::vector<double> target_cost_;
+  std::uint32_t gen_ = 0;
+};
+
+}  // namespace icart::planner::detail

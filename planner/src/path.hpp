@@ -1,0 +1,64 @@
+#pragma once
+// Paths (internal): SE(2) polylines, their dense checks, shortcutting, the FCL sweep and
+// time parameterisation.
+#include <chrono>
+#include <cstdint>
+#include <vector>
+
+#include "icart/layout/layout.hpp"
+#include "icart/layout/trajectory.hpp"
+#include "world.hpp"
+
+namespace icart::planner::detail {
+
+using Clock = std::chrono::steady_clock;
+
+/// Dense checks of poses and straight SE(2) segments against the fast world.
+struct Checker {
+  const FastWorld* world = nullptr;
+  const Shape* shape = nullptr;
+  const Context* ctx = nullptr;
+  double margin = 0.05;
+  double step = 0.05;  ///< max footprint point travel between checked poses
+  std::uint64_t checks = 0;
+  bool pose_free(const Pose2& q);
+  /// Straight segment a->b (theta by the shortest turn), coarse-to-fine so that
+  /// collisions are found early.
+  bool segment_free(const Pose2& a, const Pose2& b);
+};
+
+/// Number of checks that keeps point travel between poses under `step` along a->b.
+int samples_for(const Pose2& a, const Pose2& b, double radius, double step);
+/// Pose at fraction u of the straight segment a->b (shortest turn).
+Pose2 lerp(const Pose2& a, const Pose2& b, double u);
+
+/// Removes collinear vertices, then greedily replaces runs by the longest straight valid
+/// segment (binary search per vertex). The result's segments have all been checked.
+std::vector<Pose2> shortcut(const std::vector<Pose2>& path, Checker& check, Clock::time_point deadline);
+
+/// Centre path length (m).
+double path_length(const std::vector<Pose2>& path);
+
+/// Dense FCL sweep: every segment sampled at `step` point travel, footprint grown by
+/// `margin`. Returns false at the first collision. Counts checks.
+bool fcl_valid(const FclWorld& fcl, const Shape& shape, const Context& ctx, const std::vector<Pose2>& path,
+               double margin, double step, std::uint64_t& checks);
+
+/// Motion limits of one footprint.
+struct Limits {
+  double v, a, w, alpha;
+};
+
+/// Rest-to-rest at every vertex; along each straight segment the progress u(t) has a
+/// raised-cosine acceleration: v = vp (1 - cos(pi t / Ta)) / 2 up, cruise, mirror down, so
+/// speed, acceleration and yaw rate stay within the limits and velocity and acceleration
+/// are continuous and zero at every vertex. Sampled every dt from t0.
+layout::Trajectory time_parameterise(const std::vector<Pose2>& path, const Limits& lim, double t0, double dt);
+
+/// A rigidly attached point's trajectory: the carrier's trajectory composed with `offset`.
+layout::Trajectory attached(const layout::Trajectory& carrier, const Pose2& offset);
+
+/// A single pose as a one-sample trajectory at time t.
+layout::Trajectory standing(const Pose2& p, double t, double dt);
+
+}  // namespace icart::planner::detail

@@ -1,0 +1,530 @@
+#include "icart/planner/planner.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <map>
+#include <numbers>
+#include <stdexcept>
+#include <tuple>
+
+#include "lattice.hpp"
+#include "ompl_rrt.hpp"
+#include "path.hpp"
+#include "world.hpp"
+
+namespace icart::planner {
+
+using namespace detail;
+using layout::Box;
+using layout::Pose2;
+
+const char* to_string(Status s) {
+  switch (s) {
+    case Status::Found: return "found";
+    case Status::NoPath: return "no_path";
+    case Status::InvalidStart: return "invalid_start";
+    case Status::InvalidGoal: return "invalid_goal";
+    case Status::Timeout: return "timeout";
+  }
+  return "?";
+}
+
+const char* to_string(Part p) {
+  switch (p) {
+    case Part::None: return "none";
+    case Part::Approach: return "approach";
+    case Part::Transport: return "transport";
+    case Part::Return: return "return";
+  }
+  return "?";
+}
+
+namespace {
+
+double ms_since(Clock::time_point t) { return std::chrono::duration<double, std::milli>(Clock::now() - t).count(); }
+
+std::vector<Box> footprint_of(const Shape& s) { return std::vector<Box>(s.parts.begin(), s.parts.begin() + s.n); }
+
+// Geometric result of one segment.
+struct Segment {
+  enum class Outcome { Ok, StartBlocked, GoalBlocked, NoPath, Timeout } outcome = Outcome::NoPath;
+  std::vector<Pose2> path;
+  std::string method;
+  std::uint64_t checks = 0;
+};
+
+}  // namespace
+
+struct Planner::Impl {
+  layout::Layout L;
+  PlannerOptions opt;
+  FastWorld fast;
+  FclWorld fcl;
+  std::vector<std::optional<layout::CarSpec>> cars;
+  Shape robot_shape;
+  std::unique_ptr<Lattice> robot_lat, asm_lat;
+  std::map<std::tuple<const Lattice*, long, long, long>, std::vector<float>> hmaps;
+
+  Impl(layout::Layout layout, PlannerOptions o)
+      : L(std::move(layout)), opt(o), fast(L), fcl(L), cars(L.slots.size()), robot_shape(Shape::robot(L.robot)) {
+    if (!(opt.safety_margin >= 0) || !(opt.validation_step > 0) || !(opt.lattice_resolution > 0) ||
+        opt.lattice_headings < 4 || !(opt.dt > 0) || !(opt.wait_step > 0) || !(opt.max_wait >= 0))
+      throw std::invalid_argument("PlannerOptions: margins >= 0, steps > 0 and at least 4 headings are required");
+    if (opt.method != Method::RrtConnectDefault) {
+      const double res = opt.method == Method::Reference ? 0.25 : opt.lattice_resolution;
+      const int K = opt.method == Method::Reference ? 32 : opt.lattice_headings;
+      robot_lat = std::make_unique<Lattice>(fast, robot_shape, res, K, opt.safety_margin);
+      asm_lat = std::make_unique<Lattice>(fast, Shape::assembly(L.robot, L.max_car), res, K, opt.safety_margin);
+    }
+  }
+
+  int slot_index(const std::string& id) const {
+    for (std::size_t i = 0; i < L.slots.size(); ++i)
+      if (L.slots[i].id == id) return static_cast<int>(i);
+    return -1;
+  }
+
+  // Exact pose -> lattice: slide straight along the pose's own axes (out of a gap or a
+  // slot) until a lattice state is reachable by a short straight segment.
+  std::vector<Lattice::Seed> connect(Lattice& lat, const Pose2& q, Checker& chk, const Context& ctx,
+                                     std::map<int, std::vector<Pose2>>& chains, std::uint64_t& checks) {
+    std::vector<Lattice::Seed> seeds;
+    const double c = std::cos(q.theta), s = std::sin(q.theta);
+    const double dirs[4][2] = {{c, s}, {-c, -s}, {-s, c}, {s, -c}};
+    const double step = 0.25, reach = 10.0;
+    for (int di = 0; di < 4; ++di) {
+      int found = 0;
+      Pose2 prev = q;
+      for (double d = (di == 0 ? 0.0 : step); d <= reach + 1e-9; d += step) {
+        const Pose2 qd{q.x + d * dirs[di][0], q.y + d * dirs[di][1], q.theta};
+        if (d > 0 && !chk.segment_free(prev, qd)) break;
+        prev = qd;
+        if (std::fmod(d + 1e-9, 0.5) > 0.01) continue;
+        for (int st : lat.near(qd)) {
+          if (chains.count(st) || !lat.state_free(st, ctx, checks)) continue;
+          const Pose2 p = lat.pose(st);
+          if (!chk.segment_free(qd, p)) continue;
+          const double cost = d + std::hypot(p.x - qd.x, p.y - qd.y) + 0.5 * std::abs(layout::wrap_angle(p.theta - qd.theta));
+          seeds.push_back({st, cost});
+          std::vector<Pose2> chain{q};
+          if (d > 0) chain.push_back(qd);
+          chain.push_back(p);
+          chains[st] = chain;
+          ++found;
+        }
+        if (found >= 2) break;
+      }
+    }
+    return seeds;
+  }
+
+  const std::vector<float>& heuristic(Lattice& lat, const Pose2& anchor, const std::vector<Lattice::Seed>& seeds) {
+    const auto key = std::make_tuple(&lat, std::lround(anchor.x * 100), std::lround(anchor.y * 100),
+                                     std::lround(layout::wrap_angle(anchor.theta) * 100));
+    auto it = hmaps.find(key);
+    if (it == hmaps.end()) {
+      if (hmaps.size() > 256) hmaps.clear();
+      it = hmaps.emplace(key, lat.distance_map(seeds)).first;
+    }
+    return it->second;
+  }
+
+  // Plans a straight-line-connected SE(2) path a -> b for `shape` (contained in the
+  // lattice's shape). `anchor_is_a`: which end is a fixed place (home, bay) whose
+  // heuristic map is cached.
+  Segment plan_segment(const Pose2& a, const Pose2& b, const Shape& shape, Lattice* lat, bool anchor_is_a,
+                       const Context& ctx, Clock::time_point deadline) {
+    Segment seg;
+    Checker chk{&fast, &shape, &ctx, opt.safety_margin, opt.validation_step, 0};
+    auto done = [&](Segment::Outcome o) {
+      seg.outcome = o;
+      seg.checks += chk.checks;
+      return seg;
+    };
+    if (!chk.pose_free(a)) return done(Segment::Outcome::StartBlocked);
+    if (!chk.pose_free(b)) return done(Segment::Outcome::GoalBlocked);
+    if (Clock::now() >= deadline) return done(Segment::Outcome::Timeout);
+    if (opt.method == Method::RrtConnectDefault) {
+      seg.method = "rrtconnect-default";
+      auto p = rrt_connect(a, b, chk, RrtSettings{true, 0, 0}, deadline);
+      if (!p) return done(Clock::now() >= deadline ? Segment::Outcome::Timeout : Segment::Outcome::NoPath);
+      seg.path = *p;
+      return done(Segment::Outcome::Ok);
+    }
+    seg.method = "lattice";
+    if (chk.segment_free(a, b)) {
+      seg.path = {a, b};
+      return done(Segment::Outcome::Ok);
+    }
+    std::map<int, std::vector<Pose2>> chains_a, chains_b;
+    auto seeds_a = connect(*lat, a, chk, ctx, chains_a, seg.checks);
+    auto seeds_b = connect(*lat, b, chk, ctx, chains_b, seg.checks);
+    bool exhausted = false;
+    if (!seeds_a.empty() && !seeds_b.empty()) {
+      const auto& anchor_seeds = anchor_is_a ? seeds_a : seeds_b;
+      const auto& h = heuristic(*lat, anchor_is_a ? a : b, anchor_seeds);
+      SearchStats st;
+      auto states = anchor_is_a ? lat->search(seeds_b, seeds_a, h, ctx, deadline, st)
+                                : lat->search(seeds_a, seeds_b, h, ctx, deadline, st);
+      seg.checks += st.checks;
+      if (st.timed_out) return done(Segment::Outcome::Timeout);
+      exhausted = st.exhausted;
+      if (states) {
+        // Order a -> b.
+        if (anchor_is_a) std::reverse(states->begin(), states->end());
+        std::vector<Pose2> raw = chains_a[states->front()];
+        for (std::size_t i = 1; i + 1 < states->size(); ++i) raw.push_back(lat->pose((*states)[i]));
+        const auto& cb = chains_b[states->back()];
+        for (auto it = cb.rbegin(); it != cb.rend(); ++it) raw.push_back(*it);
+        if (opt.method == Method::Reference) {
+          // The reference keeps its fine lattice path and straightens it as far as it goes.
+          seg.path = shortcut(raw, chk, Clock::time_point::max());
+        } else {
+          seg.path = shortcut(raw, chk, deadline);
+        }
+        return done(Segment::Outcome::Ok);
+      }
+    } else {
+      exhausted = true;
+    }
+    (void)exhausted;
+    // Fallback: OMPL RRTConnect with a garage-sized range and checking resolution.
+    seg.method = "rrtconnect";
+    const auto budget = std::min(deadline, Clock::now() + std::chrono::duration_cast<Clock::duration>(
+                                                              std::chrono::duration<double>(opt.fallback_budget)));
+    auto p = rrt_connect(a, b, chk, RrtSettings{false, 2.0, opt.validation_step}, budget);
+    if (!p) return done(Clock::now() >= deadline ? Segment::Outcome::Timeout : Segment::Outcome::NoPath);
+    seg.path = shortcut(*p, chk, deadline);
+    return done(Segment::Outcome::Ok);
+  }
+
+  // Smallest wait (multiple of wait_step) before `traj` such that it, and standing at its
+  // start from `hold_from`, conflict with nothing reserved.
+  struct Wait {
+    std::optional<double> delay;
+    std::optional<Conflict> conflict;
+    bool timed_out = false;
+  };
+  Wait find_wait(const layout::Trajectory& traj, const std::vector<Box>& fp, double hold_from, double hold_after,
+                 const ReservationTable& others, const ReservationTable& own, const std::string& job,
+                 Clock::time_point deadline) {
+    Wait w;
+    for (double d = 0; d <= opt.max_wait + 1e-9; d += opt.wait_step) {
+      if (Clock::now() >= deadline) {
+        w.timed_out = true;
+        return w;
+      }
+      Reservation cand{job, "candidate", layout::shifted(traj, d), fp, hold_from, 0};
+      cand.hold_until = std::isfinite(hold_after) ? cand.trajectory.end_time() + hold_after : hold_after;
+      auto c = others.first_conflict(cand, job);
+      if (!c) c = own.first_conflict(cand);
+      if (!c) {
+        w.delay = d;
+        return w;
+      }
+      w.conflict = c;
+    }
+    return w;
+  }
+};
+
+Planner::Planner(layout::Layout layout, PlannerOptions options)
+    : impl_(std::make_unique<Impl>(std::move(layout), options)) {}
+Planner::~Planner() = default;
+
+const layout::Layout& Planner::layout() const { return impl_->L; }
+const PlannerOptions& Planner::options() const { return impl_->opt; }
+
+void Planner::park_car(const std::string& slot_id, const layout::CarSpec& car) {
+  const int i = impl_->slot_index(slot_id);
+  if (i < 0) throw std::invalid_argument("park_car: unknown slot '" + slot_id + "'");
+  if (!(car.length > 0 && car.width > 0) || car.length > impl_->L.max_car.length || car.width > impl_->L.max_car.width)
+    throw std::invalid_argument("park_car: car size outside (0, max_car] for slot '" + slot_id + "'");
+  const Box b = layout::car_box(car, impl_->L.slots[static_cast<std::size_t>(i)].pose);
+  impl_->cars[static_cast<std::size_t>(i)] = car;
+  impl_->fast.set_car(i, b);
+  impl_->fcl.set_car(i, b);
+}
+
+void Planner::remove_car(const std::string& slot_id) {
+  const int i = impl_->slot_index(slot_id);
+  if (i < 0) throw std::invalid_argument("remove_car: unknown slot '" + slot_id + "'");
+  impl_->cars[static_cast<std::size_t>(i)].reset();
+  impl_->fast.set_car(i, std::nullopt);
+  impl_->fcl.set_car(i, std::nullopt);
+}
+
+std::optional<layout::CarSpec> Planner::car_in(const std::string& slot_id) const {
+  const int i = impl_->slot_index(slot_id);
+  if (i < 0) return std::nullopt;
+  return impl_->cars[static_cast<std::size_t>(i)];
+}
+
+bool Planner::footprint_free(const std::vector<Box>& boxes) const {
+  const Context ctx;
+  for (const auto& b : boxes)
+    if (impl_->fcl.collides(b, ctx)) return false;
+  return true;
+}
+
+JobPlan Planner::plan_job(const JobRequest& req, const ReservationTable& table) {
+  Impl& I = *impl_;
+  const auto t_begin = Clock::now();
+  JobPlan out;
+  out.job_id = req.job_id;
+  auto finish = [&](Status s, Part part, const std::string& robot, const std::string& msg) {
+    out.status = s;
+    out.failed_part = s == Status::Found ? Part::None : part;
+    out.failed_robot = robot;
+    out.message = msg;
+    out.planning_ms = ms_since(t_begin);
+    for (const auto& sg : out.segments) out.collision_checks += sg.collision_checks;
+    if (s != Status::Found) {
+      out.robots = {};
+      out.transport = {};
+      out.transport_path.clear();
+      out.reservations.clear();
+    }
+    return out;
+  };
+  const bool park = req.kind == JobKind::Park;
+  const auto* slot = I.L.find_slot(req.slot_id);
+  const auto* bay = I.L.find_bay(req.bay_id);
+  const Status slot_bad = park ? Status::InvalidGoal : Status::InvalidStart;
+  const Status bay_bad = park ? Status::InvalidStart : Status::InvalidGoal;
+  if (!slot) return finish(slot_bad, Part::Transport, "", "unknown slot '" + req.slot_id + "'");
+  if (!bay) return finish(bay_bad, Part::Transport, "", "unknown bay '" + req.bay_id + "'");
+  if (park && bay->kind == layout::Bay::Kind::Exit)
+    return finish(Status::InvalidStart, Part::Transport, "", "bay '" + bay->id + "' is an exit bay");
+  if (!park && bay->kind == layout::Bay::Kind::Entry)
+    return finish(Status::InvalidGoal, Part::Transport, "", "bay '" + bay->id + "' is an entry bay");
+  if (!(req.car.length > 0 && req.car.width > 0) || req.car.length > I.L.max_car.length || req.car.width > I.L.max_car.width)
+    return finish(park ? Status::InvalidStart : Status::InvalidGoal, Part::Transport, "",
+                  "car size outside what the garage takes (max " + std::to_string(I.L.max_car.length) + " x " +
+                      std::to_string(I.L.max_car.width) + " m)");
+  const int si = I.slot_index(req.slot_id);
+  if (park && I.cars[static_cast<std::size_t>(si)])
+    return finish(Status::InvalidGoal, Part::Transport, "", "slot '" + req.slot_id + "' is occupied");
+  if (!park && !I.cars[static_cast<std::size_t>(si)])
+    return finish(Status::InvalidStart, Part::Transport, "", "no car in slot '" + req.slot_id + "'");
+  if (req.robots[0].id.empty() || req.robots[0].id == req.robots[1].id)
+    return finish(Status::InvalidStart, Part::Approach, "", "the job needs two distinct robot ids");
+  const layout::CarSpec car = park ? req.car : *I.cars[static_cast<std::size_t>(si)];
+  const Pose2 car_from = park ? req.car_pose.value_or(bay->pose) : slot->pose;
+  const Pose2 car_to = park ? slot->pose : bay->pose;
+  if (Clock::now() >= req.deadline) return finish(Status::Timeout, Part::Approach, req.robots[0].id, "deadline already passed");
+
+  const Shape asm_shape = Shape::assembly(I.L.robot, car);
+  const Shape& rshape = I.robot_shape;
+  Context base;
+  for (const auto& p : req.standing_robots) base.extra.push_back(layout::robot_box(I.L.robot, p));
+  Context ctx_app = base, ctx_tr = base, ctx_ret = base;
+  if (park) {
+    ctx_app.extra.push_back(layout::car_box(car, car_from));
+  }
+  if (!park) {
+    ctx_tr.exclude_slot = si;
+    ctx_ret.exclude_slot = si;
+  }
+  ctx_ret.extra.push_back(layout::car_box(car, car_to));
+  Context ins_app = ctx_app, ins_ret = ctx_ret;  // docking/undocking: the car being docked to is not an obstacle
+  if (park) ins_app.exclude_extra = static_cast<int>(ctx_app.extra.size()) - 1;
+  else ins_app.exclude_slot = si;
+  ins_ret.exclude_extra = static_cast<int>(ctx_ret.extra.size()) - 1;
+
+  const double m = I.opt.safety_margin;
+  auto pose_ok = [&](const Shape& s, const Context& c, const Pose2& q) {
+    Checker chk{&I.fast, &s, &c, m, I.opt.validation_step, 0};
+    return chk.pose_free(q);
+  };
+  auto seg_ok = [&](const Shape& s, const Context& c, const Pose2& a, const Pose2& b) {
+    Checker chk{&I.fast, &s, &c, m, I.opt.validation_step, 0};
+    return chk.segment_free(a, b);
+  };
+  // Starts.
+  for (const auto& r : req.robots)
+    if (!pose_ok(rshape, ctx_app, r.pose))
+      return finish(Status::InvalidStart, Part::Approach, r.id, "robot " + r.id + " starts in collision or outside the garage");
+  if (!pose_ok(asm_shape, ctx_tr, car_from))
+    return finish(Status::InvalidStart, Part::Transport, "", "the carried assembly does not fit at the pick-up pose");
+  if (!pose_ok(asm_shape, ctx_tr, car_to))
+    return finish(Status::InvalidGoal, Part::Transport, "", "the carried assembly does not fit at the drop-off pose");
+  for (const auto& r : req.robots)
+    if (!pose_ok(rshape, ctx_ret, r.home))
+      return finish(Status::InvalidGoal, Part::Return, r.id, "robot " + r.id + "'s home is blocked or outside the garage");
+  // Docking geometry on both sides of the car, at pick-up and drop-off.
+  const double off = layout::dock_offset(I.L.robot, car);
+  auto dock = [&](const Pose2& car_pose, int side) { return layout::compose(car_pose, {0, side * off, 0}); };
+  auto predock = [&](const Pose2& car_pose, int side) {
+    return layout::compose(car_pose, {0, side * (off + I.L.robot.insertion), 0});
+  };
+  for (int side : {+1, -1}) {
+    const char* sn = side > 0 ? "left" : "right";
+    if (!pose_ok(rshape, ctx_app, predock(car_from, side)) || !seg_ok(rshape, ins_app, predock(car_from, side), dock(car_from, side)))
+      return finish(Status::InvalidGoal, Part::Approach, "", std::string("the docking place on the car's ") + sn + " side is blocked");
+    if (!pose_ok(rshape, ctx_ret, predock(car_to, side)) || !seg_ok(rshape, ins_ret, dock(car_to, side), predock(car_to, side)))
+      return finish(Status::InvalidGoal, Part::Return, "", std::string("undocking on the car's ") + sn + " side at the drop-off is blocked");
+  }
+  // Side assignment: the cheaper pairing by straight-line distance.
+  auto dist = [](const Pose2& a, const Pose2& b) { return std::hypot(a.x - b.x, a.y - b.y); };
+  const double keep = dist(req.robots[0].pose, predock(car_from, +1)) + dist(req.robots[1].pose, predock(car_from, -1));
+  const double swap = dist(req.robots[0].pose, predock(car_from, -1)) + dist(req.robots[1].pose, predock(car_from, +1));
+  const int side0 = keep <= swap ? +1 : -1;
+  const int sides[2] = {side0, -side0};
+
+  ReservationTable own(table.check_dt(), table.margin());
+  const Limits rlim{I.L.robot.max_speed, I.L.robot.max_accel, I.L.robot.max_yaw_rate, I.L.robot.max_yaw_accel};
+  const Limits tlim{I.L.transport.max_speed, I.L.transport.max_accel, I.L.transport.max_yaw_rate, I.L.transport.max_yaw_accel};
+  const double dt = I.opt.dt;
+  const auto rfp = footprint_of(rshape);
+
+  // One segment: geometry, FCL sweep, timing, wait for reservations (detour around
+  // reservations that never end if waiting cannot help).
+  struct Timed {
+    layout::Trajectory traj;
+    std::vector<Pose2> path;
+    double wait = 0;
+  };
+  auto run = [&](Part part, const std::string& robot, const Pose2& a, const Pose2& b, const Shape& shape, Lattice* lat,
+                 bool anchor_a, Context ctx, const std::vector<Pose2>& prefix, const std::vector<Pose2>& suffix,
+                 const Context& ins_ctx, const Limits& lim, double t_ready, double hold_after,
+                 const ReservationTable& own_tbl, std::optional<Timed>& res, Status& st, std::string& why) {
+    const auto t0 = Clock::now();
+    SegmentReport rep;
+    rep.part = part;
+    rep.robot_id = robot;
+    const std::string what = part == Part::Transport ? std::string("the transport")
+                                                     : "robot " + robot + "'s " + to_string(part);
+    for (int attempt = 0; attempt < 2; ++attempt) {
+      Segment seg = I.plan_segment(a, b, shape, lat, anchor_a, ctx, req.deadline);
+      rep.collision_checks += seg.checks;
+      rep.method = seg.method;
+      if (seg.outcome != Segment::Outcome::Ok) {
+        st = seg.outcome == Segment::Outcome::Timeout     ? Status::Timeout
+             : seg.outcome == Segment::Outcome::StartBlocked ? Status::InvalidStart
+             : seg.outcome == Segment::Outcome::GoalBlocked  ? Status::InvalidGoal
+                                                             : Status::NoPath;
+        why = what + (st == Status::Timeout ? ": deadline reached while planning" : ": no collision-free path");
+        break;
+      }
+      std::vector<Pose2> path = prefix;
+      path.insert(path.end(), seg.path.begin(), seg.path.end());
+      path.insert(path.end(), suffix.begin(), suffix.end());
+      // Independent dense FCL sweep at validation_step with the safety margin.
+      std::uint64_t fc = 0;
+      bool valid = fcl_valid(I.fcl, shape, ctx, seg.path, m, I.opt.validation_step, fc);
+      if (valid && !prefix.empty()) valid = fcl_valid(I.fcl, shape, ins_ctx, {prefix.front(), seg.path.front()}, m, I.opt.validation_step, fc);
+      if (valid && !suffix.empty()) valid = fcl_valid(I.fcl, shape, ins_ctx, {seg.path.back(), suffix.back()}, m, I.opt.validation_step, fc);
+      rep.collision_checks += fc;
+      if (!valid) {
+        st = Status::NoPath;
+        why = what + ": path rejected by the dense FCL validation (method " + seg.method + ")";
+        break;
+      }
+      layout::Trajectory traj = time_parameterise(path, lim, t_ready, dt);
+      const auto fp = footprint_of(shape);
+      Impl::Wait w = I.find_wait(traj, fp, t_ready, hold_after, table, own_tbl, req.job_id, req.deadline);
+      if (w.timed_out) {
+        st = Status::Timeout;
+        why = what + ": deadline reached while waiting for reserved motions";
+        break;
+      }
+      if (w.delay) {
+        res = Timed{layout::shifted(traj, *w.delay), path, *w.delay};
+        rep.length_m = path_length(path);
+        rep.duration_s = res->traj.duration();
+        rep.wait_s = *w.delay;
+        rep.planning_ms = ms_since(t0);
+        out.segments.push_back(rep);
+        return;
+      }
+      // Waiting does not help: detour around reservations that hold a place for good.
+      bool added = false;
+      const ReservationTable* tbls[2] = {&table, &own_tbl};
+      for (const ReservationTable* tb : tbls)
+        for (const auto& e : tb->entries())
+          if (e.job_id != req.job_id || tb == &own_tbl)
+            if (!std::isfinite(e.end())) {
+              for (const auto& bx : e.at(e.trajectory.end_time())) {
+                ctx.extra.push_back(layout::inflated(bx, table.margin()));
+                added = true;
+              }
+            }
+      st = Status::NoPath;
+      why = what + ": blocked by reserved motion '" + (w.conflict ? w.conflict->label : std::string("?")) + "' of job " +
+            (w.conflict ? w.conflict->job_id : std::string("?"));
+      if (!added || attempt == 1) break;
+    }
+    rep.planning_ms = ms_since(t0);
+    out.segments.push_back(rep);
+  };
+
+  // 1. Approaches, one after the other (the second keeps clear of the first).
+  Status st = Status::Found;
+  std::string why;
+  std::optional<Timed> app[2];
+  std::size_t own_app_index[2] = {0, 0};
+  for (int i = 0; i < 2; ++i) {
+    const auto& r = req.robots[static_cast<std::size_t>(i)];
+    run(Part::Approach, r.id, r.pose, predock(car_from, sides[i]), rshape, I.robot_lat.get(), true, ctx_app, {},
+        {dock(car_from, sides[i])}, ins_app, rlim, req.start_time, std::numeric_limits<double>::infinity(), own,
+        app[i], st, why);
+    if (!app[i]) return finish(st, Part::Approach, r.id, why);
+    own_app_index[i] = own.entries().size();
+    if (auto c = own.commit({Reservation{req.job_id, r.id + " approach", app[i]->traj, rfp, req.start_time,
+                                         std::numeric_limits<double>::infinity()}}))
+      return finish(Status::NoPath, Part::Approach, r.id, "internal: approaches conflict");
+  }
+  (void)own_app_index;
+  // 2. Transport, once both robots are docked.
+  const double T1 = std::max(app[0]->traj.end_time(), app[1]->traj.end_time());
+  std::optional<Timed> tr;
+  ReservationTable none(table.check_dt(), table.margin());
+  run(Part::Transport, "", car_from, car_to, asm_shape, I.asm_lat.get(), park, ctx_tr, {}, {}, ctx_tr, tlim, T1, 0.0,
+      none, tr, st, why);
+  if (!tr) return finish(st, Part::Transport, "", why);
+  const double T2 = tr->traj.end_time();
+  // 3. Returns: straight out sideways, then home.
+  ReservationTable own_ret(table.check_dt(), table.margin());
+  std::optional<Timed> ret[2];
+  for (int i = 0; i < 2; ++i) {
+    const auto& r = req.robots[static_cast<std::size_t>(i)];
+    run(Part::Return, r.id, predock(car_to, sides[i]), r.home, rshape, I.robot_lat.get(), false, ctx_ret,
+        {dock(car_to, sides[i])}, {}, ins_ret, rlim, T2, std::numeric_limits<double>::infinity(), own_ret, ret[i], st,
+        why);
+    if (!ret[i]) return finish(st, Part::Return, r.id, why);
+    if (auto c = own_ret.commit({Reservation{req.job_id, r.id + " return", ret[i]->traj, rfp, T2,
+                                             std::numeric_limits<double>::infinity()}}))
+      return finish(Status::NoPath, Part::Return, r.id, "internal: returns conflict");
+  }
+  if (Clock::now() >= req.deadline) return finish(Status::Timeout, Part::Return, req.robots[1].id, "deadline reached");
+
+  // Assemble the plan.
+  const double T1s = tr->traj.start_time();
+  out.transport = tr->traj;
+  out.transport_path = tr->path;
+  for (int i = 0; i < 2; ++i) {
+    auto& rp = out.robots[static_cast<std::size_t>(i)];
+    rp.robot_id = req.robots[static_cast<std::size_t>(i)].id;
+    rp.side = sides[i];
+    rp.dock_offset = {0, sides[i] * off, 0};
+    rp.approach = app[i]->traj;
+    rp.approach_path = app[i]->path;
+    rp.docked = attached(tr->traj, rp.dock_offset);
+    rp.ret = ret[i]->traj;
+    rp.return_path = ret[i]->path;
+    out.reservations.push_back({req.job_id, rp.robot_id + " approach", rp.approach, rfp, req.start_time, T1s});
+  }
+  out.reservations.push_back({req.job_id, "transport", tr->traj, footprint_of(asm_shape), T1, T2});
+  for (int i = 0; i < 2; ++i) {
+    const auto& rp = out.robots[static_cast<std::size_t>(i)];
+    out.reservations.push_back({req.job_id, rp.robot_id + " return", rp.ret, rfp, T2, std::numeric_limits<double>::infinity()});
+  }
+  out.reservations.push_back({req.job_id, "car at " + (park ? "slot " + slot->id : "bay " + bay->id),
+                              standing(car_to, T2, dt), footprint_of(Shape::car(car)), T2,
+                              std::numeric_limits<double>::infinity()});
+  return finish(Status::Found, Part::None, "", "");
+}
+
+}  // namespace icart::planner

@@ -1,0 +1,262 @@
+#include "world.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include <fcl/broadphase/broadphase_dynamic_AABB_tree.h>
+#include <fcl/geometry/shape/box.h>
+#include <fcl/narrowphase/collision.h>
+#include <fcl/narrowphase/distance.h>
+
+namespace icart::planner::detail {
+
+using layout::compose;
+
+std::array<Box, 3> Shape::at(const Pose2& q, double margin) const {
+  std::array<Box, 3> out{};
+  for (int i = 0; i < n; ++i) {
+    const Box& p = parts[static_cast<std::size_t>(i)];
+    out[static_cast<std::size_t>(i)] = layout::inflated(Box{compose(q, p.pose), p.length, p.width}, margin);
+  }
+  return out;
+}
+
+namespace {
+double far_corner(const Box& b) {
+  double r = 0;
+  for (const auto& c : layout::corners(b)) r = std::max(r, std::hypot(c.x, c.y));
+  return r;
+}
+}  // namespace
+
+Shape Shape::robot(const layout::RobotSpec& r) {
+  Shape s;
+  s.n = 1;
+  s.parts[0] = Box{{0, 0, 0}, r.length, r.width};
+  s.radius = far_corner(s.parts[0]);
+  return s;
+}
+
+Shape Shape::car(const layout::CarSpec& c) {
+  Shape s;
+  s.n = 1;
+  s.parts[0] = Box{{0, 0, 0}, c.length, c.width};
+  s.radius = far_corner(s.parts[0]);
+  return s;
+}
+
+Shape Shape::assembly(const layout::RobotSpec& r, const layout::CarSpec& c) {
+  Shape s;
+  s.n = 3;
+  s.parts = layout::assembly_parts(r, c, {0, 0, 0});
+  for (const auto& p : s.parts) s.radius = std::max(s.radius, far_corner(p));
+  return s;
+}
+
+// ---------------------------------------------------------------- FastWorld
+
+void FastWorld::Grid::init(const layout::Layout& L, double cell_size) {
+  cell = cell_size;
+  x0 = L.outline_min.x - 2;
+  y0 = L.outline_min.y - 2;
+  nx = static_cast<int>(std::ceil((L.outline_max.x - L.outline_min.x + 4) / cell)) + 1;
+  ny = static_cast<int>(std::ceil((L.outline_max.y - L.outline_min.y + 4) / cell)) + 1;
+  cells.assign(static_cast<std::size_t>(nx * ny), {});
+}
+
+namespace {
+struct Aabb {
+  double x0, y0, x1, y1;
+};
+Aabb aabb(const Box& b) {
+  const double c = std::abs(std::cos(b.pose.theta)), s = std::abs(std::sin(b.pose.theta));
+  const double hx = c * b.length / 2 + s * b.width / 2, hy = s * b.length / 2 + c * b.width / 2;
+  return {b.pose.x - hx, b.pose.y - hy, b.pose.x + hx, b.pose.y + hy};
+}
+}  // namespace
+
+void FastWorld::Grid::insert(const Box& b, int id) {
+  const Aabb a = aabb(b);
+  const int i0 = std::clamp(static_cast<int>(std::floor((a.x0 - x0) / cell)), 0, nx - 1);
+  const int i1 = std::clamp(static_cast<int>(std::floor((a.x1 - x0) / cell)), 0, nx - 1);
+  const int j0 = std::clamp(static_cast<int>(std::floor((a.y0 - y0) / cell)), 0, ny - 1);
+  const int j1 = std::clamp(static_cast<int>(std::floor((a.y1 - y0) / cell)), 0, ny - 1);
+  for (int j = j0; j <= j1; ++j)
+    for (int i = i0; i <= i1; ++i) cells[static_cast<std::size_t>(j * nx + i)].push_back(id);
+}
+
+void FastWorld::Grid::remove(int id) {
+  for (auto& c : cells) c.erase(std::remove(c.begin(), c.end(), id), c.end());
+}
+
+template <class F>
+bool FastWorld::Grid::any(const Box& b, F&& hit) const {
+  const Aabb a = aabb(b);
+  const int i0 = std::clamp(static_cast<int>(std::floor((a.x0 - x0) / cell)), 0, nx - 1);
+  const int i1 = std::clamp(static_cast<int>(std::floor((a.x1 - x0) / cell)), 0, nx - 1);
+  const int j0 = std::clamp(static_cast<int>(std::floor((a.y0 - y0) / cell)), 0, ny - 1);
+  const int j1 = std::clamp(static_cast<int>(std::floor((a.y1 - y0) / cell)), 0, ny - 1);
+  for (int j = j0; j <= j1; ++j)
+    for (int i = i0; i <= i1; ++i)
+      for (int id : cells[static_cast<std::size_t>(j * nx + i)])
+        if (hit(id)) return true;
+  return false;
+}
+
+FastWorld::FastWorld(const layout::Layout& layout) : L_(layout), static_(layout.static_obstacles()) {
+  static_grid_.init(layout, 2.0);
+  car_grid_.init(layout, 3.0);
+  for (std::size_t i = 0; i < static_.size(); ++i) static_grid_.insert(static_[i], static_cast<int>(i));
+  cars_.resize(layout.slots.size());
+  for (const auto& s : layout.slots) max_cars_.push_back(layout::car_box(layout.max_car, s.pose));
+}
+
+void FastWorld::set_car(int slot, std::optional<Box> car) {
+  auto& c = cars_.at(static_cast<std::size_t>(slot));
+  if (c) car_grid_.remove(slot);
+  c = car;
+  if (c) car_grid_.insert(*c, slot);
+}
+
+bool FastWorld::static_free(const Box& b) const {
+  if (!layout::inside(b, L_.outline_min, L_.outline_max)) return false;
+  return !static_grid_.any(b, [&](int id) { return layout::overlaps(b, static_[static_cast<std::size_t>(id)]); });
+}
+
+bool FastWorld::dynamic_free(const Box& b, const Context& ctx) const {
+  if (car_grid_.any(b, [&](int id) {
+        return id != ctx.exclude_slot && layout::overlaps(b, *cars_[static_cast<std::size_t>(id)]);
+      }))
+    return false;
+  for (std::size_t i = 0; i < ctx.extra.size(); ++i)
+    if (static_cast<int>(i) != ctx.exclude_extra && layout::overlaps(b, ctx.extra[i])) return false;
+  return true;
+}
+
+double FastWorld::clearance_all_slots(const layout::Vec2& p) const {
+  auto dist = [&](const Box& b) {
+    const double c = std::cos(b.pose.theta), s = std::sin(b.pose.theta);
+    const double dx = p.x - b.pose.x, dy = p.y - b.pose.y;
+    const double u = std::abs(c * dx + s * dy) - b.length / 2, v = std::abs(-s * dx + c * dy) - b.width / 2;
+    if (u <= 0 && v <= 0) return 0.0;
+    return std::hypot(std::max(u, 0.0), std::max(v, 0.0));
+  };
+  double d = std::min({p.x - L_.outline_min.x, p.y - L_.outline_min.y, L_.outline_max.x - p.x, L_.outline_max.y - p.y});
+  for (const auto& b : static_) d = std::min(d, dist(b));
+  for (const auto& b : max_cars_) d = std::min(d, dist(b));
+  return std::max(d, 0.0);
+}
+
+// ---------------------------------------------------------------- FclWorld
+
+namespace {
+constexpr double kHeight = 2.0;
+
+fcl::Transform3d tf(const Pose2& p) {
+  fcl::Transform3d t = fcl::Transform3d::Identity();
+  t.translation() = fcl::Vector3d(p.x, p.y, kHeight / 2);
+  t.linear() = Eigen::AngleAxisd(p.theta, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  return t;
+}
+
+std::unique_ptr<fcl::CollisionObjectd> object(const Box& b) {
+  auto geom = std::make_shared<fcl::Boxd>(b.length, b.width, kHeight);
+  auto o = std::make_unique<fcl::CollisionObjectd>(geom, tf(b.pose));
+  o->computeAABB();  // fcl#40: the AABB is not updated by the constructor's transform otherwise
+  return o;
+}
+
+struct QueryData {
+  intptr_t exclude_tag = 0;
+  bool hit = false;
+};
+
+bool collide_cb(fcl::CollisionObjectd* a, fcl::CollisionObjectd* b, void* data) {
+  auto* q = static_cast<QueryData*>(data);
+  const auto ta = reinterpret_cast<intptr_t>(a->getUserData()), tb = reinterpret_cast<intptr_t>(b->getUserData());
+  if ((q->exclude_tag != 0 && (ta == q->exclude_tag || tb == q->exclude_tag))) return false;
+  fcl::CollisionRequestd req;
+  fcl::CollisionResultd res;
+  fcl::collide(a, b, req, res);
+  if (res.isCollision()) q->hit = true;
+  return q->hit;
+}
+}  // namespace
+
+struct FclWorld::Impl {
+  layout::Vec2 min, max;
+  std::vector<std::unique_ptr<fcl::CollisionObjectd>> statics;
+  std::vector<std::unique_ptr<fcl::CollisionObjectd>> cars;  // per slot, may be null
+  fcl::DynamicAABBTreeCollisionManagerd manager;
+};
+
+FclWorld::FclWorld(const layout::Layout& layout) : impl_(std::make_unique<Impl>()) {
+  impl_->min = layout.outline_min;
+  impl_->max = layout.outline_max;
+  for (const auto& b : layout.static_obstacles()) {
+    impl_->statics.push_back(object(b));
+    impl_->statics.back()->setUserData(reinterpret_cast<void*>(intptr_t{-1}));
+    impl_->manager.registerObject(impl_->statics.back().get());
+  }
+  impl_->cars.resize(layout.slots.size());
+  impl_->manager.setup();
+}
+
+FclWorld::~FclWorld() = default;
+
+void FclWorld::set_car(int slot, std::optional<Box> car) {
+  auto& c = impl_->cars.at(static_cast<std::size_t>(slot));
+  if (c) impl_->manager.unregisterObject(c.get());
+  c.reset();
+  if (car) {
+    c = object(*car);
+    c->setUserData(reinterpret_cast<void*>(intptr_t{slot + 1}));
+    impl_->manager.registerObject(c.get());
+  }
+  impl_->manager.update();
+}
+
+bool FclWorld::collides(const Box& b, const Context& ctx) const {
+  if (!layout::inside(b, impl_->min, impl_->max)) return true;
+  auto q = object(b);
+  QueryData data;
+  data.exclude_tag = ctx.exclude_slot >= 0 ? ctx.exclude_slot + 1 : 0;
+  impl_->manager.collide(q.get(), &data, collide_cb);
+  if (data.hit) return true;
+  fcl::CollisionRequestd req;
+  for (std::size_t i = 0; i < ctx.extra.size(); ++i) {
+    if (static_cast<int>(i) == ctx.exclude_extra) continue;
+    auto e = object(ctx.extra[i]);
+    fcl::CollisionResultd res;
+    fcl::collide(q.get(), e.get(), req, res);
+    if (res.isCollision()) return true;
+  }
+  return false;
+}
+
+double fcl_box_distance(const Box& a, const Box& b) {
+  auto oa = object(a), ob = object(b);
+  fcl::DistanceRequestd req;
+  req.gjk_solver_type = fcl::GST_INDEP;  // GST_LIBCCD gives wrong box-box distances (fcl#508)
+  fcl::DistanceResultd res;
+  fcl::distance(oa.get(), ob.get(), req, res);
+  return std::max(0.0, res.min_distance);
+}
+
+double FclWorld::distance(const Box& b) const {
+  // Brute force over objects: the broadphase distance is unreliable for registered objects (fcl#480).
+  double d = std::numeric_limits<double>::infinity();
+  auto consider = [&](const fcl::CollisionObjectd& o) {
+    const auto* g = static_cast<const fcl::Boxd*>(o.collisionGeometry().get());
+    const auto& t = o.getTransform();
+    const double th = std::atan2(t.linear()(1, 0), t.linear()(0, 0));
+    d = std::min(d, fcl_box_distance(b, Box{{t.translation().x(), t.translation().y(), th}, g->side[0], g->side[1]}));
+  };
+  for (const auto& o : impl_->statics) consider(*o);
+  for (const auto& o : impl_->cars)
+    if (o) consider(*o);
+  return d;
+}
+
+}  // namespace icart::planner::detail

@@ -1,0 +1,94 @@
+#pragma once
+// Collision worlds (internal): a fast 2D oriented-box world on a uniform grid, used
+// inside the search, and the FCL world kept as the reference for final validation.
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <vector>
+
+#include "icart/layout/layout.hpp"
+
+namespace icart::planner::detail {
+
+using layout::Box;
+using layout::Pose2;
+
+/// A rigid footprint: up to three boxes given in the body frame (box.pose relative to the
+/// body pose). One box for a robot or a car, three for the carried assembly.
+struct Shape {
+  int n = 0;
+  std::array<Box, 3> parts{};
+  double radius = 0;  ///< farthest footprint point from the body origin
+  /// Parts placed at `q`, grown by `margin`.
+  std::array<Box, 3> at(const Pose2& q, double margin) const;
+  static Shape robot(const layout::RobotSpec& r);
+  static Shape car(const layout::CarSpec& c);
+  static Shape assembly(const layout::RobotSpec& r, const layout::CarSpec& c);
+};
+
+/// What a query must avoid beyond the static garage: parked cars (minus `exclude_slot`) and
+/// a few extra boxes (cars at bays, standing robots, blocked reservations).
+struct Context {
+  int exclude_slot = -1;
+  std::vector<Box> extra;
+  int exclude_extra = -1;  ///< index into extra not to collide with (the car being docked to)
+};
+
+class FastWorld {
+ public:
+  FastWorld(const layout::Layout& layout);
+  /// Parked car in slot `slot` (index into layout.slots), or none.
+  void set_car(int slot, std::optional<Box> car);
+  const std::optional<Box>& car(int slot) const { return cars_[static_cast<std::size_t>(slot)]; }
+  /// Box free of the outline, walls, pillars and no-go zones.
+  bool static_free(const Box& b) const;
+  /// Box free of parked cars and the context's extras.
+  bool dynamic_free(const Box& b, const Context& ctx) const;
+  bool free(const Box& b, const Context& ctx) const { return static_free(b) && dynamic_free(b, ctx); }
+  /// Distance from p to the nearest static obstacle or slot's largest car (for heuristics).
+  double clearance_all_slots(const layout::Vec2& p) const;
+  const layout::Layout& layout() const { return L_; }
+
+ private:
+  struct Grid {
+    double x0 = 0, y0 = 0, cell = 2.0;
+    int nx = 0, ny = 0;
+    std::vector<std::vector<int>> cells;
+    void init(const layout::Layout& L, double cell_size);
+    void insert(const Box& b, int id);
+    void remove(int id);
+    template <class F>
+    bool any(const Box& b, F&& hit) const;
+  };
+  const layout::Layout& L_;
+  std::vector<Box> static_;
+  Grid static_grid_, car_grid_;
+  std::vector<std::optional<Box>> cars_;
+  std::vector<Box> max_cars_;
+};
+
+/// The FCL reference world: static obstacles and parked cars as FCL boxes (2 m tall) in a
+/// dynamic AABB tree. Distances use the GST_INDEP solver (GST_LIBCCD box-box distance is
+/// wrong in FCL 0.7.0, fcl#508).
+class FclWorld {
+ public:
+  explicit FclWorld(const layout::Layout& layout);
+  ~FclWorld();
+  FclWorld(const FclWorld&) = delete;
+  FclWorld& operator=(const FclWorld&) = delete;
+  void set_car(int slot, std::optional<Box> car);
+  /// True when `b` overlaps an obstacle, a parked car (except ctx.exclude_slot) or an extra.
+  bool collides(const Box& b, const Context& ctx) const;
+  /// Smallest distance from `b` to a static obstacle or parked car (0 when in contact).
+  double distance(const Box& b) const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+/// Box-box distance with FCL (GST_INDEP); exposed for the regression test on fcl#508.
+double fcl_box_distance(const Box& a, const Box& b);
+
+}  // namespace icart::planner::detail
