@@ -1,2 +1,34 @@
-# Module 'server': see docs/architecture.md. Target icart::server is defined here once
-# the module has sources (icart_add_library(server SOURCES ...)).
+# Module 'server': the job engine (scheduler, state machine, group commit),
+# REST over Boost.Beast, the plain TCP job interface, the robot gateway.
+# Beast/Asio, spdlog and nlohmann_json stay private; public headers speak
+# icart::api / icart::layout types.
+icart_add_library(server
+  SOURCES
+    src/auth.cpp
+    src/engine.cpp
+    src/garage_model.cpp
+    src/metrics.cpp
+    src/net.cpp
+    src/router.cpp
+    src/server.cpp
+  PUBLIC_DEPS icart::api icart::db icart::layout
+  PRIVATE_DEPS icart::asio spdlog::spdlog nlohmann_json::nlohmann_json)
+
+# GCC 12 at -O3 reports -Wnull-dereference inside Asio's inlined scheduler
+# (boost/asio/detail/impl/scheduler.ipp), not in our code.
+target_compile_options(icart_server PRIVATE -Wno-null-dereference)
+
+# The adapter to the real planner (the only JobPlanner the executable uses).
+option(ICART_SERVER_PLANNER "Link icart-server's planner adapter to icart::planner" ON)
+if(TARGET icart_planner AND ICART_SERVER_PLANNER)
+  target_sources(icart_server PRIVATE src/planner_adapter.cpp)
+  target_link_libraries(icart_server PRIVATE icart::planner)
+else()
+  message(WARNING "icart::planner is not used: icart-server is built with a planner "
+                  "adapter that fails every job with 'planner module not built'")
+  target_sources(icart_server PRIVATE src/planner_missing.cpp)
+endif()
+
+icart_add_executable(icart-server
+  SOURCES apps/icart_server_main.cpp
+  DEPS icart::server CLI11::CLI11 spdlog::spdlog)

@@ -117,13 +117,16 @@ std::string encode(const Message& m) {
                         {"partner_link_address", r.partner_link_address}};
           },
           [](const StepAssign& s) {
-            // Samples as compact [t, x, y, theta] arrays.
+            // Samples as compact [t, x, y, theta, vx, vy, omega] arrays.
             json tr = json::array();
-            for (const auto& p : s.trajectory) tr.push_back(json::array({p.t, p.x, p.y, p.theta}));
+            for (const auto& p : s.trajectory) {
+              tr.push_back(json::array({p.t, p.x, p.y, p.theta, p.vx, p.vy, p.omega}));
+            }
             return json{{"job_id", s.job_id},
                         {"step_id", s.step_id},
                         {"kind", to_string(s.kind)},
                         {"role", to_string(s.role)},
+                        {"dock_offset", pose_json(s.dock_offset)},
                         {"trajectory", std::move(tr)}};
           },
           [](const StepProgress& s) {
@@ -218,7 +221,7 @@ Parsed<Message> decode(std::string_view payload) {
     a.partner_link_address = r.str("partner_link_address", false).value_or("");
     out = a;
   } else if (type == "step_assign") {
-    if (!r.object({"type", "job_id", "step_id", "kind", "role", "trajectory"})) {
+    if (!r.object({"type", "job_id", "step_id", "kind", "role", "trajectory", "dock_offset"})) {
       return failed<Message>(r.error());
     }
     StepAssign s;
@@ -232,6 +235,15 @@ Parsed<Message> decode(std::string_view payload) {
       if (auto rr = role_from(*ro)) s.role = *rr;
       else r.fail(400, "invalid_value", "role", "must be leader or follower");
     }
+    if (const json* d = r.obj("dock_offset", false)) {
+      Reader dr(*d, "dock_offset");
+      if (dr.object({"x", "y", "theta"})) {
+        s.dock_offset.x = dr.num("x").value_or(0);
+        s.dock_offset.y = dr.num("y").value_or(0);
+        s.dock_offset.theta = dr.num("theta").value_or(0);
+      }
+      r.absorb(dr);
+    }
     if (const json* tr = r.arr("trajectory")) {
       if (tr->size() > kMaxSamples) {
         r.fail(400, "invalid_value", "trajectory", "too many samples");
@@ -240,14 +252,14 @@ Parsed<Message> decode(std::string_view payload) {
         double last_t = -INFINITY;
         for (std::size_t i = 0; i < tr->size() && !r.bad(); ++i) {
           const json& e = (*tr)[i];
-          if (!e.is_array() || e.size() != 4) {
+          if (!e.is_array() || (e.size() != 4 && e.size() != 7)) {
             r.fail(400, "wrong_type", "trajectory[" + std::to_string(i) + "]",
-                   "must be [t, x, y, theta]");
+                   "must be [t, x, y, theta] or [t, x, y, theta, vx, vy, omega]");
             break;
           }
           Sample smp;
-          double* dst[4] = {&smp.t, &smp.x, &smp.y, &smp.theta};
-          for (std::size_t c = 0; c < 4; ++c) {
+          double* dst[7] = {&smp.t, &smp.x, &smp.y, &smp.theta, &smp.vx, &smp.vy, &smp.omega};
+          for (std::size_t c = 0; c < e.size(); ++c) {
             if (!e[c].is_number() || !std::isfinite(e[c].get<double>())) {
               r.fail(400, "wrong_type", "trajectory[" + std::to_string(i) + "]",
                      "samples must be finite numbers");

@@ -410,6 +410,16 @@ void Tx::put_vehicle(const api::VehicleView& v) {
   s.run();
 }
 
+void Tx::delete_vehicle(const std::string& plate) {
+  C(conn_).prepare("DELETE FROM vehicles WHERE plate=?").bind(1, plate).run();
+}
+void Tx::savepoint() { C(conn_).prepare("SAVEPOINT item").run(); }
+void Tx::release_savepoint() { C(conn_).prepare("RELEASE item").run(); }
+void Tx::rollback_savepoint() {
+  C(conn_).prepare("ROLLBACK TO item").run();
+  C(conn_).prepare("RELEASE item").run();
+}
+
 void Tx::set_slot(const std::string& id, api::SlotState state, const std::string& plate,
                   std::int64_t job_id) {
   Conn& c = C(conn_);

@@ -13,7 +13,8 @@ TEST(RobotProtocol, EveryMessageRoundTrips) {
   sa.step_id = "3:approach:R1";
   sa.kind = StepKind::ret;
   sa.role = Role::follower;
-  sa.trajectory = {{0, 1, 2, 0.1}, {0.5, 1.5, 2, 0.1}};
+  sa.trajectory = {{0, 1, 2, 0.1, 0, 0, 0}, {0.5, 1.5, 2, 0.1, 1, 0, 0}};
+  sa.dock_offset = {0.2, -1.5, 0};
   const std::vector<Message> all = {
       Hello{"R1", kProtocolVersion, "127.0.0.1:7000"},
       Challenge{"00ff"},
@@ -42,6 +43,12 @@ TEST(RobotProtocol, EveryMessageRoundTrips) {
   EXPECT_EQ(s.kind, StepKind::ret);
   ASSERT_EQ(s.trajectory.size(), 2u);
   EXPECT_DOUBLE_EQ(s.trajectory[1].x, 1.5);
+  EXPECT_DOUBLE_EQ(s.trajectory[1].vx, 1.0);
+  EXPECT_DOUBLE_EQ(s.dock_offset.y, -1.5);
+  // The short [t, x, y, theta] form is accepted with zero velocity.
+  auto short_form = decode(R"({"type":"step_assign","job_id":1,"step_id":"a","kind":"approach","role":"leader","trajectory":[[0,1,2,3]]})");
+  ASSERT_TRUE(short_form.ok());
+  EXPECT_DOUBLE_EQ(std::get<StepAssign>(*short_form.value).trajectory[0].theta, 3);
 }
 
 TEST(RobotProtocol, RejectsMalformedMessages) {

@@ -29,10 +29,13 @@ namespace icart::api::robot {
 /// Version of the message set; carried in every frame header and in Hello.
 inline constexpr int kProtocolVersion = 1;
 
-/// One trajectory sample: time from the step's start (s) and pose.
+/// One trajectory sample: time from the step's start (s), pose (m, rad) and
+/// world-frame velocity (m/s, rad/s). On the wire: [t, x, y, theta, vx, vy,
+/// omega]; a 4-element [t, x, y, theta] is accepted with zero velocity.
 struct Sample {
   double t = 0;
   double x = 0, y = 0, theta = 0;
+  double vx = 0, vy = 0, omega = 0;
 };
 
 enum class Role { leader, follower };
@@ -88,13 +91,17 @@ struct RoleAssign {
 /// One step of a job for this robot. approach, dock and return carry the
 /// robot's own trajectory; transport carries the carried assembly's
 /// trajectory for the leader and none for the follower (it follows by force);
-/// lift and lower carry none.
+/// lift and lower carry none. Sample times start at 0 when the step is
+/// dispatched (the server sends a step at its planned start time).
 struct StepAssign {
   std::int64_t job_id = 0;
   std::string step_id;                ///< unique, e.g. "12:transport"
   StepKind kind = StepKind::approach;
   Role role = Role::leader;
   std::vector<Sample> trajectory;
+  /// The robot's docked pose in the car's frame (x forward along the car,
+  /// y to the left): with the car trajectory it gives the robot's own path.
+  Pose2 dock_offset;
 };
 struct StepProgress {
   std::int64_t job_id = 0;

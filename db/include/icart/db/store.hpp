@@ -93,6 +93,11 @@ class Tx {
                           const std::string& follower);
   void set_job_progress(std::int64_t id, double progress);
   void put_vehicle(const api::VehicleView& v);
+  void delete_vehicle(const std::string& plate);
+  /// Nested savepoint, so one bad item of a batch can be undone alone.
+  void savepoint();
+  void release_savepoint();
+  void rollback_savepoint();
   void set_slot(const std::string& id, api::SlotState state, const std::string& plate,
                 std::int64_t job_id);
   void put_robot_secret(const std::string& id, const std::string& secret);

@@ -1,0 +1,97 @@
+// icart-server: the garage server.
+//   icart-server --garage FILE --db PATH [--http P] [--tcp P] [--robots P]
+//   icart-server token create --role ROLE --db PATH [--label L]
+//   icart-server robot add --id R1 --db PATH --secret-file F
+#include <CLI/CLI.hpp>
+#include <spdlog/spdlog.h>
+
+#include <cstdio>
+#include <fstream>
+#include <iostream>
+#include <sstream>
+
+#include "icart/api/crypto.hpp"
+#include "icart/server/server.hpp"
+
+int main(int argc, char** argv) {
+  using namespace icart;
+  CLI::App app{"iCART garage server: REST and TCP job API, robot gateway, SQLite state"};
+  server::ServerOptions o;
+  int read_timeout_ms = 30000, hb_interval = 500, hb_timeout = 2000, park_wait_s = 120;
+  std::string log_level = "info";
+  app.add_option("--garage", o.garage_file, "garage file (icart-garage/1 JSON)");
+  app.add_option("--db", o.db_path, "SQLite database (created and migrated if needed)");
+  app.add_option("--bind", o.bind, "address to listen on")->capture_default_str();
+  app.add_option("--http", o.http_port, "REST port (0 = any free port)")->capture_default_str();
+  app.add_option("--tcp", o.tcp_port, "plain TCP NDJSON job port (0 = any)")->capture_default_str();
+  app.add_option("--robots", o.robots_port, "robot gateway port (0 = any)")->capture_default_str();
+  app.add_option("--threads", o.threads, "network I/O threads")->capture_default_str();
+  app.add_option("--max-connections", o.max_connections, "per listener")->capture_default_str();
+  app.add_option("--body-limit", o.body_limit, "max request body / line bytes")->capture_default_str();
+  app.add_option("--read-timeout-ms", read_timeout_ms, "idle read timeout")->capture_default_str();
+  app.add_option("--heartbeat-interval-ms", hb_interval, "robot heartbeat period")->capture_default_str();
+  app.add_option("--heartbeat-timeout-ms", hb_timeout, "silence after which a robot is dead")
+      ->capture_default_str();
+  app.add_option("--plan-time-limit", o.plan_time_limit_s, "s per job")->capture_default_str();
+  app.add_option("--park-max-wait-s", park_wait_s, "a park older than this goes before retrieves")
+      ->capture_default_str();
+  app.add_option("--log-level", log_level, "trace, debug, info, warn, error")->capture_default_str();
+
+  auto* token = app.add_subcommand("token", "manage API tokens");
+  auto* create = token->add_subcommand("create", "create a token and print it");
+  std::string role, label, tdb;
+  create->add_option("--role", role, "viewer, operator or admin")->required();
+  create->add_option("--db", tdb, "database")->required();
+  create->add_option("--label", label, "who the token is for");
+  token->require_subcommand(1);
+
+  auto* robot = app.add_subcommand("robot", "manage robot credentials");
+  auto* add = robot->add_subcommand("add", "store a robot's secret (creating the file if missing)");
+  std::string rid, rdb, secret_file;
+  add->add_option("--id", rid, "robot id")->required();
+  add->add_option("--db", rdb, "database")->required();
+  add->add_option("--secret-file", secret_file, "the agent's secret file")->required();
+  robot->require_subcommand(1);
+
+  CLI11_PARSE(app, argc, argv);
+  spdlog::set_level(spdlog::level::from_str(log_level));
+  try {
+    if (create->parsed()) {
+      std::cout << server::create_token(tdb, role, label) << std::endl;
+      return 0;
+    }
+    if (add->parsed()) {
+      std::string secret;
+      std::ifstream in(secret_file);
+      if (in) {
+        std::getline(in, secret);
+      } else {
+        secret = api::random_hex(32);
+        std::ofstream outf(secret_file);
+        outf << secret << '\n';
+        if (!outf) throw std::runtime_error("cannot write " + secret_file);
+      }
+      server::set_robot_secret(rdb, rid, secret);
+      std::cout << "robot " << rid << " secret stored (file " << secret_file << ")" << std::endl;
+      return 0;
+    }
+    if (o.garage_file.empty() || o.db_path.empty()) {
+      std::cerr << "icart-server: --garage and --db are required\n" << app.help();
+      return 2;
+    }
+    o.read_timeout = std::chrono::milliseconds(read_timeout_ms);
+    o.heartbeat_interval = std::chrono::milliseconds(hb_interval);
+    o.heartbeat_timeout = std::chrono::milliseconds(hb_timeout);
+    o.park_max_wait = std::chrono::milliseconds(park_wait_s * 1000);
+    server::Server srv(o, server::make_planner_adapter);
+    const auto p = srv.start();
+    std::cout << "icart-server listening http=" << p.http << " tcp=" << p.tcp << " robots=" << p.robots
+              << std::endl;
+    srv.run();
+    std::cout << "icart-server stopped" << std::endl;
+    return 0;
+  } catch (const std::exception& e) {
+    std::cerr << "icart-server: " << e.what() << std::endl;
+    return 1;
+  }
+}

@@ -1,0 +1,67 @@
+#pragma once
+// The server's port to motion planning. The scheduler is given a JobPlanner;
+// the production adapter (make_planner_adapter) plans through icart::planner.
+// Nothing here names a planning library type.
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "icart/api/messages.hpp"
+#include "icart/api/robot_protocol.hpp"
+
+namespace icart::server {
+
+/// Everything needed to plan one job for one robot pair.
+struct PlanInput {
+  std::int64_t job_id = 0;
+  api::JobKind kind = api::JobKind::park;
+  std::string slot_id;       ///< target slot (park) or the car's slot (retrieve)
+  std::string bay_id;        ///< entry bay (park) or exit bay (retrieve)
+  std::string leader_id, follower_id;
+  api::CarDims car;
+  api::Pose2 car_pickup;     ///< car pose now (bay for park, slot for retrieve)
+  api::Pose2 car_dropoff;    ///< car pose at the end (slot for park, bay for retrieve)
+  api::Pose2 leader_start;   ///< where the robots report they are
+  api::Pose2 follower_start;
+  api::Pose2 leader_home;    ///< where they go back to after the job
+  api::Pose2 follower_home;
+  /// Idle robots of other pairs, to be treated as standing obstacles.
+  std::vector<api::Pose2> standing_robots;
+  /// Now on the plan clock (s since the engine started); robots may leave from then.
+  double start_time_s = 0.0;
+  double time_limit_s = 5.0; ///< planning time bound (all segments together)
+};
+
+/// The trajectories of one job, as plain samples (robot-protocol types).
+/// Sample times are on the plan clock: a step is dispatched at its first
+/// sample's time, with times shifted to start at 0.
+struct PlanOutput {
+  enum class Status { ok, no_path, timeout, invalid_input };
+  Status status = Status::invalid_input;
+  std::string reason;        ///< for anything but ok
+  std::vector<api::robot::Sample> leader_approach, follower_approach;
+  std::vector<api::robot::Sample> leader_dock, follower_dock;
+  std::vector<api::robot::Sample> transport;  ///< carried assembly, sent to the leader
+  std::vector<api::robot::Sample> leader_return, follower_return;
+  api::Pose2 leader_dock_offset, follower_dock_offset;  ///< in the car frame
+};
+
+std::string_view to_string(PlanOutput::Status s);
+
+/// Plans whole jobs. Every call comes from one worker thread, one at a time,
+/// so an implementation may keep state (reservations of dispatched jobs,
+/// parked cars) without locking.
+class JobPlanner {
+ public:
+  virtual ~JobPlanner() = default;
+  /// May block for up to input.time_limit_s. A found plan is kept (its space
+  /// reserved) until release(job_id).
+  virtual PlanOutput plan(const PlanInput& input) = 0;
+  /// The job ended or is re-planned: free what its plan reserved.
+  virtual void release(std::int64_t job_id) = 0;
+  /// A car now stands in `slot` (car set) or the slot is empty (car unset).
+  virtual void set_parked(const std::string& slot, const std::optional<api::CarDims>& car) = 0;
+};
+
+}  // namespace icart::server

@@ -1,0 +1,68 @@
+#pragma once
+// icart-server as a library: the HTTP API, the plain TCP job interface and
+// the robot gateway over one SQLite store, with the job engine between them.
+#include <chrono>
+#include <functional>
+#include <memory>
+#include <string>
+
+#include "icart/layout/layout.hpp"
+#include "icart/server/job_planner.hpp"
+
+namespace icart::server {
+
+struct ServerOptions {
+  std::string garage_file;
+  std::string db_path;
+  std::string bind = "127.0.0.1";
+  unsigned short http_port = 8080;     ///< 0 picks a free port
+  unsigned short tcp_port = 8081;
+  unsigned short robots_port = 8082;
+  int threads = 2;                     ///< network I/O threads
+  std::size_t max_connections = 1024;  ///< per listener
+  std::size_t body_limit = 64 * 1024;
+  std::chrono::milliseconds read_timeout{30000};
+  std::chrono::milliseconds heartbeat_interval{500};
+  std::chrono::milliseconds heartbeat_timeout{2000};
+  double plan_time_limit_s = 10.0;
+  std::chrono::milliseconds park_max_wait{120000};
+};
+
+struct BoundPorts {
+  unsigned short http = 0, tcp = 0, robots = 0;
+};
+
+/// Makes the planner for a garage (production: make_planner_adapter).
+using PlannerFactory = std::function<std::unique_ptr<JobPlanner>(const layout::Layout&)>;
+
+/// The planner adapter over icart::planner.
+std::unique_ptr<JobPlanner> make_planner_adapter(const layout::Layout& garage);
+
+class Server {
+ public:
+  /// Loads the garage, opens and migrates the DB, recovers unfinished jobs.
+  /// Throws std::runtime_error with a message on bad configuration.
+  Server(ServerOptions options, PlannerFactory planner);
+  ~Server();
+  Server(const Server&) = delete;
+  Server& operator=(const Server&) = delete;
+
+  /// Binds the listeners and starts the I/O threads; returns the ports.
+  BoundPorts start();
+  /// Blocks until SIGTERM/SIGINT or stop(); then shuts down cleanly: stops
+  /// accepting, finishes the DB transaction in progress, joins the threads.
+  void run();
+  /// Thread-safe; makes run() return.
+  void stop();
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+/// `icart-server token create`: prints nothing, returns the new token.
+std::string create_token(const std::string& db_path, const std::string& role, const std::string& label);
+/// `icart-server robot add`: stores a robot's secret (the agent's secret file).
+void set_robot_secret(const std::string& db_path, const std::string& robot_id, const std::string& secret);
+
+}  // namespace icart::server

@@ -1,0 +1,965 @@
+#include "engine.hpp"
+
+#include <boost/asio/post.hpp>
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace icart::server {
+namespace asio = boost::asio;
+using api::JobKind;
+using api::JobState;
+namespace rp = api::robot;
+
+namespace {
+constexpr double kInf = std::numeric_limits<double>::infinity();
+std::string error_body(int status, const char* code, const std::string& field,
+                       const std::string& msg) {
+  return api::encode(api::ApiError{status, code, field, msg});
+}
+double dist(const api::Pose2& a, const api::Pose2& b) { return std::hypot(a.x - b.x, a.y - b.y); }
+
+std::optional<rp::StepKind> step_for(JobState s) {
+  switch (s) {
+    case JobState::approaching: return rp::StepKind::approach;
+    case JobState::docking: return rp::StepKind::dock;
+    case JobState::lifting: return rp::StepKind::lift;
+    case JobState::transporting: return rp::StepKind::transport;
+    case JobState::lowering: return rp::StepKind::lower;
+    case JobState::returning: return rp::StepKind::ret;
+    default: return std::nullopt;
+  }
+}
+/// Index of a motion stage for progress (approaching = 0 .. returning = 5).
+int stage_index(JobState s) {
+  return static_cast<int>(s) - static_cast<int>(JobState::approaching);
+}
+bool robots_moving(JobState s) {
+  return s != JobState::queued && s != JobState::planning && !api::is_terminal(s);
+}
+}  // namespace
+
+std::string_view to_string(PlanOutput::Status s) {
+  switch (s) {
+    case PlanOutput::Status::ok: return "ok";
+    case PlanOutput::Status::no_path: return "no_path";
+    case PlanOutput::Status::timeout: return "timeout";
+    case PlanOutput::Status::invalid_input: return "invalid_input";
+  }
+  return "invalid_input";
+}
+
+Engine::Engine(asio::io_context& io, db::Store& store, const GarageModel& garage,
+               JobPlanner& planner, EventHub& hub, Metrics& metrics, EngineOptions options)
+    : io_(io),
+      strand_(asio::make_strand(io)),
+      store_(store),
+      garage_(garage),
+      planner_(planner),
+      hub_(hub),
+      metrics_(metrics),
+      opt_(options) {
+  for (const auto& r : garage_.robots) {
+    RobotRt rt;
+    rt.view.id = r.id;
+    rt.view.pose = r.home;
+    robots_.emplace(r.id, std::move(rt));
+  }
+}
+
+Engine::~Engine() { stop(); }
+
+void Engine::start() {
+  recover();
+  // The planner learns which slots hold cars.
+  for (const auto& slot : store_.slots()) {
+    if (slot.state != api::SlotState::occupied || slot.plate.empty()) continue;
+    auto v = store_.vehicle(slot.plate);
+    if (v) planner_parked(slot.id, v->car);
+  }
+  running_ = true;
+  committer_ = std::thread([this] { committer_loop(); });
+  asio::post(strand_, [this] { schedule(); });
+}
+
+void Engine::stop() {
+  {
+    std::lock_guard lk(qmu_);
+    if (stopping_) return;
+    stopping_ = true;
+  }
+  qcv_.notify_all();
+  if (committer_.joinable()) committer_.join();
+  planner_pool_.join();
+  running_ = false;
+}
+
+std::size_t Engine::pending_submissions() const {
+  std::lock_guard lk(qmu_);
+  return queue_.size();
+}
+
+// ------------------------------------------------------------ admission
+
+void Engine::submit(api::JobRequest q, Reply reply) {
+  // Checks against the garage's fixed geometry need no transaction.
+  if (q.kind == JobKind::park) {
+    const auto* bay = garage_.bay(q.bay);
+    if (!bay) {
+      ++metrics_.jobs_rejected;
+      return reply(422, error_body(422, "unknown_bay", "entry_bay", "no bay '" + q.bay + "'"));
+    }
+    if (bay->kind == "exit") {
+      ++metrics_.jobs_rejected;
+      return reply(422, error_body(422, "wrong_bay_kind", "entry_bay", "'" + q.bay + "' is an exit bay"));
+    }
+    if (!garage_.carriable(q.car)) {
+      ++metrics_.jobs_rejected;
+      return reply(422, error_body(422, "car_too_large", "car",
+                                   "the car is larger than the robots can carry"));
+    }
+    if (q.slot) {
+      const auto* s = garage_.slot(*q.slot);
+      if (!s) {
+        ++metrics_.jobs_rejected;
+        return reply(422, error_body(422, "unknown_slot", "slot", "no slot '" + *q.slot + "'"));
+      }
+      if (!garage_.fits(*s, q.car)) {
+        ++metrics_.jobs_rejected;
+        return reply(422, error_body(422, "car_too_large", "car",
+                                     "the car does not fit slot '" + *q.slot + "'"));
+      }
+    } else if (std::none_of(garage_.slots.begin(), garage_.slots.end(),
+                            [&](const db::SlotRow& s) { return garage_.fits(s, q.car); })) {
+      ++metrics_.jobs_rejected;
+      return reply(422, error_body(422, "car_too_large", "car", "no slot of this garage fits the car"));
+    }
+  } else {
+    const auto* bay = garage_.bay(q.bay);
+    if (!bay) {
+      ++metrics_.jobs_rejected;
+      return reply(422, error_body(422, "unknown_bay", "exit_bay", "no bay '" + q.bay + "'"));
+    }
+    if (bay->kind == "entry") {
+      ++metrics_.jobs_rejected;
+      return reply(422, error_body(422, "wrong_bay_kind", "exit_bay", "'" + q.bay + "' is an entry bay"));
+    }
+  }
+  {
+    std::lock_guard lk(qmu_);
+    if (stopping_) return reply(503, error_body(503, "shutting_down", "", "server is shutting down"));
+    if (queue_.size() >= opt_.max_pending) {
+      return reply(503, error_body(503, "overloaded", "", "too many submissions waiting"));
+    }
+    queue_.push_back(Pending{std::move(q), std::move(reply)});
+  }
+  qcv_.notify_one();
+}
+
+void Engine::committer_loop() {
+  for (;;) {
+    std::vector<Pending> batch;
+    bool last = false;
+    {
+      std::unique_lock lk(qmu_);
+      qcv_.wait(lk, [&] { return stopping_ || !queue_.empty(); });
+      last = stopping_;
+      if (queue_.size() <= opt_.max_batch) {
+        batch.swap(queue_);
+      } else {
+        batch.assign(std::make_move_iterator(queue_.begin()),
+                     std::make_move_iterator(queue_.begin() + static_cast<long>(opt_.max_batch)));
+        queue_.erase(queue_.begin(), queue_.begin() + static_cast<long>(opt_.max_batch));
+      }
+    }
+    if (!batch.empty()) commit_batch(batch);
+    if (last) {
+      std::vector<Pending> rest;
+      {
+        std::lock_guard lk(qmu_);
+        rest.swap(queue_);
+      }
+      for (auto& p : rest) p.reply(503, error_body(503, "shutting_down", "", "server is shutting down"));
+      return;
+    }
+  }
+}
+
+bool Engine::admit_one(db::Tx& tx, const api::JobRequest& q, api::JobView& j, int& status,
+                       std::string& body) {
+  j = api::JobView{};
+  j.kind = q.kind;
+  j.plate = q.plate;
+  j.bay = q.bay;
+  auto v = tx.vehicle(q.plate);
+  if (q.kind == JobKind::park) {
+    if (v && v->state != api::VehicleState::retrieved) {
+      status = 409;
+      body = error_body(409, "plate_in_garage", "plate",
+                        "car " + q.plate + " is already in the garage (" +
+                            std::string(api::to_string(v->state)) + ")");
+      return false;
+    }
+    if (q.slot) {
+      auto s = tx.slot(*q.slot);
+      if (!s || s->state != api::SlotState::free || tx.active_job_for_slot(*q.slot) != 0) {
+        status = 409;
+        body = error_body(409, "slot_occupied", "slot", "slot '" + *q.slot + "' is not free");
+        return false;
+      }
+      j.slot = *q.slot;
+    }
+    j.car = q.car;
+    j.id = tx.insert_job(j);
+    tx.put_vehicle({q.plate, api::VehicleState::parking, "", q.car, j.id, 0});
+  } else {
+    if (!v || v->state == api::VehicleState::retrieved) {
+      status = 404;
+      body = error_body(404, "vehicle_not_found", "plate", "car " + q.plate + " is not in the garage");
+      return false;
+    }
+    if (v->state != api::VehicleState::parked) {
+      status = 409;
+      body = error_body(409, "vehicle_busy", "plate",
+                        "car " + q.plate + " is " + std::string(api::to_string(v->state)));
+      return false;
+    }
+    j.slot = v->slot;
+    j.car = v->car;
+    j.id = tx.insert_job(j);
+    auto nv = *v;
+    nv.state = api::VehicleState::retrieving;
+    nv.job_id = j.id;
+    tx.put_vehicle(nv);
+  }
+  j.state = JobState::queued;
+  j.created_ms = j.updated_ms = db::now_ms();
+  status = 201;
+  body = api::encode(j);
+  return true;
+}
+
+void Engine::commit_batch(std::vector<Pending>& batch) {
+  std::vector<int> status(batch.size(), 500);
+  std::vector<std::string> body(batch.size());
+  std::vector<api::JobView> admitted;
+  try {
+    store_.write([&](db::Tx& tx) {
+      admitted.clear();
+      for (std::size_t i = 0; i < batch.size(); ++i) {
+        api::JobView j;
+        tx.savepoint();
+        try {
+          if (admit_one(tx, batch[i].req, j, status[i], body[i])) admitted.push_back(j);
+          tx.release_savepoint();
+        } catch (const db::StoreError& e) {
+          tx.rollback_savepoint();
+          status[i] = 500;
+          body[i] = error_body(500, "store_error", "", e.what());
+        }
+      }
+    });
+  } catch (const std::exception& e) {
+    spdlog::error("group commit of {} submissions failed: {}", batch.size(), e.what());
+    for (std::size_t i = 0; i < batch.size(); ++i) {
+      batch[i].reply(503, error_body(503, "store_unavailable", "", "the job was not stored; retry"));
+    }
+    return;
+  }
+  ++metrics_.commit_batches;
+  metrics_.commit_batch_items += batch.size();
+  metrics_.jobs_submitted += admitted.size();
+  metrics_.jobs_rejected += batch.size() - admitted.size();
+  // Durable now: answer, then let the scheduler see the new jobs.
+  for (std::size_t i = 0; i < batch.size(); ++i) batch[i].reply(status[i], std::move(body[i]));
+  if (!admitted.empty()) {
+    asio::post(strand_, [this, a = std::move(admitted)]() mutable { on_admitted(std::move(a)); });
+  }
+}
+
+void Engine::on_admitted(std::vector<api::JobView> jobs) {
+  for (auto& j : jobs) {
+    JobRt rt;
+    rt.view = j;
+    (j.kind == JobKind::retrieve ? retrieve_q_ : park_q_).push_back(j.id);
+    publish_job(rt);
+    active_.emplace(j.id, std::move(rt));
+  }
+  schedule();
+}
+
+// ------------------------------------------------------------ scheduler
+
+void Engine::schedule() {
+  if (stopping_ || planning_busy_) return;
+  // Drop ids that left the queued state (cancelled) from the queue fronts.
+  auto clean = [&](std::deque<std::int64_t>& q) {
+    while (!q.empty()) {
+      auto it = active_.find(q.front());
+      if (it != active_.end() && it->second.view.state == JobState::queued) break;
+      q.pop_front();
+    }
+  };
+  clean(retrieve_q_);
+  clean(park_q_);
+  if (retrieve_q_.empty() && park_q_.empty()) return;
+
+  std::vector<std::string> idle;
+  {
+    std::lock_guard lk(rmu_);
+    for (auto& [id, r] : robots_) {
+      if (r.view.status == api::RobotStatus::idle && r.link && r.view.job_id == 0) idle.push_back(id);
+    }
+  }
+  if (idle.size() < 2) return;
+
+  // A waiting retrieve goes before a waiting park, unless the oldest park has
+  // waited longer than park_max_wait (so parks are never starved).
+  std::deque<std::int64_t>* q = &retrieve_q_;
+  if (retrieve_q_.empty()) {
+    q = &park_q_;
+  } else if (!park_q_.empty()) {
+    const auto& park = active_.at(park_q_.front()).view;
+    if (db::now_ms() - park.created_ms > opt_.park_max_wait.count()) q = &park_q_;
+  }
+  JobRt& j = active_.at(q->front());
+
+  // The car's pose now.
+  api::Pose2 car_at;
+  if (j.view.kind == JobKind::park) car_at = garage_.bay(j.view.bay)->pose;
+  else car_at = garage_.slot(j.view.slot) ? garage_.slot(j.view.slot)->pose : api::Pose2{};
+
+  // Pair: the idle pair nearest the car.
+  std::string leader, follower;
+  {
+    std::lock_guard lk(rmu_);
+    auto d = [&](const std::string& id) { return dist(robots_.at(id).view.pose, car_at); };
+    auto is_idle = [&](const std::string& id) {
+      return std::find(idle.begin(), idle.end(), id) != idle.end();
+    };
+    double best = kInf;
+    if (!garage_.pairs.empty()) {
+      for (const auto& [a, b] : garage_.pairs) {
+        if (!is_idle(a) || !is_idle(b)) continue;
+        const double s = d(a) + d(b);
+        if (s < best) {
+          best = s;
+          leader = d(a) <= d(b) ? a : b;
+          follower = leader == a ? b : a;
+        }
+      }
+    } else {
+      std::sort(idle.begin(), idle.end(), [&](auto& x, auto& y) { return d(x) < d(y); });
+      leader = idle[0];
+      follower = idle[1];
+    }
+  }
+  if (leader.empty()) return;  // no complete idle pair
+
+  // Slot: the requested one, or the nearest free slot that fits.
+  std::string slot = j.view.slot;
+  if (j.view.kind == JobKind::park && slot.empty()) {
+    std::set<std::string> claimed;
+    for (const auto& [id, other] : active_) {
+      if (!other.view.slot.empty()) claimed.insert(other.view.slot);
+    }
+    double best = kInf;
+    for (const auto& s : store_.slots()) {
+      if (s.state != api::SlotState::free || claimed.count(s.id)) continue;
+      const auto* geo = garage_.slot(s.id);
+      if (!geo || !garage_.fits(*geo, j.view.car)) continue;
+      const double dd = dist(geo->pose, car_at);
+      if (dd < best) {
+        best = dd;
+        slot = s.id;
+      }
+    }
+    if (slot.empty()) {
+      q->pop_front();
+      end_job(j, JobState::failed, "no free slot fits the car", "");
+      asio::post(strand_, [this] { schedule(); });
+      return;
+    }
+  }
+  q->pop_front();
+  start_planning(j, slot, leader, follower);
+}
+
+void Engine::start_planning(JobRt& j, const std::string& slot, const std::string& leader,
+                            const std::string& follower) {
+  const bool park = j.view.kind == JobKind::park;
+  const std::int64_t id = j.view.id;
+  const std::string plate = j.view.plate;
+  const bool ok = transition(j, JobState::planning, "", [&](db::Tx& tx) {
+    tx.set_job_assignment(id, slot, leader, follower);
+    if (park) tx.set_slot(slot, api::SlotState::reserved, plate, id);
+  });
+  if (!ok) return;
+  j.view.slot = slot;
+  j.view.leader = leader;
+  j.view.follower = follower;
+  PlanInput in;
+  in.job_id = id;
+  in.kind = j.view.kind;
+  in.car = j.view.car;
+  in.slot_id = slot;
+  in.bay_id = j.view.bay;
+  in.leader_id = leader;
+  in.follower_id = follower;
+  in.start_time_s = plan_now();
+  const auto* s = garage_.slot(slot);
+  const auto bay = garage_.bay(j.view.bay)->pose;
+  in.car_pickup = park ? bay : s->pose;
+  in.car_dropoff = park ? s->pose : bay;
+  {
+    std::lock_guard lk(rmu_);
+    for (auto* r : {&robots_.at(leader), &robots_.at(follower)}) {
+      r->view.status = api::RobotStatus::busy;
+      r->view.job_id = id;
+      r->view.role = r->view.id == leader ? "leader" : "follower";
+    }
+    in.leader_start = robots_.at(leader).view.pose;
+    in.follower_start = robots_.at(follower).view.pose;
+    for (const auto& [rid, r] : robots_) {
+      if (rid != leader && rid != follower && r.view.job_id == 0) in.standing_robots.push_back(r.view.pose);
+    }
+    publish_robot(robots_.at(leader));
+    publish_robot(robots_.at(follower));
+  }
+  in.leader_home = garage_.robot(leader)->home;
+  in.follower_home = garage_.robot(follower)->home;
+  in.time_limit_s = opt_.plan_time_limit_s;
+  planning_busy_ = true;
+  publish_job(j);
+  asio::post(planner_pool_, [this, in] {
+    PlanOutput out;
+    try {
+      out = planner_.plan(in);
+    } catch (const std::exception& e) {
+      out.status = PlanOutput::Status::invalid_input;
+      out.reason = e.what();
+    }
+    asio::post(strand_, [this, id = in.job_id, out = std::move(out)]() mutable {
+      on_planned(id, std::move(out));
+    });
+  });
+}
+
+void Engine::on_planned(std::int64_t id, PlanOutput out) {
+  planning_busy_ = false;
+  auto it = active_.find(id);
+  if (it == active_.end() || it->second.view.state != JobState::planning) {
+    schedule();
+    return;  // cancelled or failed while planning
+  }
+  JobRt& j = it->second;
+  if (out.status != PlanOutput::Status::ok) {
+    ++metrics_.plans_failed;
+    end_job(j, JobState::failed,
+            "planning failed (" + std::string(to_string(out.status)) + "): " + out.reason, "");
+    schedule();
+    return;
+  }
+  ++metrics_.plans_ok;
+  // Both robots must still be with us.
+  std::shared_ptr<RobotLink> ll, fl;
+  std::string la, fa;
+  {
+    std::lock_guard lk(rmu_);
+    ll = robots_.at(j.view.leader).link;
+    fl = robots_.at(j.view.follower).link;
+    la = robots_.at(j.view.leader).link_address;
+    fa = robots_.at(j.view.follower).link_address;
+  }
+  if (!ll || !fl) {
+    requeue(j, "a robot of the pair went away during planning; re-planning");
+    schedule();
+    return;
+  }
+  j.plan = std::move(out);
+  if (!transition(j, JobState::approaching, "")) return;
+  ll->send(rp::RoleAssign{id, rp::Role::leader, j.view.follower, fa});
+  fl->send(rp::RoleAssign{id, rp::Role::follower, j.view.leader, la});
+  dispatch_step(j);
+  schedule();
+}
+
+void Engine::dispatch_step(JobRt& j) {
+  const auto kind = step_for(j.view.state);
+  if (!kind || !j.plan) return;
+  j.step_id = std::to_string(j.view.id) + ":" + std::string(rp::to_string(*kind));
+  j.waiting = {j.view.leader, j.view.follower};
+  j.fraction.clear();
+  // A step goes out at its planned start on the plan clock (other pairs'
+  // reservations assume it); a late step goes out at once.
+  const PlanOutput& p = *j.plan;
+  double t0 = kInf;
+  auto first_t = [](const std::vector<rp::Sample>& v) { return v.empty() ? kInf : v.front().t; };
+  switch (*kind) {
+    case rp::StepKind::approach: t0 = std::min(first_t(p.leader_approach), first_t(p.follower_approach)); break;
+    case rp::StepKind::dock: t0 = std::min(first_t(p.leader_dock), first_t(p.follower_dock)); break;
+    case rp::StepKind::transport: t0 = first_t(p.transport); break;
+    case rp::StepKind::ret: t0 = std::min(first_t(p.leader_return), first_t(p.follower_return)); break;
+    default: break;
+  }
+  const double delay = std::isfinite(t0) ? t0 - plan_now() : 0.0;
+  if (delay > 0.002) {
+    j.step_timer = std::make_shared<asio::steady_timer>(strand_);
+    j.step_timer->expires_after(std::chrono::microseconds(static_cast<std::int64_t>(delay * 1e6)));
+    j.step_timer->async_wait([this, id = j.view.id, step = j.step_id](const boost::system::error_code& ec) {
+      if (!ec) send_step(id, step);
+    });
+  } else {
+    send_step(j.view.id, j.step_id);
+  }
+}
+
+void Engine::send_step(std::int64_t id, const std::string& step_id) {
+  auto it = active_.find(id);
+  if (it == active_.end() || it->second.step_id != step_id || !it->second.plan) return;
+  JobRt& j = it->second;
+  const auto kind = step_for(j.view.state);
+  if (!kind) return;
+  const PlanOutput& p = *j.plan;
+  auto traj = [&](rp::Role role) -> const std::vector<rp::Sample>& {
+    static const std::vector<rp::Sample> none;
+    const bool lead = role == rp::Role::leader;
+    switch (*kind) {
+      case rp::StepKind::approach: return lead ? p.leader_approach : p.follower_approach;
+      case rp::StepKind::dock: return lead ? p.leader_dock : p.follower_dock;
+      case rp::StepKind::transport: return lead ? p.transport : none;
+      case rp::StepKind::ret: return lead ? p.leader_return : p.follower_return;
+      default: return none;
+    }
+  };
+  std::lock_guard lk(rmu_);
+  for (const auto& [rid, role] :
+       {std::pair{j.view.leader, rp::Role::leader}, std::pair{j.view.follower, rp::Role::follower}}) {
+    auto& r = robots_.at(rid);
+    if (!r.link) continue;
+    rp::StepAssign a{j.view.id, j.step_id, *kind, role, traj(role),
+                     role == rp::Role::leader ? p.leader_dock_offset : p.follower_dock_offset};
+    if (!a.trajectory.empty()) {
+      const double t0 = a.trajectory.front().t;
+      for (auto& smp : a.trajectory) smp.t -= t0;
+    }
+    r.link->send(a);
+  }
+}
+
+double Engine::plan_now() const {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - epoch_).count();
+}
+
+void Engine::planner_release(std::int64_t id) {
+  asio::post(planner_pool_, [this, id] {
+    try {
+      planner_.release(id);
+    } catch (const std::exception& e) {
+      spdlog::warn("planner release of job {}: {}", id, e.what());
+    }
+  });
+}
+
+void Engine::planner_parked(const std::string& slot, std::optional<api::CarDims> car) {
+  asio::post(planner_pool_, [this, slot, car] {
+    try {
+      planner_.set_parked(slot, car);
+    } catch (const std::exception& e) {
+      spdlog::warn("planner: slot {}: {}", slot, e.what());
+    }
+  });
+}
+
+// ------------------------------------------------------------ state changes
+
+bool Engine::transition(JobRt& j, JobState to, const std::string& reason,
+                        const std::function<void(db::Tx&)>& extra) {
+  const JobState from = j.view.state;
+  const double progress = to == JobState::done ? 1.0
+                          : (to >= JobState::approaching && to <= JobState::returning)
+                              ? stage_index(to) / 6.0
+                              : j.view.progress;
+  try {
+    store_.write([&](db::Tx& tx) {
+      tx.set_job_state(j.view.id, from, to, reason);
+      if (progress != j.view.progress) tx.set_job_progress(j.view.id, progress);
+      if (extra) extra(tx);
+    });
+  } catch (const std::exception& e) {
+    spdlog::error("job {}: {} -> {} not written: {}", j.view.id, api::to_string(from),
+                  api::to_string(to), e.what());
+    return false;
+  }
+  j.view.state = to;
+  j.view.reason = reason;
+  j.view.progress = j.saved_progress = progress;
+  j.view.updated_ms = db::now_ms();
+  spdlog::info("job {} {} -> {}{}{}", j.view.id, api::to_string(from), api::to_string(to),
+               reason.empty() ? "" : ": ", reason);
+  publish_job(j);
+  return true;
+}
+
+void Engine::apply_done(db::Tx& tx, const JobRt& j) {
+  if (j.view.kind == JobKind::park) {
+    tx.set_slot(j.view.slot, api::SlotState::occupied, j.view.plate, j.view.id);
+    tx.put_vehicle({j.view.plate, api::VehicleState::parked, j.view.slot, j.view.car, j.view.id, 0});
+  } else {
+    tx.set_slot(j.view.slot, api::SlotState::free, "", 0);
+    tx.put_vehicle({j.view.plate, api::VehicleState::retrieved, "", j.view.car, j.view.id, 0});
+  }
+}
+
+/// What a job that ends early leaves behind, by how far it got.
+void Engine::apply_release(db::Tx& tx, const JobRt& j) {
+  const JobState s = j.view.state;
+  const bool park = j.view.kind == JobKind::park;
+  if (s == JobState::returning) {  // the car was already put down
+    apply_done(tx, j);
+    return;
+  }
+  if (park && !j.view.slot.empty()) {
+    auto slot = tx.slot(j.view.slot);
+    if (slot && slot->state == api::SlotState::reserved && slot->job_id == j.view.id) {
+      tx.set_slot(j.view.slot, api::SlotState::free, "", 0);
+    }
+  }
+  if (api::car_is_carried(s)) {
+    if (!park && s != JobState::lifting) tx.set_slot(j.view.slot, api::SlotState::free, "", 0);
+    tx.put_vehicle({j.view.plate, api::VehicleState::stranded, "", j.view.car, j.view.id, 0});
+  } else if (park) {
+    tx.delete_vehicle(j.view.plate);  // still at the entry bay: not in the garage
+  } else {
+    tx.put_vehicle({j.view.plate, api::VehicleState::parked, j.view.slot, j.view.car, j.view.id, 0});
+  }
+}
+
+void Engine::end_job(JobRt& j, JobState to, const std::string& reason, const std::string& stop_cause) {
+  const JobState was = j.view.state;
+  const bool moving = robots_moving(was);
+  if (!transition(j, to, reason, [&](db::Tx& tx) { apply_release(tx, j); })) return;
+  if (j.step_timer) j.step_timer->cancel();
+  if (j.plan) planner_release(j.view.id);
+  if (was == JobState::returning) {  // the car was put down before the job ended
+    planner_parked(j.view.slot, j.view.kind == JobKind::park ? std::optional(j.view.car) : std::nullopt);
+  } else if (api::car_is_carried(was) && j.view.kind == JobKind::retrieve && was != JobState::lifting) {
+    planner_parked(j.view.slot, std::nullopt);
+  }
+  for (const auto& rid : {j.view.leader, j.view.follower}) {
+    if (rid.empty()) continue;
+    bool stop = false;
+    {
+      std::lock_guard lk(rmu_);
+      auto& r = robots_.at(rid);
+      if (r.view.job_id != j.view.id) continue;
+      stop = moving && r.link && !stop_cause.empty();
+      if (stop) r.link->send(rp::Stop{j.view.id, stop_cause});
+    }
+    free_robot(rid, stop);
+  }
+  active_.erase(j.view.id);
+}
+
+void Engine::requeue(JobRt& j, const std::string& reason) {
+  const bool moving = robots_moving(j.view.state);
+  const std::string leader = j.view.leader, follower = j.view.follower;
+  if (!transition(j, JobState::queued, reason, [&](db::Tx& tx) {
+        tx.set_job_assignment(j.view.id, j.view.slot, "", "");
+      })) {
+    return;
+  }
+  j.view.leader.clear();
+  j.view.follower.clear();
+  if (j.step_timer) j.step_timer->cancel();
+  if (j.plan) planner_release(j.view.id);
+  j.plan.reset();
+  j.waiting.clear();
+  for (const auto& rid : {leader, follower}) {
+    bool stop = false;
+    {
+      std::lock_guard lk(rmu_);
+      auto& r = robots_.at(rid);
+      if (r.view.job_id != j.view.id) continue;
+      stop = moving && r.link;
+      if (stop) r.link->send(rp::Stop{j.view.id, "partner_lost"});
+    }
+    free_robot(rid, stop);
+  }
+  (j.view.kind == JobKind::retrieve ? retrieve_q_ : park_q_).push_front(j.view.id);
+}
+
+void Engine::free_robot(const std::string& id, bool stopped) {
+  std::lock_guard lk(rmu_);
+  auto& r = robots_.at(id);
+  r.view.job_id = 0;
+  r.view.role.clear();
+  if (r.link) r.view.status = stopped ? api::RobotStatus::stopped : api::RobotStatus::idle;
+  publish_robot(r);
+}
+
+void Engine::cancel(std::int64_t id, Reply reply) {
+  asio::post(strand_, [this, id, reply = std::move(reply)] {
+    auto it = active_.find(id);
+    if (it == active_.end()) {
+      auto j = store_.job(id);
+      if (!j) return reply(404, error_body(404, "job_not_found", "id", "no job " + std::to_string(id)));
+      return reply(409, error_body(409, "job_finished", "id",
+                                   "job " + std::to_string(id) + " is already " +
+                                       std::string(api::to_string(j->state))));
+    }
+    JobRt& j = it->second;
+    api::JobView before = j.view;
+    end_job(j, JobState::cancelled, "cancelled by operator", "cancel");
+    auto after = store_.job(id);
+    if (!after || after->state != JobState::cancelled) {
+      return reply(500, error_body(500, "store_error", "", "the cancel was not recorded"));
+    }
+    reply(200, api::encode(*after));
+    schedule();
+  });
+}
+
+// ------------------------------------------------------------ robots
+
+void Engine::robot_online(const std::string& id, const std::string& link_address,
+                          std::shared_ptr<RobotLink> link) {
+  asio::post(strand_, [this, id, link_address, link] {
+    std::shared_ptr<RobotLink> old;
+    {
+      std::lock_guard lk(rmu_);
+      auto& r = robots_[id];
+      old = std::move(r.link);
+      r.view.id = id;
+      r.link = link;
+      r.link_address = link_address;
+      r.view.last_seen_ms = db::now_ms();
+      // A robot starts as "stopped" until its first state report says idle;
+      // it may be holding a car from before a restart.
+      r.view.status = r.view.job_id ? api::RobotStatus::busy : api::RobotStatus::stopped;
+      publish_robot(r);
+    }
+    if (old) old->close("replaced by a new session");
+    ++metrics_.robots_connected;
+  });
+}
+
+void Engine::robot_offline(const std::string& id, const std::string& reason, bool dead) {
+  asio::post(strand_, [this, id, reason, dead] {
+    std::int64_t job = 0;
+    {
+      std::lock_guard lk(rmu_);
+      auto it = robots_.find(id);
+      if (it == robots_.end() || !it->second.link) return;
+      it->second.link.reset();
+      it->second.view.status = dead ? api::RobotStatus::dead : api::RobotStatus::offline;
+      job = it->second.view.job_id;
+      publish_robot(it->second);
+    }
+    --metrics_.robots_connected;
+    if (dead) ++metrics_.robots_dead_total;
+    spdlog::warn("robot {} {}: {}", id, dead ? "dead" : "offline", reason);
+    auto jt = active_.find(job);
+    if (job == 0 || jt == active_.end()) return;
+    JobRt& j = jt->second;
+    const std::string why = "robot " + id + " lost (" + reason + ")";
+    if (j.view.state == JobState::planning || j.view.state == JobState::approaching) {
+      // The car has not been touched: re-plan with another pair.
+      requeue(j, why + "; re-planning");
+    } else {
+      end_job(j, JobState::failed, why, "partner_lost");
+    }
+    schedule();
+  });
+}
+
+void Engine::robot_message(const std::string& id, rp::Message m) {
+  asio::post(strand_, [this, id, m = std::move(m)] {
+    {
+      std::lock_guard lk(rmu_);
+      auto it = robots_.find(id);
+      if (it == robots_.end()) return;
+      it->second.view.last_seen_ms = db::now_ms();
+    }
+    if (auto* s = std::get_if<rp::StateReport>(&m)) on_state(id, *s);
+    else if (auto* c = std::get_if<rp::StepCompleted>(&m)) on_step_completed(id, *c);
+    else if (auto* p = std::get_if<rp::StepProgress>(&m)) on_step_progress(id, *p);
+    else if (auto* f = std::get_if<rp::StepFailed>(&m)) {
+      auto it = active_.find(f->job_id);
+      if (it != active_.end() && it->second.step_id == f->step_id) {
+        end_job(it->second, JobState::failed,
+                "robot " + id + " failed step " + f->step_id + ": " + f->reason, "partner_failed");
+        schedule();
+      }
+    } else if (auto* st = std::get_if<rp::Stopped>(&m)) {
+      auto it = active_.find(st->job_id);
+      if (it != active_.end() && st->job_id != 0) {
+        end_job(it->second, JobState::failed, "robot " + id + " stopped: " + st->cause,
+                "partner_stopped");
+        schedule();
+      }
+      std::lock_guard lk(rmu_);
+      auto& r = robots_.at(id);
+      if (r.view.job_id == 0) {
+        r.view.status = api::RobotStatus::stopped;
+        publish_robot(r);
+      }
+    }
+  });
+}
+
+void Engine::on_state(const std::string& id, const rp::StateReport& s) {
+  bool became_idle = false;
+  bool save = false;
+  {
+    std::lock_guard lk(rmu_);
+    auto& r = robots_.at(id);
+    r.view.pose = s.pose;
+    const auto now = db::now_ms();
+    if (now - r.last_pose_saved_ms > 2000) {
+      r.last_pose_saved_ms = now;
+      save = true;
+    }
+    if (r.view.job_id == 0) {
+      const auto want = s.mode == rp::RobotMode::idle ? api::RobotStatus::idle : api::RobotStatus::stopped;
+      if (want != r.view.status) {
+        became_idle = want == api::RobotStatus::idle;
+        r.view.status = want;
+        publish_robot(r);
+      }
+      // Still busy with a job this server does not know (e.g. after a restart).
+      if (s.mode == rp::RobotMode::busy && s.job_id != 0 && r.link) {
+        r.link->send(rp::Stop{s.job_id, "unknown_job"});
+      }
+    }
+  }
+  if (save) {
+    try {
+      store_.note_robot_pose(id, s.pose);
+    } catch (const std::exception& e) {
+      spdlog::warn("robot {} pose not saved: {}", id, e.what());
+    }
+  }
+  if (became_idle) schedule();
+}
+
+void Engine::on_step_progress(const std::string& robot, const rp::StepProgress& m) {
+  auto it = active_.find(m.job_id);
+  if (it == active_.end() || it->second.step_id != m.step_id) return;
+  JobRt& j = it->second;
+  j.fraction[robot] = m.fraction;
+  double f = 0;
+  for (const auto& [r, v] : j.fraction) f += v;
+  f /= 2.0;
+  const double p = (stage_index(j.view.state) + std::clamp(f, 0.0, 1.0)) / 6.0;
+  j.view.progress = p;
+  if (p - j.saved_progress >= 0.02) {
+    try {
+      store_.write([&](db::Tx& tx) { tx.set_job_progress(j.view.id, p); });
+      j.saved_progress = p;
+      publish_job(j);
+    } catch (const std::exception& e) {
+      spdlog::warn("job {} progress not saved: {}", j.view.id, e.what());
+    }
+  }
+}
+
+void Engine::on_step_completed(const std::string& robot, const rp::StepCompleted& m) {
+  auto it = active_.find(m.job_id);
+  if (it == active_.end() || it->second.step_id != m.step_id) return;
+  JobRt& j = it->second;
+  j.waiting.erase(robot);
+  j.fraction[robot] = 1.0;
+  if (!j.waiting.empty()) return;
+  const JobState next = api::next_normal_state(j.view.state);
+  if (next == JobState::done) {
+    if (!transition(j, JobState::done, "", [&](db::Tx& tx) { apply_done(tx, j); })) return;
+    planner_release(j.view.id);
+    planner_parked(j.view.slot, j.view.kind == JobKind::park ? std::optional(j.view.car) : std::nullopt);
+    free_robot(j.view.leader, false);
+    free_robot(j.view.follower, false);
+    active_.erase(it);
+    schedule();
+    return;
+  }
+  if (transition(j, next, "")) dispatch_step(j);
+}
+
+void Engine::publish_job(const JobRt& j) {
+  api::ChangeEvent e;
+  e.type = "job";
+  e.job = j.view;
+  hub_.publish("job", api::encode(e));
+}
+void Engine::publish_robot(const RobotRt& r) {
+  api::ChangeEvent e;
+  e.type = "robot";
+  e.robot = r.view;
+  hub_.publish("robot", api::encode(e));
+}
+
+std::vector<api::RobotView> Engine::robots() const {
+  std::lock_guard lk(rmu_);
+  std::vector<api::RobotView> out;
+  for (const auto& [id, r] : robots_) out.push_back(r.view);
+  return out;
+}
+
+// ------------------------------------------------------------ restart
+
+void Engine::recover() {
+  // Last reported poses, so re-planning starts from where the robots were.
+  for (const auto& row : store_.robots()) {
+    auto it = robots_.find(row.id);
+    if (it != robots_.end() && row.last_seen_ms > 0) it->second.view.pose = row.last_pose;
+  }
+  std::size_t requeued = 0, failed = 0, finished = 0, kept = 0;
+  for (const auto& v : store_.unfinished_jobs()) {
+    JobRt j;
+    j.view = v;
+    j.saved_progress = v.progress;
+    switch (v.state) {
+      case JobState::queued:
+        ++kept;
+        break;
+      case JobState::planning:
+      case JobState::approaching:
+        // Nothing touched the car: plan again from where the robots report.
+        if (!transition(j, JobState::queued, "server restarted before the car was reached; re-planning",
+                        [&](db::Tx& tx) { tx.set_job_assignment(v.id, v.slot, "", ""); })) {
+          continue;
+        }
+        j.view.leader.clear();
+        j.view.follower.clear();
+        ++requeued;
+        break;
+      case JobState::returning:
+        // The car was already put down in place; only the robots' return was left.
+        if (transition(j, JobState::done, "server restarted during the robots' return; car in place",
+                       [&](db::Tx& tx) { apply_done(tx, j); })) {
+          ++finished;
+        }
+        continue;
+      default:
+        // docking .. lowering: the robots were at or under the car. Their
+        // controllers stop on a lost server; an operator must check the car.
+        if (transition(j, JobState::failed,
+                       "server restarted while the car was being " +
+                           std::string(api::to_string(v.state)) + "; check the car before reuse",
+                       [&](db::Tx& tx) { apply_release(tx, j); })) {
+          ++failed;
+        }
+        continue;
+    }
+    (j.view.kind == JobKind::retrieve ? retrieve_q_ : park_q_).push_back(j.view.id);
+    active_.emplace(j.view.id, std::move(j));
+  }
+  if (requeued + failed + finished + kept > 0) {
+    spdlog::info("recovery: {} queued, {} re-queued for planning, {} completed, {} failed", kept,
+                 requeued, finished, failed);
+  }
+}
+
+}  // namespace icart::server

@@ -1,0 +1,167 @@
+#pragma once
+// The job engine: admission with group commit, the scheduler, the job state
+// machine, robot bookkeeping and restart recovery.
+//
+// Threads:
+//  - submit() may be called from any thread. Submissions wait in a queue; a
+//    committer thread writes every waiting submission in ONE transaction
+//    (group commit) and answers each only after that transaction is durable.
+//  - Everything else runs on the engine strand (one logical thread): robot
+//    messages, scheduling, state transitions (each one transaction with its
+//    job_events row).
+//  - plan() runs on a dedicated planner thread, one job at a time.
+#include <boost/asio/io_context.hpp>
+#include <boost/asio/steady_timer.hpp>
+#include <boost/asio/strand.hpp>
+#include <boost/asio/thread_pool.hpp>
+
+#include <chrono>
+#include <condition_variable>
+#include <deque>
+#include <functional>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <set>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "event_hub.hpp"
+#include "garage_model.hpp"
+#include "icart/api/robot_protocol.hpp"
+#include "icart/db/store.hpp"
+#include "icart/server/job_planner.hpp"
+#include "metrics.hpp"
+
+namespace icart::server {
+
+/// An answer to an API call: HTTP status and JSON body.
+using Reply = std::function<void(int status, std::string body)>;
+
+/// The engine's handle on one connected robot (implemented by the gateway).
+class RobotLink {
+ public:
+  virtual ~RobotLink() = default;
+  /// Queues a message; never blocks. Thread-safe.
+  virtual void send(const api::robot::Message& m) = 0;
+  /// Closes the session (the engine then gets robot_offline).
+  virtual void close(const std::string& reason) = 0;
+};
+
+struct EngineOptions {
+  std::size_t max_batch = 4096;                  ///< submissions per transaction
+  std::size_t max_pending = 20000;               ///< waiting submissions before 503
+  std::chrono::milliseconds park_max_wait{120000};  ///< a park older than this goes first
+  double plan_time_limit_s = 10.0;
+};
+
+class Engine {
+ public:
+  Engine(boost::asio::io_context& io, db::Store& store, const GarageModel& garage,
+         JobPlanner& planner, EventHub& hub, Metrics& metrics, EngineOptions options = {});
+  ~Engine();
+
+  /// Restart recovery (synchronous; call before serving), then starts the
+  /// committer thread.
+  void start();
+  /// Finishes the transaction in progress, answers 503 to what still waits,
+  /// waits for the planner thread.
+  void stop();
+
+  /// Admits a syntactically valid request: garage checks, then group commit.
+  void submit(api::JobRequest req, Reply reply);
+  void cancel(std::int64_t job_id, Reply reply);
+
+  // Robot gateway (any thread).
+  void robot_online(const std::string& id, const std::string& link_address,
+                    std::shared_ptr<RobotLink> link);
+  void robot_message(const std::string& id, api::robot::Message m);
+  void robot_offline(const std::string& id, const std::string& reason, bool dead);
+
+  /// Snapshot for GET /api/v1/robots (thread-safe).
+  std::vector<api::RobotView> robots() const;
+  /// True once start() ran and until stop().
+  bool running() const { return running_; }
+  std::size_t pending_submissions() const;
+
+ private:
+  struct Pending {
+    api::JobRequest req;
+    Reply reply;
+  };
+  struct RobotRt {
+    api::RobotView view;
+    std::string link_address;
+    std::shared_ptr<RobotLink> link;
+    std::int64_t last_pose_saved_ms = 0;
+  };
+  struct JobRt {
+    api::JobView view;
+    std::optional<PlanOutput> plan;
+    std::string step_id;
+    std::set<std::string> waiting;          ///< robots yet to complete the step
+    std::map<std::string, double> fraction; ///< per-robot progress of the step
+    double saved_progress = 0;
+    std::shared_ptr<boost::asio::steady_timer> step_timer;  ///< delayed dispatch
+  };
+
+  void committer_loop();
+  void commit_batch(std::vector<Pending>& batch);
+  bool admit_one(db::Tx& tx, const api::JobRequest& q, api::JobView& out, int& status,
+                 std::string& body);
+
+  // strand-only
+  void on_admitted(std::vector<api::JobView> jobs);
+  void schedule();
+  void start_planning(JobRt& j, const std::string& slot, const std::string& leader,
+                      const std::string& follower);
+  void on_planned(std::int64_t id, PlanOutput out);
+  void dispatch_step(JobRt& j);
+  void on_step_completed(const std::string& robot, const api::robot::StepCompleted& m);
+  void on_step_progress(const std::string& robot, const api::robot::StepProgress& m);
+  void on_state(const std::string& robot, const api::robot::StateReport& m);
+  bool transition(JobRt& j, api::JobState to, const std::string& reason,
+                  const std::function<void(db::Tx&)>& extra = {});
+  void end_job(JobRt& j, api::JobState to, const std::string& reason, const std::string& stop_cause);
+  void requeue(JobRt& j, const std::string& reason);
+  void apply_release(db::Tx& tx, const JobRt& j);
+  void apply_done(db::Tx& tx, const JobRt& j);
+  void free_robot(const std::string& id, bool stopped);
+  void send_step(std::int64_t id, const std::string& step_id);
+  void planner_release(std::int64_t id);
+  void planner_parked(const std::string& slot, std::optional<api::CarDims> car);
+  double plan_now() const;
+  void publish_job(const JobRt& j);
+  void publish_robot(const RobotRt& r);
+  void recover();
+
+  boost::asio::io_context& io_;
+  boost::asio::strand<boost::asio::io_context::executor_type> strand_;
+  db::Store& store_;
+  const GarageModel& garage_;
+  JobPlanner& planner_;
+  EventHub& hub_;
+  Metrics& metrics_;
+  EngineOptions opt_;
+  std::chrono::steady_clock::time_point epoch_ = std::chrono::steady_clock::now();
+
+  // submissions
+  mutable std::mutex qmu_;
+  std::condition_variable qcv_;
+  std::vector<Pending> queue_;
+  bool stopping_ = false;
+  std::thread committer_;
+  std::atomic<bool> running_{false};
+
+  // strand state
+  std::map<std::int64_t, JobRt> active_;
+  std::deque<std::int64_t> retrieve_q_, park_q_;
+  bool planning_busy_ = false;
+  boost::asio::thread_pool planner_pool_{1};
+
+  mutable std::mutex rmu_;  ///< guards robots_ (written on the strand, read anywhere)
+  std::map<std::string, RobotRt> robots_;
+};
+
+}  // namespace icart::server

@@ -1,0 +1,49 @@
+#pragma once
+// Counters exported at GET /metrics (Prometheus text format 0.0.4).
+#include <array>
+#include <atomic>
+#include <cstdint>
+#include <string>
+
+namespace icart::db {
+class Store;
+}
+
+namespace icart::server {
+
+struct Metrics {
+  static constexpr std::array<double, 10> kBucketsMs = {0.5, 1, 2, 5, 10, 20, 50, 100, 500, 2000};
+
+  std::atomic<std::uint64_t> http_requests{0};
+  std::atomic<std::uint64_t> http_2xx{0}, http_4xx{0}, http_5xx{0};
+  std::atomic<std::uint64_t> http_open{0};
+  std::atomic<std::uint64_t> http_rejected_conn{0};
+  std::atomic<std::uint64_t> tcp_requests{0};
+  std::atomic<std::uint64_t> jobs_submitted{0};
+  std::atomic<std::uint64_t> jobs_rejected{0};
+  std::atomic<std::uint64_t> commit_batches{0};
+  std::atomic<std::uint64_t> commit_batch_items{0};
+  std::atomic<std::uint64_t> robots_connected{0};
+  std::atomic<std::uint64_t> robots_dead_total{0};
+  std::atomic<std::uint64_t> robot_auth_failures{0};
+  std::atomic<std::uint64_t> sse_clients{0};
+  std::atomic<std::uint64_t> plans_ok{0}, plans_failed{0};
+  std::array<std::atomic<std::uint64_t>, kBucketsMs.size() + 1> latency{};
+  std::atomic<std::uint64_t> latency_sum_us{0};
+
+  void observe_status(int status) {
+    ++http_requests;
+    if (status < 300) ++http_2xx;
+    else if (status < 500) ++http_4xx;
+    else ++http_5xx;
+  }
+  void observe_latency_us(std::uint64_t us) {
+    latency_sum_us += us;
+    std::size_t i = 0;
+    while (i < kBucketsMs.size() && static_cast<double>(us) > kBucketsMs[i] * 1000.0) ++i;
+    ++latency[i];
+  }
+  std::string render(db::Store& store) const;
+};
+
+}  // namespace icart::server

@@ -1,0 +1,511 @@
+#include "net.hpp"
+
+#include <boost/asio/dispatch.hpp>
+#include <boost/asio/post.hpp>
+#include <boost/asio/read_until.hpp>
+#include <boost/asio/steady_timer.hpp>
+#include <boost/asio/strand.hpp>
+#include <boost/asio/write.hpp>
+#include <boost/beast/core.hpp>
+#include <boost/beast/http.hpp>
+#include <spdlog/spdlog.h>
+
+#include <array>
+#include <deque>
+
+#include "icart/api/crypto.hpp"
+#include "icart/api/framing.hpp"
+
+namespace icart::server {
+namespace asio = boost::asio;
+namespace beast = boost::beast;
+namespace http = beast::http;
+using tcp = asio::ip::tcp;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+
+std::string err_body(int status, const char* code, const std::string& msg) {
+  return api::encode(api::ApiError{status, code, "", msg});
+}
+
+/// Counts a session against its listener's limit for its lifetime.
+struct ConnSlot {
+  std::shared_ptr<ListenerCtx> ctx;
+  explicit ConnSlot(std::shared_ptr<ListenerCtx> c) : ctx(std::move(c)) {
+    ++ctx->open;
+  }
+  ~ConnSlot() { --ctx->open; }
+  ConnSlot(const ConnSlot&) = delete;
+  ConnSlot& operator=(const ConnSlot&) = delete;
+};
+
+// ================================================================ HTTP
+
+class HttpSession : public std::enable_shared_from_this<HttpSession> {
+ public:
+  HttpSession(tcp::socket&& s, std::shared_ptr<ListenerCtx> ctx)
+      : stream_(std::move(s)), ctx_(ctx), slot_(ctx) {
+    ++ctx_->metrics.http_open;
+  }
+  ~HttpSession() {
+    --ctx_->metrics.http_open;
+    if (sub_) ctx_->hub.unsubscribe(sub_);
+    if (sse_) --ctx_->metrics.sse_clients;
+  }
+
+  void run() {
+    asio::dispatch(stream_.get_executor(), [self = shared_from_this()] { self->do_read(); });
+  }
+
+ private:
+  void do_read() {
+    if (ctx_->stopping) return close();
+    parser_.emplace();
+    parser_->body_limit(ctx_->limits.body_limit);
+    parser_->header_limit(static_cast<std::uint32_t>(ctx_->limits.header_limit));
+    stream_.expires_after(ctx_->limits.read_timeout);
+    http::async_read(stream_, buffer_, *parser_,
+                     [self = shared_from_this()](beast::error_code ec, std::size_t) { self->on_read(ec); });
+  }
+
+  void on_read(beast::error_code ec) {
+    if (ec == http::error::end_of_stream || ec == beast::error::timeout ||
+        ec == asio::error::connection_reset || ec == asio::error::operation_aborted) {
+      return close();
+    }
+    if (ec == http::error::body_limit) {
+      return write_simple(413, err_body(413, "body_too_large", "request body over the limit"), false);
+    }
+    if (ec == http::error::header_limit) {
+      return write_simple(431, err_body(431, "headers_too_large", "request headers over the limit"), false);
+    }
+    if (ec) return write_simple(400, err_body(400, "bad_request", ec.message()), false);
+
+    auto& req = parser_->get();
+    started_ = Clock::now();
+    version_ = req.version();
+    keep_alive_ = req.keep_alive();
+    ApiRequest r;
+    r.method = std::string(req.method_string());
+    r.target = std::string(req.target());
+    const auto auth = req[http::field::authorization];
+    if (auth.size() > 7 && (auth.substr(0, 7) == "Bearer " || auth.substr(0, 7) == "bearer ")) {
+      r.token = std::string(auth.substr(7));
+    }
+    r.body = std::move(req.body());
+    is_metrics_ = r.target == "/metrics";
+    const std::string_view path = std::string_view(r.target).substr(0, r.target.find('?'));
+    if (path == "/api/v1/events" && r.method == "GET") return start_sse(r.token);
+    ctx_->router.handle(r, [self = shared_from_this()](int status, std::string body) {
+      asio::post(self->stream_.get_executor(), [self, status, body = std::move(body)]() mutable {
+        self->write_simple(status, std::move(body), self->keep_alive_);
+      });
+    });
+  }
+
+  void write_simple(int status, std::string body, bool keep_alive) {
+    ctx_->metrics.observe_status(status);
+    if (started_ != Clock::time_point{}) {
+      ctx_->metrics.observe_latency_us(static_cast<std::uint64_t>(
+          std::chrono::duration_cast<std::chrono::microseconds>(Clock::now() - started_).count()));
+    }
+    auto res = std::make_shared<http::response<http::string_body>>(
+        static_cast<http::status>(status), version_ ? version_ : 11);
+    res->set(http::field::server, "icart-server");
+    res->set(http::field::content_type,
+             is_metrics_ && status == 200 ? "text/plain; version=0.0.4" : "application/json");
+    if (status == 401) res->set(http::field::www_authenticate, "Bearer");
+    res->keep_alive(keep_alive && !ctx_->stopping);
+    res->body() = std::move(body);
+    res->prepare_payload();
+    stream_.expires_after(ctx_->limits.write_timeout);
+    http::async_write(stream_, *res, [self = shared_from_this(), res](beast::error_code ec, std::size_t) {
+      if (ec || !res->keep_alive()) return self->close();
+      self->do_read();
+    });
+  }
+
+  // ---- Server-Sent Events
+  void start_sse(const std::string& token) {
+    if (auto bad = ctx_->router.check(token, Role::viewer)) {
+      return write_simple(bad->first, std::move(bad->second), false);
+    }
+    ctx_->metrics.observe_status(200);
+    sse_ = true;
+    ++ctx_->metrics.sse_clients;
+    stream_.expires_never();
+    queue_.push_back(std::make_shared<const std::string>(
+        "HTTP/1.1 200 OK\r\nContent-Type: text/event-stream\r\nCache-Control: no-cache\r\n"
+        "Connection: close\r\nX-Accel-Buffering: no\r\n\r\nretry: 2000\n: connected\n\n"));
+    std::weak_ptr<HttpSession> weak = shared_from_this();
+    sub_ = ctx_->hub.subscribe([weak, ex = stream_.get_executor()](std::shared_ptr<const std::string> m) {
+      asio::post(ex, [weak, m] {
+        if (auto self = weak.lock()) self->sse_push(m);
+      });
+    });
+    ping_ = std::make_unique<asio::steady_timer>(stream_.get_executor());
+    arm_ping();
+    sse_write();
+    // Any read completion (data or EOF) from the client ends the stream.
+    stream_.socket().async_wait(tcp::socket::wait_read, [self = shared_from_this()](beast::error_code) {
+      self->close();
+    });
+  }
+  void arm_ping() {
+    ping_->expires_after(ctx_->limits.sse_ping);
+    ping_->async_wait([self = shared_from_this()](beast::error_code ec) {
+      if (ec || self->closed_) return;
+      self->sse_push(std::make_shared<const std::string>(": ping\n\n"));
+      self->arm_ping();
+    });
+  }
+  void sse_push(std::shared_ptr<const std::string> m) {
+    if (closed_) return;
+    if (queue_.size() >= ctx_->limits.sse_queue) {
+      spdlog::warn("SSE client too slow; closing");
+      return close();
+    }
+    queue_.push_back(std::move(m));
+    if (queue_.size() == 1) sse_write();
+  }
+  void sse_write() {
+    if (queue_.empty() || closed_) return;
+    auto m = queue_.front();
+    asio::async_write(stream_.socket(), asio::buffer(*m), [self = shared_from_this(), m](beast::error_code ec, std::size_t) {
+      if (ec) return self->close();
+      self->queue_.pop_front();
+      self->sse_write();
+    });
+  }
+
+  void close() {
+    if (closed_) return;
+    closed_ = true;
+    if (sub_) {
+      ctx_->hub.unsubscribe(sub_);
+      sub_ = 0;
+    }
+    if (ping_) ping_->cancel();
+    beast::error_code ec;
+    stream_.socket().shutdown(tcp::socket::shutdown_both, ec);
+    stream_.socket().close(ec);
+  }
+
+  beast::tcp_stream stream_;
+  std::shared_ptr<ListenerCtx> ctx_;
+  ConnSlot slot_;
+  beast::flat_buffer buffer_;
+  std::optional<http::request_parser<http::string_body>> parser_;
+  unsigned version_ = 11;
+  bool keep_alive_ = true;
+  bool is_metrics_ = false;
+  Clock::time_point started_{};
+  bool sse_ = false;
+  bool closed_ = false;
+  std::uint64_t sub_ = 0;
+  std::deque<std::shared_ptr<const std::string>> queue_;
+  std::unique_ptr<asio::steady_timer> ping_;
+};
+
+// ================================================================ line (NDJSON)
+
+class LineSession : public std::enable_shared_from_this<LineSession> {
+ public:
+  LineSession(tcp::socket&& s, std::shared_ptr<ListenerCtx> ctx)
+      : stream_(std::move(s)), ctx_(ctx), slot_(ctx), buf_(), dyn_(buf_, ctx->limits.body_limit) {}
+
+  void run() {
+    asio::dispatch(stream_.get_executor(), [self = shared_from_this()] { self->do_read(); });
+  }
+
+ private:
+  void do_read() {
+    if (ctx_->stopping) return close();
+    stream_.expires_after(ctx_->limits.read_timeout);
+    asio::async_read_until(stream_, dyn_, '\n', [self = shared_from_this()](beast::error_code ec, std::size_t n) {
+      self->on_line(ec, n);
+    });
+  }
+  void on_line(beast::error_code ec, std::size_t n) {
+    if (ec == asio::error::not_found) {  // line over the limit
+      return reply("null", 413, err_body(413, "line_too_long", "request line over the limit"), true);
+    }
+    if (ec) return close();
+    std::string line = buf_.substr(0, n - 1);
+    buf_.erase(0, n);
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    if (line.empty()) return do_read();
+    ++ctx_->metrics.tcp_requests;
+    auto q = api::decode_line_request(line);
+    if (!q.ok()) return reply("null", q.error.status, api::encode(q.error), false);
+    ApiRequest r{q.value->method, q.value->path, q.value->token, q.value->body};
+    std::string path = r.target.substr(0, r.target.find('?'));
+    ctx_->router.handle(r, [self = shared_from_this(), id = q.value->id_json](int status, std::string body) {
+      asio::post(self->stream_.get_executor(), [self, id, status, body = std::move(body)]() mutable {
+        self->reply(id, status, std::move(body), false);
+      });
+    });
+  }
+  void reply(const std::string& id, int status, std::string body, bool then_close) {
+    std::string out;
+    if (!body.empty() && (body[0] == '{' || body[0] == '[')) {
+      out = api::encode_line_response({id, status, std::move(body)});
+    } else {  // non-JSON bodies (metrics) travel as a JSON string
+      nlohmann_fallback(out, id, status, body);
+    }
+    out.push_back('\n');
+    auto msg = std::make_shared<std::string>(std::move(out));
+    stream_.expires_after(ctx_->limits.write_timeout);
+    asio::async_write(stream_, asio::buffer(*msg), [self = shared_from_this(), msg, then_close](beast::error_code ec, std::size_t) {
+      if (ec || then_close) return self->close();
+      self->do_read();
+    });
+  }
+  static void nlohmann_fallback(std::string& out, const std::string& id, int status, const std::string& body) {
+    std::string esc;
+    for (char c : body) {
+      if (c == '"' || c == '\\') {
+        esc.push_back('\\');
+        esc.push_back(c);
+      } else if (c == '\n') {
+        esc += "\\n";
+      } else if (static_cast<unsigned char>(c) >= 0x20) {
+        esc.push_back(c);
+      }
+    }
+    out = "{\"id\":" + id + ",\"status\":" + std::to_string(status) + ",\"body\":\"" + esc + "\"}";
+  }
+  void close() {
+    beast::error_code ec;
+    stream_.socket().shutdown(tcp::socket::shutdown_both, ec);
+    stream_.socket().close(ec);
+  }
+
+  beast::tcp_stream stream_;
+  std::shared_ptr<ListenerCtx> ctx_;
+  ConnSlot slot_;
+  std::string buf_;
+  asio::dynamic_string_buffer<char, std::char_traits<char>, std::allocator<char>> dyn_;
+};
+
+// ================================================================ robot gateway
+
+namespace rp = api::robot;
+
+class RobotSession : public RobotLink, public std::enable_shared_from_this<RobotSession> {
+ public:
+  RobotSession(tcp::socket&& s, std::shared_ptr<ListenerCtx> ctx)
+      : stream_(std::move(s)), ctx_(ctx), slot_(ctx) {}
+  ~RobotSession() override = default;
+
+  void run() {
+    asio::dispatch(stream_.get_executor(), [self = shared_from_this()] { self->do_read(); });
+  }
+
+  void send(const rp::Message& m) override {
+    auto frame = std::make_shared<std::string>(api::encode_frame(rp::encode(m)));
+    asio::post(stream_.get_executor(), [self = shared_from_this(), frame] { self->enqueue(frame); });
+  }
+  void close(const std::string& reason) override {
+    asio::post(stream_.get_executor(), [self = shared_from_this(), reason] { self->end(reason, false); });
+  }
+
+ private:
+  enum class Phase { hello, auth, ready, closed };
+
+  void do_read() {
+    if (phase_ == Phase::closed) return;
+    if (ctx_->stopping) return end("server shutting down", false);
+    stream_.expires_after(phase_ == Phase::ready ? ctx_->limits.heartbeat_timeout : ctx_->limits.auth_timeout);
+    stream_.async_read_some(asio::buffer(rbuf_), [self = shared_from_this()](beast::error_code ec, std::size_t n) {
+      self->on_read(ec, n);
+    });
+  }
+
+  void on_read(beast::error_code ec, std::size_t n) {
+    if (phase_ == Phase::closed) return;
+    if (ec == beast::error::timeout) {
+      return end(phase_ == Phase::ready ? "missed heartbeats" : "authentication timed out",
+                 phase_ == Phase::ready);
+    }
+    if (ec) return end(ec == asio::error::eof ? "disconnected" : ec.message(), false);
+    decoder_.feed(rbuf_.data(), n);
+    std::string payload;
+    for (;;) {
+      const auto st = decoder_.next(payload);
+      if (st == api::FrameDecoder::Status::need_more) break;
+      if (st != api::FrameDecoder::Status::frame) {
+        return end("protocol error: " + std::string(api::to_string(st)), false);
+      }
+      auto m = rp::decode(payload);
+      if (!m.ok()) return end("protocol error: " + m.error.field + ": " + m.error.message, false);
+      if (!on_message(std::move(*m.value))) return;
+    }
+    do_read();
+  }
+
+  bool on_message(rp::Message m) {
+    switch (phase_) {
+      case Phase::hello: {
+        auto* h = std::get_if<rp::Hello>(&m);
+        if (!h) return end("expected hello", false), false;
+        if (h->protocol_version != rp::kProtocolVersion) {
+          enqueue_msg(rp::AuthResult{false, "unsupported protocol version", 0, 0});
+          return end("unsupported protocol version", false), false;
+        }
+        id_ = h->robot_id;
+        link_address_ = h->link_address;
+        nonce_ = api::random_hex(32);
+        phase_ = Phase::auth;
+        enqueue_msg(rp::Challenge{nonce_});
+        return true;
+      }
+      case Phase::auth: {
+        auto* a = std::get_if<rp::AuthResponse>(&m);
+        if (!a) return end("expected auth_response", false), false;
+        std::optional<std::string> secret;
+        try {
+          secret = ctx_->store.robot_secret(id_);
+        } catch (const std::exception& e) {
+          spdlog::error("robot secret lookup: {}", e.what());
+        }
+        // The same answer whether the robot is unknown or the MAC is wrong.
+        const std::string expected =
+            secret ? rp::challenge_mac(*secret, id_, nonce_) : std::string(64, '0');
+        if (!secret || !api::constant_time_equal(expected, a->mac)) {
+          ++ctx_->metrics.robot_auth_failures;
+          spdlog::warn("robot '{}' failed authentication", id_);
+          enqueue_msg(rp::AuthResult{false, "authentication failed", 0, 0});
+          end_after_write_ = true;
+          phase_ = Phase::closed;
+          return false;
+        }
+        phase_ = Phase::ready;
+        enqueue_msg(rp::AuthResult{true, "", static_cast<int>(ctx_->limits.heartbeat_interval.count()),
+                                   static_cast<int>(ctx_->limits.heartbeat_timeout.count())});
+        spdlog::info("robot {} authenticated (link {})", id_, link_address_);
+        online_ = true;
+        ctx_->engine.robot_online(id_, link_address_, shared_from_this());
+        return true;
+      }
+      case Phase::ready: {
+        if (auto* h = std::get_if<rp::Heartbeat>(&m)) enqueue_msg(rp::HeartbeatAck{h->seq});
+        const bool from_robot = std::holds_alternative<rp::Heartbeat>(m) ||
+                                std::holds_alternative<rp::StateReport>(m) ||
+                                std::holds_alternative<rp::StepProgress>(m) ||
+                                std::holds_alternative<rp::StepCompleted>(m) ||
+                                std::holds_alternative<rp::StepFailed>(m) ||
+                                std::holds_alternative<rp::Stopped>(m);
+        if (!from_robot) {
+          return end("protocol error: unexpected " + std::string(rp::type_name(m)), false), false;
+        }
+        ctx_->engine.robot_message(id_, std::move(m));
+        return true;
+      }
+      case Phase::closed: return false;
+    }
+    return false;
+  }
+
+  void enqueue_msg(const rp::Message& m) {
+    enqueue(std::make_shared<std::string>(api::encode_frame(rp::encode(m))));
+  }
+  void enqueue(std::shared_ptr<std::string> frame) {
+    if (closed_socket_) return;
+    if (wq_.size() >= ctx_->limits.robot_write_queue) return end("robot too slow to read", false);
+    wq_.push_back(std::move(frame));
+    if (wq_.size() == 1) do_write();
+  }
+  void do_write() {
+    auto f = wq_.front();
+    asio::async_write(stream_.socket(), asio::buffer(*f), [self = shared_from_this(), f](beast::error_code ec, std::size_t) {
+      if (ec) return self->end("write failed: " + ec.message(), false);
+      self->wq_.pop_front();
+      if (!self->wq_.empty()) return self->do_write();
+      if (self->end_after_write_) self->end("authentication failed", false);
+    });
+  }
+  void end(const std::string& reason, bool dead) {
+    if (closed_socket_) return;
+    closed_socket_ = true;
+    phase_ = Phase::closed;
+    if (online_) ctx_->engine.robot_offline(id_, reason, dead);
+    online_ = false;
+    beast::error_code ec;
+    stream_.socket().shutdown(tcp::socket::shutdown_both, ec);
+    stream_.socket().close(ec);
+  }
+
+  beast::tcp_stream stream_;
+  std::shared_ptr<ListenerCtx> ctx_;
+  ConnSlot slot_;
+  std::array<char, 8192> rbuf_{};
+  api::FrameDecoder decoder_;
+  Phase phase_ = Phase::hello;
+  std::string id_, link_address_, nonce_;
+  bool online_ = false;
+  bool end_after_write_ = false;
+  bool closed_socket_ = false;
+  std::deque<std::shared_ptr<std::string>> wq_;
+};
+
+}  // namespace
+
+Listener::Listener(asio::io_context& io, Kind kind, const tcp::endpoint& ep,
+                   std::shared_ptr<ListenerCtx> ctx)
+    : io_(io), kind_(kind), acceptor_(asio::make_strand(io)), ctx_(std::move(ctx)) {
+  acceptor_.open(ep.protocol());
+  acceptor_.set_option(asio::socket_base::reuse_address(true));
+  acceptor_.bind(ep);
+  acceptor_.listen(asio::socket_base::max_listen_connections);
+}
+
+unsigned short Listener::port() const { return acceptor_.local_endpoint().port(); }
+
+void Listener::start() { do_accept(); }
+
+void Listener::stop() {
+  asio::post(acceptor_.get_executor(), [this] {
+    beast::error_code ec;
+    acceptor_.close(ec);
+  });
+}
+
+void Listener::do_accept() {
+  acceptor_.async_accept(asio::make_strand(io_), [this](beast::error_code ec, tcp::socket s) {
+    if (ec == asio::error::operation_aborted || !acceptor_.is_open()) return;
+    if (!ec) {
+      s.set_option(tcp::no_delay(true), ec);
+      if (ctx_->open >= ctx_->limits.max_connections) {
+        ++ctx_->metrics.http_rejected_conn;
+        // Over the limit: a short answer where the protocol has one, then close.
+        if (kind_ == Kind::http) {
+          static const std::string busy = [] {
+            const std::string body =
+                "{\"error\":{\"code\":\"too_many_connections\",\"field\":\"\",\"message\":\"retry later\"}}";
+            return "HTTP/1.1 503 Service Unavailable\r\nContent-Type: application/json\r\n"
+                   "Connection: close\r\nContent-Length: " +
+                   std::to_string(body.size()) + "\r\n\r\n" + body;
+          }();
+          beast::error_code wec;
+          s.non_blocking(true, wec);
+          s.write_some(asio::buffer(busy), wec);
+        }
+        beast::error_code cec;
+        s.close(cec);
+      } else if (kind_ == Kind::http) {
+        std::make_shared<HttpSession>(std::move(s), ctx_)->run();
+      } else if (kind_ == Kind::line) {
+        std::make_shared<LineSession>(std::move(s), ctx_)->run();
+      } else {
+        std::make_shared<RobotSession>(std::move(s), ctx_)->run();
+      }
+    } else {
+      spdlog::warn("accept: {}", ec.message());
+    }
+    do_accept();
+  });
+}
+
+}  // namespace icart::server

@@ -1,0 +1,127 @@
+// The one adapter from the server's JobPlanner port to icart::planner.
+// Keeps the planner's state in step with the garage: the reservation table
+// of dispatched jobs, and the cars standing in slots.
+#include <chrono>
+#include <cmath>
+
+#include "icart/planner/planner.hpp"
+#include "icart/server/server.hpp"
+
+namespace icart::server {
+namespace {
+namespace rp = api::robot;
+
+std::vector<rp::Sample> samples(const layout::Trajectory& t, std::size_t from = 0,
+                                std::size_t to = static_cast<std::size_t>(-1)) {
+  std::vector<rp::Sample> out;
+  to = std::min(to, t.samples.size());
+  for (std::size_t i = from; i < to; ++i) {
+    const auto& s = t.samples[i];
+    out.push_back(rp::Sample{s.t, s.x, s.y, s.theta, s.vx, s.vy, s.omega});
+  }
+  return out;
+}
+
+/// The approach ends with a straight sideways insertion under the car; that
+/// last part is the docking step.
+std::size_t dock_split(const layout::Trajectory& t, double insertion) {
+  if (t.samples.size() < 2) return t.samples.size();
+  const auto& end = t.samples.back();
+  std::size_t k = t.samples.size() - 1;
+  while (k > 0 && std::hypot(t.samples[k - 1].x - end.x, t.samples[k - 1].y - end.y) < insertion - 1e-3) {
+    --k;
+  }
+  return k > 0 ? k - 1 : 0;
+}
+
+PlanOutput::Status map_status(planner::Status s) {
+  switch (s) {
+    case planner::Status::Found: return PlanOutput::Status::ok;
+    case planner::Status::NoPath: return PlanOutput::Status::no_path;
+    case planner::Status::Timeout: return PlanOutput::Status::timeout;
+    case planner::Status::InvalidStart:
+    case planner::Status::InvalidGoal: return PlanOutput::Status::invalid_input;
+  }
+  return PlanOutput::Status::invalid_input;
+}
+
+class PlannerAdapter final : public JobPlanner {
+ public:
+  explicit PlannerAdapter(const layout::Layout& l) : layout_(l), planner_(l) {}
+
+  PlanOutput plan(const PlanInput& in) override {
+    planner::JobRequest rq;
+    rq.job_id = std::to_string(in.job_id);
+    rq.kind = in.kind == api::JobKind::park ? planner::JobKind::Park : planner::JobKind::Retrieve;
+    rq.slot_id = in.slot_id;
+    rq.bay_id = in.bay_id;
+    rq.car = car_spec(in.car);
+    rq.robots[0] = planner::RobotStart{in.leader_id, to_layout(in.leader_start), to_layout(in.leader_home)};
+    rq.robots[1] = planner::RobotStart{in.follower_id, to_layout(in.follower_start), to_layout(in.follower_home)};
+    rq.start_time = in.start_time_s;
+    for (const auto& p : in.standing_robots) rq.standing_robots.push_back(to_layout(p));
+    rq.deadline = std::chrono::steady_clock::now() +
+                  std::chrono::microseconds(static_cast<std::int64_t>(in.time_limit_s * 1e6));
+
+    PlanOutput out;
+    planner::JobPlan jp = planner_.plan_job(rq, table_);
+    if (!jp.found()) {
+      out.status = map_status(jp.status);
+      out.reason = std::string(planner::to_string(jp.status)) +
+                   (jp.failed_part != planner::Part::None
+                        ? std::string(" in ") + planner::to_string(jp.failed_part)
+                        : std::string()) +
+                   (jp.failed_robot.empty() ? "" : " (" + jp.failed_robot + ")") +
+                   (jp.message.empty() ? "" : ": " + jp.message);
+      return out;
+    }
+    if (auto c = table_.commit(jp.reservations)) {
+      out.status = PlanOutput::Status::no_path;
+      out.reason = "plan conflicts with job " + c->job_id + " (" + c->label + ")";
+      return out;
+    }
+    const double ins = layout_.robot.insertion;
+    for (const auto& rpn : jp.robots) {
+      const bool lead = rpn.robot_id == in.leader_id;
+      const std::size_t k = dock_split(rpn.approach, ins);
+      auto& approach = lead ? out.leader_approach : out.follower_approach;
+      auto& dock = lead ? out.leader_dock : out.follower_dock;
+      approach = samples(rpn.approach, 0, k + 1);
+      dock = samples(rpn.approach, k);
+      (lead ? out.leader_return : out.follower_return) = samples(rpn.ret);
+      (lead ? out.leader_dock_offset : out.follower_dock_offset) =
+          api::Pose2{rpn.dock_offset.x, rpn.dock_offset.y, rpn.dock_offset.theta};
+    }
+    out.transport = samples(jp.transport);
+    out.status = PlanOutput::Status::ok;
+    return out;
+  }
+
+  void release(std::int64_t job_id) override { table_.release(std::to_string(job_id)); }
+
+  void set_parked(const std::string& slot, const std::optional<api::CarDims>& car) override {
+    if (car) planner_.park_car(slot, car_spec(*car));
+    else planner_.remove_car(slot);
+  }
+
+ private:
+  /// The API gives a car's length and width; wheelbase and track scale from
+  /// the garage's largest car.
+  layout::CarSpec car_spec(const api::CarDims& c) const {
+    const auto& m = layout_.max_car;
+    return layout::CarSpec{c.length_m, c.width_m, m.wheelbase * c.length_m / m.length,
+                           m.track * c.width_m / m.width};
+  }
+  static layout::Pose2 to_layout(const api::Pose2& p) { return {p.x, p.y, p.theta}; }
+
+  layout::Layout layout_;
+  planner::Planner planner_;
+  planner::ReservationTable table_;
+};
+}  // namespace
+
+std::unique_ptr<JobPlanner> make_planner_adapter(const layout::Layout& garage) {
+  return std::make_unique<PlannerAdapter>(garage);
+}
+
+}  // namespace icart::server

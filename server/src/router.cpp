@@ -1,0 +1,272 @@
+#include "router.hpp"
+
+#include <nlohmann/json.hpp>
+
+#include <charconv>
+#include <map>
+
+namespace icart::server {
+using api::JobState;
+using nlohmann::json;
+
+namespace {
+std::string err(int status, const char* code, const std::string& field, const std::string& msg) {
+  return api::encode(api::ApiError{status, code, field, msg});
+}
+
+std::vector<std::string_view> split_path(std::string_view p) {
+  std::vector<std::string_view> out;
+  std::size_t i = 0;
+  while (i < p.size()) {
+    if (p[i] == '/') {
+      ++i;
+      continue;
+    }
+    const std::size_t j = p.find('/', i);
+    const std::size_t end = j == std::string_view::npos ? p.size() : j;
+    out.push_back(p.substr(i, end - i));
+    i = end;
+  }
+  return out;
+}
+
+std::optional<std::int64_t> parse_int(std::string_view s) {
+  std::int64_t v = 0;
+  auto [ptr, ec] = std::from_chars(s.data(), s.data() + s.size(), v);
+  if (ec != std::errc() || ptr != s.data() + s.size()) return std::nullopt;
+  return v;
+}
+}  // namespace
+
+const std::vector<RouteInfo>& routes() {
+  static const std::vector<RouteInfo> r = {
+      {"POST", "/api/v1/jobs", "operator"},
+      {"GET", "/api/v1/jobs", "viewer"},
+      {"GET", "/api/v1/jobs/{id}", "viewer"},
+      {"POST", "/api/v1/jobs/{id}/cancel", "operator"},
+      {"GET", "/api/v1/slots", "viewer"},
+      {"GET", "/api/v1/vehicles/{plate}", "viewer"},
+      {"GET", "/api/v1/robots", "viewer"},
+      {"GET", "/api/v1/garage", "viewer"},
+      {"GET", "/api/v1/events", "viewer"},
+      {"POST", "/api/v1/tokens", "admin"},
+      {"GET", "/healthz", ""},
+      {"GET", "/metrics", ""},
+  };
+  return r;
+}
+
+std::optional<std::string> url_decode(std::string_view s) {
+  std::string out;
+  out.reserve(s.size());
+  for (std::size_t i = 0; i < s.size(); ++i) {
+    if (s[i] == '%') {
+      if (i + 2 >= s.size()) return std::nullopt;
+      int v = 0;
+      auto [p, ec] = std::from_chars(s.data() + i + 1, s.data() + i + 3, v, 16);
+      if (ec != std::errc() || p != s.data() + i + 3) return std::nullopt;
+      out.push_back(static_cast<char>(v));
+      i += 2;
+    } else if (s[i] == '+') {
+      out.push_back(' ');
+    } else {
+      out.push_back(s[i]);
+    }
+  }
+  return out;
+}
+
+std::optional<std::pair<int, std::string>> Router::check(const std::string& token, Role need) {
+  if (token.empty()) {
+    return std::pair{401, err(401, "unauthenticated", "Authorization", "a bearer token is required")};
+  }
+  auto role = auth_.lookup(token);
+  if (!role) return std::pair{401, err(401, "unauthenticated", "Authorization", "unknown token")};
+  if (static_cast<int>(*role) < static_cast<int>(need)) {
+    return std::pair{403, err(403, "forbidden", "Authorization",
+                              std::string("this call needs the ") + to_string(need) + " role")};
+  }
+  return std::nullopt;
+}
+
+void Router::handle(const ApiRequest& r, Reply done) {
+  std::string_view target = r.target;
+  std::string_view query;
+  if (auto q = target.find('?'); q != std::string_view::npos) {
+    query = target.substr(q + 1);
+    target = target.substr(0, q);
+  }
+  const auto seg = split_path(target);
+  const bool get = r.method == "GET", post = r.method == "POST";
+  auto need = [&](Role role) {
+    if (auto bad = check(r.token, role)) {
+      done(bad->first, std::move(bad->second));
+      return false;
+    }
+    return true;
+  };
+  auto method_not_allowed = [&] {
+    done(405, err(405, "method_not_allowed", "", r.method + " is not allowed on " + std::string(target)));
+  };
+
+  if (seg.size() == 1 && seg[0] == "healthz") {
+    if (!get) return method_not_allowed();
+    json h{{"status", engine_.running() ? "ok" : "starting"},
+           {"schema_version", store_.schema_version()},
+           {"pending_submissions", engine_.pending_submissions()}};
+    return done(engine_.running() ? 200 : 503, h.dump());
+  }
+  if (seg.size() == 1 && seg[0] == "metrics") {
+    if (!get) return method_not_allowed();
+    return done(200, metrics_.render(store_));
+  }
+  if (seg.size() < 3 || seg[0] != "api" || seg[1] != "v1") {
+    return done(404, err(404, "not_found", "", "no such route: " + std::string(target)));
+  }
+  const std::string_view res = seg[2];
+
+  // Query parameters, each known to its route.
+  std::map<std::string, std::string> params;
+  if (!query.empty()) {
+    std::size_t i = 0;
+    while (i <= query.size()) {
+      const std::size_t j = std::min(query.find('&', i), query.size());
+      const std::string_view kv = query.substr(i, j - i);
+      if (!kv.empty()) {
+        const std::size_t eq = kv.find('=');
+        auto k = url_decode(kv.substr(0, eq));
+        auto v = url_decode(eq == std::string_view::npos ? "" : kv.substr(eq + 1));
+        if (!k || !v) return done(400, err(400, "invalid_value", "query", "malformed query string"));
+        params[*k] = *v;
+      }
+      i = j + 1;
+    }
+  }
+  auto only_params = [&](std::initializer_list<const char*> allowed) {
+    for (const auto& [k, v] : params) {
+      bool ok = false;
+      for (const char* a : allowed) ok = ok || k == a;
+      if (!ok) {
+        done(400, err(400, "unknown_field", k, "unknown query parameter"));
+        return false;
+      }
+    }
+    return true;
+  };
+
+  if (res == "jobs" && seg.size() == 3) {
+    if (post) {
+      if (!need(Role::operator_) || !only_params({})) return;
+      auto q = api::decode_job_request(r.body);
+      if (!q.ok()) return done(q.error.status, api::encode(q.error));
+      return engine_.submit(std::move(*q.value), std::move(done));
+    }
+    if (!get) return method_not_allowed();
+    if (!need(Role::viewer) || !only_params({"state", "plate", "cursor", "limit"})) return;
+    db::JobFilter f;
+    if (auto it = params.find("state"); it != params.end()) {
+      f.state = api::job_state_from(it->second);
+      if (!f.state) return done(400, err(400, "invalid_value", "state", "unknown job state"));
+    }
+    if (auto it = params.find("plate"); it != params.end()) f.plate = it->second;
+    if (auto it = params.find("cursor"); it != params.end()) {
+      auto c = parse_int(it->second);
+      if (!c || *c < 0) return done(400, err(400, "invalid_value", "cursor", "must be a job id >= 0"));
+      f.after_id = *c;
+    }
+    if (auto it = params.find("limit"); it != params.end()) {
+      auto l = parse_int(it->second);
+      if (!l || *l < 1 || *l > 500) return done(400, err(400, "invalid_value", "limit", "must be 1..500"));
+      f.limit = static_cast<int>(*l);
+    }
+    api::JobPage page;
+    page.jobs = store_.jobs(f);
+    if (static_cast<int>(page.jobs.size()) == f.limit) page.next_cursor = page.jobs.back().id;
+    return done(200, api::encode(page));
+  }
+  if (res == "jobs" && (seg.size() == 4 || seg.size() == 5)) {
+    auto id = parse_int(seg[3]);
+    if (seg.size() == 5 && seg[4] != "cancel") {
+      return done(404, err(404, "not_found", "", "no such route: " + std::string(target)));
+    }
+    if (seg.size() == 4 && !get) return method_not_allowed();
+    if (seg.size() == 5 && !post) return method_not_allowed();
+    if (!need(seg.size() == 5 ? Role::operator_ : Role::viewer) || !only_params({})) return;
+    if (!id || *id <= 0) return done(400, err(400, "invalid_value", "id", "job id must be a positive integer"));
+    if (seg.size() == 5) return engine_.cancel(*id, std::move(done));
+    auto j = store_.job(*id);
+    if (!j) return done(404, err(404, "job_not_found", "id", "no job " + std::to_string(*id)));
+    api::JobDetail d{*j, store_.job_events(*id)};
+    return done(200, api::encode(d));
+  }
+  if (res == "slots" && seg.size() == 3) {
+    if (!get) return method_not_allowed();
+    if (!need(Role::viewer) || !only_params({})) return;
+    std::vector<api::SlotView> out;
+    for (const auto& s : store_.slots()) {
+      out.push_back(api::SlotView{s.id, s.pose, s.length_m, s.width_m, s.state, s.plate});
+    }
+    return done(200, api::encode_slots(out));
+  }
+  if (res == "vehicles" && seg.size() == 4) {
+    if (!get) return method_not_allowed();
+    if (!need(Role::viewer) || !only_params({})) return;
+    auto plate = url_decode(seg[3]);
+    if (!plate) return done(400, err(400, "invalid_value", "plate", "malformed plate"));
+    auto v = store_.vehicle(*plate);
+    if (!v) return done(404, err(404, "vehicle_not_found", "plate", "no car " + *plate));
+    return done(200, api::encode(*v));
+  }
+  if (res == "robots" && seg.size() == 3) {
+    if (!get) return method_not_allowed();
+    if (!need(Role::viewer) || !only_params({})) return;
+    return done(200, api::encode_robots(engine_.robots()));
+  }
+  if (res == "garage" && seg.size() == 3) {
+    if (!get) return method_not_allowed();
+    if (!need(Role::viewer) || !only_params({})) return;
+    api::GarageView g;
+    g.name = garage_.name;
+    g.width_m = garage_.width_m;
+    g.length_m = garage_.length_m;
+    for (const auto& b : garage_.bays) g.bays.push_back(api::BayView{b.id, b.kind, b.pose});
+    for (const auto& s : store_.slots()) {
+      ++g.slots;
+      if (s.state == api::SlotState::free) ++g.free_slots;
+      if (s.state == api::SlotState::occupied) ++g.occupied_slots;
+    }
+    g.robots = garage_.robots.size();
+    return done(200, api::encode(g));
+  }
+  if (res == "tokens" && seg.size() == 3) {
+    if (!post) return method_not_allowed();
+    if (!need(Role::admin) || !only_params({})) return;
+    json b = json::parse(r.body, nullptr, false);
+    if (b.is_discarded()) return done(400, err(400, "malformed_json", "", "body is not valid JSON"));
+    if (!b.is_object()) return done(400, err(400, "wrong_type", "", "must be a JSON object"));
+    for (auto it = b.begin(); it != b.end(); ++it) {
+      if (it.key() != "role" && it.key() != "label") {
+        return done(400, err(400, "unknown_field", it.key(), "unknown field"));
+      }
+    }
+    if (!b.contains("role") || !b["role"].is_string()) {
+      return done(400, err(400, b.contains("role") ? "wrong_type" : "missing_field", "role",
+                           "role must be viewer, operator or admin"));
+    }
+    auto role = role_from(b["role"].get<std::string>());
+    if (!role) return done(400, err(400, "invalid_value", "role", "role must be viewer, operator or admin"));
+    std::string label;
+    if (b.contains("label")) {
+      if (!b["label"].is_string()) return done(400, err(400, "wrong_type", "label", "must be a string"));
+      label = b["label"].get<std::string>();
+    }
+    const std::string token = TokenAuth::create(store_, *role, label);
+    return done(201, json{{"token", token}, {"role", to_string(*role)}, {"label", label}}.dump());
+  }
+  if (res == "events" && seg.size() == 3) {
+    return done(400, err(400, "unsupported", "", "the event stream is served over HTTP (SSE) only"));
+  }
+  done(404, err(404, "not_found", "", "no such route: " + std::string(target)));
+}
+
+}  // namespace icart::server

@@ -1,0 +1,148 @@
+#include "icart/server/server.hpp"
+
+#include <boost/asio/io_context.hpp>
+#include <boost/asio/signal_set.hpp>
+#include <spdlog/spdlog.h>
+
+#include <condition_variable>
+#include <thread>
+
+#include "auth.hpp"
+#include "engine.hpp"
+#include "garage_model.hpp"
+#include "net.hpp"
+#include "router.hpp"
+
+namespace icart::server {
+namespace asio = boost::asio;
+
+struct Server::Impl {
+  ServerOptions opt;
+  GarageModel garage;
+  std::unique_ptr<db::Store> store;
+  std::unique_ptr<JobPlanner> planner;
+  asio::io_context io{2};
+  Metrics metrics;
+  EventHub hub;
+  std::unique_ptr<Engine> engine;
+  std::unique_ptr<TokenAuth> auth;
+  std::unique_ptr<Router> router;
+  std::vector<std::unique_ptr<Listener>> listeners;
+  std::vector<std::thread> threads;
+  std::unique_ptr<asio::signal_set> signals;
+  std::mutex mu;
+  std::condition_variable cv;
+  bool stop_requested = false;
+  bool stopped = false;
+
+  void shutdown() {
+    if (stopped) return;
+    stopped = true;
+    spdlog::info("shutting down");
+    for (auto& l : listeners) l->stop();
+    for (auto& ctx : ctxs) ctx->stopping = true;
+    engine->stop();  // the transaction in progress completes; waiting submissions get 503
+    // Give queued responses a moment to go out, then stop the I/O threads.
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    io.stop();
+    for (auto& t : threads) {
+      if (t.joinable()) t.join();
+    }
+  }
+  std::vector<std::shared_ptr<ListenerCtx>> ctxs;
+};
+
+Server::Server(ServerOptions options, PlannerFactory planner) : impl_(std::make_unique<Impl>()) {
+  auto& m = *impl_;
+  m.opt = std::move(options);
+  m.garage = load_garage(m.opt.garage_file);
+  m.store = std::make_unique<db::Store>(m.opt.db_path);
+  m.store->sync_garage(m.garage.name, m.garage.slots, m.garage.bays);
+  m.planner = planner(m.garage.layout);
+  EngineOptions eo;
+  eo.plan_time_limit_s = m.opt.plan_time_limit_s;
+  eo.park_max_wait = m.opt.park_max_wait;
+  m.engine = std::make_unique<Engine>(m.io, *m.store, m.garage, *m.planner, m.hub, m.metrics, eo);
+  m.auth = std::make_unique<TokenAuth>(*m.store);
+  m.router = std::make_unique<Router>(*m.store, m.garage, *m.engine, m.metrics, *m.auth);
+}
+
+Server::~Server() {
+  if (impl_) {
+    std::lock_guard lk(impl_->mu);
+    if (!impl_->threads.empty()) impl_->shutdown();
+  }
+}
+
+BoundPorts Server::start() {
+  auto& m = *impl_;
+  m.engine->start();
+  NetLimits lim;
+  lim.max_connections = m.opt.max_connections;
+  lim.body_limit = m.opt.body_limit;
+  lim.read_timeout = m.opt.read_timeout;
+  lim.heartbeat_interval = m.opt.heartbeat_interval;
+  lim.heartbeat_timeout = m.opt.heartbeat_timeout;
+  const auto addr = asio::ip::make_address(m.opt.bind);
+  auto make = [&](Listener::Kind k, unsigned short port) {
+    auto ctx = std::make_shared<ListenerCtx>(*m.router, m.hub, m.metrics, *m.engine, *m.store, lim);
+    m.ctxs.push_back(ctx);
+    m.listeners.push_back(std::make_unique<Listener>(m.io, k, asio::ip::tcp::endpoint(addr, port), ctx));
+    return m.listeners.back()->port();
+  };
+  BoundPorts p;
+  p.http = make(Listener::Kind::http, m.opt.http_port);
+  p.tcp = make(Listener::Kind::line, m.opt.tcp_port);
+  p.robots = make(Listener::Kind::robots, m.opt.robots_port);
+  for (auto& l : m.listeners) l->start();
+  m.signals = std::make_unique<asio::signal_set>(m.io, SIGINT, SIGTERM);
+  m.signals->async_wait([this](const boost::system::error_code& ec, int sig) {
+    if (ec) return;
+    spdlog::info("signal {}", sig);
+    stop();
+  });
+  for (int i = 0; i < std::max(1, m.opt.threads); ++i) {
+    m.threads.emplace_back([&m] {
+      for (;;) {
+        try {
+          m.io.run();
+          return;
+        } catch (const std::exception& e) {
+          spdlog::error("I/O thread: {}", e.what());
+        }
+      }
+    });
+  }
+  return p;
+}
+
+void Server::run() {
+  auto& m = *impl_;
+  {
+    std::unique_lock lk(m.mu);
+    m.cv.wait(lk, [&] { return m.stop_requested; });
+    m.shutdown();
+  }
+}
+
+void Server::stop() {
+  std::lock_guard lk(impl_->mu);
+  impl_->stop_requested = true;
+  impl_->cv.notify_all();
+}
+
+std::string create_token(const std::string& db_path, const std::string& role, const std::string& label) {
+  auto r = role_from(role);
+  if (!r) throw std::runtime_error("unknown role '" + role + "' (viewer, operator or admin)");
+  db::Store store(db_path);
+  return TokenAuth::create(store, *r, label);
+}
+
+void set_robot_secret(const std::string& db_path, const std::string& robot_id, const std::string& secret) {
+  if (robot_id.empty()) throw std::runtime_error("robot id is empty");
+  if (secret.size() < 16) throw std::runtime_error("a robot secret must have at least 16 characters");
+  db::Store store(db_path);
+  store.write([&](db::Tx& tx) { tx.put_robot_secret(robot_id, secret); });
+}
+
+}  // namespace icart::server
