@@ -55,10 +55,9 @@ struct RobotIo {
   Vec3 controlPoint(const Vec3& body_wrench) const {
     return control::BaseTracker::controlPoint(odom, anchor, body_wrench, stiffness);
   }
-  Vec3 wrenchAtCar(const Vec3& body_wrench) const {
+  Vec3 wrenchAtCar(const Vec3& body_wrench, const Vec3& control_point) const {
     const Vec2 fw = control::rotate(odom.z(), body_wrench.head<2>());
-    return control::shiftWrench(Vec3(fw.x(), fw.y(), body_wrench.z()), odom.head<2>(),
-                                controlPoint(body_wrench).head<2>());
+    return control::shiftWrench(Vec3(fw.x(), fw.y(), body_wrench.z()), odom.head<2>(), control_point.head<2>());
   }
   control::CasterState command(const control::BaseTracker& tracker, const control::CasterKinematics& kin,
                                const control::ControlTarget& target, const control::CasterState& enc) const {
@@ -137,11 +136,12 @@ Result run(const ExperimentConfig& cfg, control::Compensation mode, bool keep_lo
       io[0].integrate(kin, enc_l, dt);
       io[1].integrate(kin, enc_f, dt);
     }
-    const Vec3 f_l = io[0].wrenchAtCar(rig.sensorWrench(0));
-    const Vec3 f_f = io[1].wrenchAtCar(rig.sensorWrench(1));
+    const Vec3 cp_l = io[0].controlPoint(rig.sensorWrench(0));
+    const Vec3 cp_f = io[1].controlPoint(rig.sensorWrench(1));
+    const Vec3 f_l = io[0].wrenchAtCar(rig.sensorWrench(0), cp_l);
+    const Vec3 f_f = io[1].wrenchAtCar(rig.sensorWrench(1), cp_f);
 
-    const control::ControlTarget tl =
-        leader.step(ls, ref.pos, ref.vel, io[0].controlPoint(rig.sensorWrench(0)), f_l);
+    const control::ControlTarget tl = leader.step(ls, ref.pos, ref.vel, cp_l, f_l);
     if (k % link_period == 0) in_flight.emplace_back(k + cfg.link_latency_ticks, ls.dx_fr);
     while (!in_flight.empty() && in_flight.front().first <= k) {
       held = in_flight.front().second;

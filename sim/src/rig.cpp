@@ -37,11 +37,8 @@ void SimBase::step(double dt) noexcept {
   }
   body_twist_ = kin_.forward(actual_);
   pose_ = control::integrateTwist(pose_, body_twist_, dt);
-}
-
-Vec3 SimBase::worldTwist() const noexcept {
   const Vec2 v = rotate(pose_.z(), body_twist_.head<2>());
-  return {v.x(), v.y(), body_twist_.z()};
+  world_twist_ = {v.x(), v.y(), body_twist_.z()};
 }
 
 Assembly::Assembly(const AssemblyParams& p, const Vec3& pose) : params_(p), pose_(pose) {
@@ -81,26 +78,34 @@ void Assembly::step(double dt, const Vec3& applied) noexcept {
   }
   vel_ = {v.x(), v.y(), w};
   friction_ = {f_fr.x(), f_fr.y(), m_fr};
-  pose_ = control::integrateTwist(pose_, Vec3(rotate(-pose_.z(), v).x(), rotate(-pose_.z(), v).y(), w), dt);
+  // Integrate in the world frame (midpoint heading is irrelevant for a
+  // world-frame velocity).
+  pose_ = {pose_.x() + v.x() * dt, pose_.y() + v.y() * dt, wrapAngle(pose_.z() + w * dt)};
 }
 
 CouplingWrench couplingWrench(const CouplingParams& c, const Vec3& anchor, const Vec3& base_pose,
                               const Vec3& base_twist, const Vec3& car_pose, const Vec3& car_twist) noexcept {
-  const Vec3 anchor_world = control::compose(car_pose, anchor);
-  const Vec2 r = anchor_world.head<2>() - car_pose.head<2>();
+  // Rotation of the lifter (anchor) frame, computed once.
+  const double th = car_pose.z() + anchor.z();
+  const double ca = std::cos(th), sa = std::sin(th);
+  const double cc = std::cos(car_pose.z()), sc = std::sin(car_pose.z());
+  const Vec2 r(cc * anchor.x() - sc * anchor.y(), sc * anchor.x() + cc * anchor.y());  // centre -> anchor
+  const Vec2 p_anchor = car_pose.head<2>() + r;
   const Vec2 v_anchor = control::pointVelocity(car_twist, r);
-  // Deflection and its rate in the lifter (anchor) frame.
-  const Vec2 d_xy = rotate(-anchor_world.z(), base_pose.head<2>() - anchor_world.head<2>());
-  const Vec2 dv_xy = rotate(-anchor_world.z(), base_twist.head<2>() - v_anchor);
-  const Vec3 defl(d_xy.x(), d_xy.y(), wrapAngle(base_pose.z() - anchor_world.z()));
+  auto toAnchor = [&](const Vec2& w) { return Vec2(ca * w.x() + sa * w.y(), -sa * w.x() + ca * w.y()); };
+  // Deflection and its rate in the lifter frame.
+  const Vec2 d_xy = toAnchor(base_pose.head<2>() - p_anchor);
+  const Vec2 dv_xy = toAnchor(base_twist.head<2>() - v_anchor);
+  const Vec3 defl(d_xy.x(), d_xy.y(), wrapAngle(base_pose.z() - th));
   const Vec3 rate(dv_xy.x(), dv_xy.y(), base_twist.z() - car_twist.z());
   const Vec3 on_robot_anchor = -(c.stiffness.cwiseProduct(defl) + c.damping.cwiseProduct(rate));
-  // On the robot, in its base frame (rotate by the small angular deflection).
-  const Vec2 fb = rotate(-defl.z(), on_robot_anchor.head<2>());
+  // On the robot, in its base frame (rotated by the small angular deflection).
+  const double cd = std::cos(defl.z()), sd = std::sin(defl.z());
   CouplingWrench out;
-  out.on_robot_body = {fb.x(), fb.y(), on_robot_anchor.z()};
+  out.on_robot_body = {cd * on_robot_anchor.x() + sd * on_robot_anchor.y(),
+                       -sd * on_robot_anchor.x() + cd * on_robot_anchor.y(), on_robot_anchor.z()};
   // Reaction on the assembly at the anchor, moved to the car centre.
-  const Vec2 fw = rotate(anchor_world.z(), -on_robot_anchor.head<2>());
+  const Vec2 fw(-(ca * on_robot_anchor.x() - sa * on_robot_anchor.y()), -(sa * on_robot_anchor.x() + ca * on_robot_anchor.y()));
   out.on_assembly_world = {fw.x(), fw.y(), -on_robot_anchor.z() + r.x() * fw.y() - r.y() * fw.x()};
   return out;
 }

@@ -14,6 +14,9 @@ using Mat3 = Eigen::Matrix3d;
 /// Wraps an angle to (-pi, pi].
 inline double wrapAngle(double a) noexcept {
   constexpr double kPi = 3.14159265358979323846;
+  if (a > -kPi && a <= kPi) return a;  // the usual case, without fmod
+  if (a > kPi && a <= 3.0 * kPi) return a - 2.0 * kPi;
+  if (a <= -kPi && a > -3.0 * kPi) return a + 2.0 * kPi;
   a = std::fmod(a + kPi, 2.0 * kPi);
   if (a <= 0.0) a += 2.0 * kPi;
   return a - kPi;

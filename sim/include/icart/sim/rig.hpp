@@ -44,7 +44,7 @@ class SimBase {
 
   const Vec3& pose() const noexcept { return pose_; }
   /// World-frame twist (vx, vy, omega).
-  Vec3 worldTwist() const noexcept;
+  const Vec3& worldTwist() const noexcept { return world_twist_; }
   /// True caster steering angles and wheel rates.
   const control::CasterState& casters() const noexcept { return actual_; }
   const control::CasterKinematics& kinematics() const noexcept { return kin_; }
@@ -55,6 +55,7 @@ class SimBase {
   CasterLimits limits_;
   Vec3 pose_;
   Vec3 body_twist_ = Vec3::Zero();
+  Vec3 world_twist_ = Vec3::Zero();
   control::CasterState actual_;
   control::CasterState target_;
 };

@@ -1,0 +1,108 @@
+// The outcomes of the paper's experiment (issue 2, section 5), asserted on
+// the summary numbers of the in-process run with the default configuration.
+//
+// Tolerances come from the physics, not from the measured values:
+// - F = rolling friction (86 N), K = translational stiffness (2000 N/m).
+// - Force shares: quasi-static balance f_l + f_f = f_fr (eq. 9) holds to the
+//   inertial term m a (146 kg x 0.011 m/s^2 = 1.6 N in the middle window),
+//   the damping term D dx' and the internal force the estimator leaves; we
+//   allow 10 % of F (8.6 N) for each robot's share.
+// - Shortfall without compensation: F/K = 43 mm (eq. 14 with dx_f = 0), to
+//   within the static balance at the stop (stiction up to 1.2 F can hold the
+//   car anywhere in [F/K - 0.2F/K, F/K]) and the coupling deflection F/k_c: 15 %.
+// - With compensation the pair shares F, so the shortfall is F/(2K) within the
+//   same 15 % of F/K, and the estimation error settles below 10 % of F/K.
+#include "icart/experiment/experiment.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+using namespace icart::experiment;
+using icart::control::Compensation;
+
+namespace {
+const ExperimentConfig& cfg() {
+  static const ExperimentConfig c = defaultConfig();
+  return c;
+}
+double F() { return cfg().rig.assembly.friction_force; }
+double FoverK_mm() { return 1000.0 * F() / cfg().controller.impedance.K(1, 1); }
+const Summary& summary(Compensation m) {
+  static std::map<Compensation, Summary> cache;
+  auto it = cache.find(m);
+  if (it == cache.end()) it = cache.emplace(m, run(cfg(), m, false).summary).first;
+  return it->second;
+}
+}  // namespace
+
+TEST(Experiment, WithoutCompensationTheLeaderCarriesAllTheFriction) {
+  const Summary& s = summary(Compensation::kOff);
+  ASSERT_TRUE(s.converged) << s.abort_reason;
+  // Force on the robot: negative = the car pulls it back against the motion.
+  EXPECT_NEAR(s.leader_force_N, -F(), 0.1 * F());
+  EXPECT_NEAR(s.follower_force_N, 0.0, 0.1 * F());
+  EXPECT_NEAR(s.shortfall_mm, FoverK_mm(), 0.15 * FoverK_mm());
+  EXPECT_NEAR(s.final_estimation_error_mm, FoverK_mm(), 0.15 * FoverK_mm());
+}
+
+TEST(Experiment, WithCompensationEachRobotCarriesHalfAndTheEstimateSettles) {
+  const Summary& s = summary(Compensation::kOn);
+  ASSERT_TRUE(s.converged) << s.abort_reason;
+  EXPECT_NEAR(s.leader_force_N, -F() / 2, 0.1 * F());
+  EXPECT_NEAR(s.follower_force_N, -F() / 2, 0.1 * F());
+  EXPECT_LT(s.final_estimation_error_mm, 0.1 * FoverK_mm());
+  EXPECT_NEAR(s.shortfall_mm, FoverK_mm() / 2, 0.15 * FoverK_mm());
+  EXPECT_LT(s.shortfall_mm, 0.5 * summary(Compensation::kOff).shortfall_mm + 0.15 * FoverK_mm());
+}
+
+TEST(Experiment, ImprovedModeRemovesTheShortfallAndStillSharesTheLoad) {
+  const Summary& s = summary(Compensation::kImproved);
+  ASSERT_TRUE(s.converged) << s.abort_reason;
+  EXPECT_LT(s.final_error_mm, 1.0);
+  EXPECT_NEAR(s.leader_force_N, -F() / 2, 0.1 * F());
+  EXPECT_NEAR(s.follower_force_N, -F() / 2, 0.1 * F());
+  // The leader's reference was shifted by about each robot's share F/(2K).
+  EXPECT_NEAR(s.reference_shift_mm, FoverK_mm() / 2, 0.15 * FoverK_mm());
+}
+
+TEST(Experiment, WithThePaperSignThePairDoesNotConverge) {
+  const Summary& s = summary(Compensation::kPaperSign);
+  EXPECT_FALSE(s.converged);
+  EXPECT_GT(s.max_estimation_error_mm, 10.0 * FoverK_mm());
+}
+
+TEST(Experiment, IsDeterministic) {
+  const Result a = run(cfg(), Compensation::kOn, true);
+  const Result b = run(cfg(), Compensation::kOn, true);
+  ASSERT_EQ(a.log.size(), b.log.size());
+  for (std::size_t i = 0; i < a.log.size(); ++i) {
+    ASSERT_EQ(a.log[i].x, b.log[i].x) << i;
+    ASSERT_EQ(a.log[i].f_f, b.log[i].f_f) << i;
+  }
+  EXPECT_EQ(a.summary.final_pose, b.summary.final_pose);
+}
+
+TEST(ExperimentCli, WritesCsvSvgAndOneJsonObject) {
+  const char* bin = std::getenv("ICART_BIN_DIR");
+  ASSERT_NE(bin, nullptr);
+  const std::string out = ::testing::TempDir() + "/icart_exp_cli";
+  const std::string cmd = std::string(bin) + "/icart-experiment --compensation off --out " + out + " > " + out + ".json";
+  ASSERT_EQ(std::system(cmd.c_str()), 0);
+  std::ifstream js(out + ".json");
+  const auto j = nlohmann::json::parse(js);
+  for (const char* k : {"final_pose", "shortfall_mm", "max_estimation_error_mm", "final_estimation_error_mm",
+                        "leader_force_N", "follower_force_N", "max_internal_force_N"})
+    EXPECT_TRUE(j.contains(k)) << k;
+  EXPECT_EQ(j["final_pose"].size(), 3u);
+  std::ifstream csv(out + "/experiment.csv");
+  std::string header;
+  std::getline(csv, header);
+  EXPECT_EQ(header.rfind("t,xd_x,xd_y", 0), 0u);
+  std::ifstream svg(out + "/experiment.svg");
+  std::string first;
+  std::getline(svg, first);
+  EXPECT_EQ(first.rfind("<svg", 0), 0u);
+}
