@@ -18,8 +18,8 @@ inline bool known(std::uint32_t c, int i) { return (c >> (2 * i)) & 1u; }
 inline bool freebit(std::uint32_t c, int i) { return (c >> (2 * i + 1)) & 1u; }
 }  // namespace
 
-Lattice::Lattice(const FastWorld& world, Shape shape, double resolution, int headings, double margin)
-    : world_(world), shape_(shape), res_(resolution), K_(headings), margin_(margin) {
+Lattice::Lattice(const FastWorld& world, Shape shape, double resolution, int headings, double margin, double weight)
+    : world_(world), shape_(shape), res_(resolution), K_(headings), margin_(margin), weight_(weight) {
   const auto& L = world.layout();
   x0_ = L.outline_min.x + res_ / 2;
   y0_ = L.outline_min.y + res_ / 2;
@@ -72,7 +72,7 @@ std::vector<int> Lattice::near(const Pose2& q) const {
 
 bool Lattice::state_free(int s, const Context& ctx, std::uint64_t& checks) {
   std::uint32_t& c = cache_[static_cast<std::size_t>(s)];
-  const auto boxes = shape_.at(pose(s), margin_);
+  const auto boxes = shape_.obbs(pose(s), margin_);
   if (!known(c, 0)) {
     bool ok = true;
     for (int i = 0; i < shape_.n && ok; ++i) ok = world_.static_free(boxes[static_cast<std::size_t>(i)]);
@@ -89,18 +89,22 @@ bool Lattice::state_free(int s, const Context& ctx, std::uint64_t& checks) {
 // move 0..7: translation by (kDx, kDy) cells; 8: rotation to k+1; 9: rotation to k-1.
 bool Lattice::check_move(int s, int move, bool dynamic, const Context& ctx, std::uint64_t& checks) const {
   const Pose2 p = pose(s);
-  auto ok = [&](const Box& b) { return dynamic ? world_.dynamic_free(b, ctx) : world_.static_free(b); };
+  auto ok = [&](const Obb& b) { return dynamic ? world_.dynamic_free(b, ctx) : world_.static_free(b); };
   if (move < 8) {
     const double dx = kDx[move] * res_, dy = kDy[move] * res_;
     const double c = std::cos(p.theta), sn = std::sin(p.theta);
     const double du = std::abs(c * dx + sn * dy), dv = std::abs(-sn * dx + c * dy);
     const Pose2 mid{p.x + dx / 2, p.y + dy / 2, p.theta};
     ++checks;
+    auto boxes = shape_.obbs(mid, margin_);
     for (int i = 0; i < shape_.n; ++i) {
-      const Box& part = shape_.parts[static_cast<std::size_t>(i)];
       // The part swept along the move lies inside the part grown by the move's projections.
-      const Box swept = layout::inflated(Box{layout::compose(mid, part.pose), part.length + du, part.width + dv}, margin_);
-      if (!ok(swept)) return false;
+      Obb& o = boxes[static_cast<std::size_t>(i)];
+      o.hl += du / 2;
+      o.hw += dv / 2;
+      o.ex = std::abs(o.c) * o.hl + std::abs(o.s) * o.hw;
+      o.ey = std::abs(o.s) * o.hl + std::abs(o.c) * o.hw;
+      if (!ok(o)) return false;
     }
     return true;
   }
@@ -110,7 +114,7 @@ bool Lattice::check_move(int s, int move, bool dynamic, const Context& ctx, std:
   for (int j = 0; j <= n; ++j) {
     const Pose2 q{p.x, p.y, p.theta + dth * j / n};
     ++checks;
-    const auto boxes = shape_.at(q, margin_ + step / 2);
+    const auto boxes = shape_.obbs(q, margin_ + step / 2);
     for (int i = 0; i < shape_.n; ++i)
       if (!ok(boxes[static_cast<std::size_t>(i)])) return false;
   }
@@ -190,7 +194,7 @@ std::optional<std::vector<int>> Lattice::search(const std::vector<Seed>& from, c
     const Pose2 p = pose(s);
     return std::hypot(p.x - tx, p.y - ty);
   };
-  constexpr double kW = 1.05;  // slightly greedy; paths are shortcut afterwards
+  const double kW = weight_;  // > 1: slightly greedy; paths are shortcut afterwards
   for (const auto& t : to) {
     target_[static_cast<std::size_t>(t.state)] = gen_;
     target_cost_[static_cast<std::size_t>(t.state)] = t.cost;

@@ -21,7 +21,7 @@ struct SearchStats {
 class Lattice {
  public:
   /// `shape` must contain every footprint later planned with it.
-  Lattice(const FastWorld& world, Shape shape, double resolution, int headings, double margin);
+  Lattice(const FastWorld& world, Shape shape, double resolution, int headings, double margin, double weight = 1.05);
 
   /// One end of a search: a lattice state and the cost of reaching it from the exact pose.
   struct Seed {
@@ -61,6 +61,7 @@ class Lattice {
   double res_;
   int K_;
   double margin_;
+  double weight_;
   double x0_, y0_;
   int nx_, ny_;
   double inscribed_;

@@ -19,7 +19,7 @@ Pose2 lerp(const Pose2& a, const Pose2& b, double u) {
 
 bool Checker::pose_free(const Pose2& q) {
   ++checks;
-  const auto boxes = shape->at(q, margin);
+  const auto boxes = shape->obbs(q, margin);
   for (int i = 0; i < shape->n; ++i)
     if (!world->free(boxes[static_cast<std::size_t>(i)], *ctx)) return false;
   return true;

@@ -1,6 +1,8 @@
 #include "icart/planner/planner.hpp"
 
 #include <algorithm>
+#include <cstdio>
+#include <cstdlib>
 #include <cmath>
 #include <limits>
 #include <map>
@@ -74,8 +76,9 @@ struct Planner::Impl {
     if (opt.method != Method::RrtConnectDefault) {
       const double res = opt.method == Method::Reference ? 0.25 : opt.lattice_resolution;
       const int K = opt.method == Method::Reference ? 32 : opt.lattice_headings;
-      robot_lat = std::make_unique<Lattice>(fast, robot_shape, res, K, opt.safety_margin);
-      asm_lat = std::make_unique<Lattice>(fast, Shape::assembly(L.robot, L.max_car), res, K, opt.safety_margin);
+      const double w = opt.method == Method::Reference ? 1.0 : 1.05;
+      robot_lat = std::make_unique<Lattice>(fast, robot_shape, res, K, opt.safety_margin, w);
+      asm_lat = std::make_unique<Lattice>(fast, Shape::assembly(L.robot, L.max_car), res, K, opt.safety_margin, w);
     }
   }
 
@@ -223,6 +226,9 @@ struct Planner::Impl {
         w.delay = d;
         return w;
       }
+      if (std::getenv("ICART_PLANNER_DEBUG") && (d == 0 || d + opt.wait_step > opt.max_wait))
+        std::fprintf(stderr, "wait %.1f: conflict with %s at t=%.2f (candidate %.2f..%.2f)\n", d, c->label.c_str(), c->time,
+                     cand.trajectory.start_time(), cand.trajectory.end_time());
       w.conflict = c;
     }
     return w;
@@ -318,16 +324,16 @@ JobPlan Planner::plan_job(const JobRequest& req, const ReservationTable& table) 
   const Shape asm_shape = Shape::assembly(I.L.robot, car);
   const Shape& rshape = I.robot_shape;
   Context base;
-  for (const auto& p : req.standing_robots) base.extra.push_back(layout::robot_box(I.L.robot, p));
+  for (const auto& p : req.standing_robots) base.add(layout::robot_box(I.L.robot, p));
   Context ctx_app = base, ctx_tr = base, ctx_ret = base;
   if (park) {
-    ctx_app.extra.push_back(layout::car_box(car, car_from));
+    ctx_app.add(layout::car_box(car, car_from));
   }
   if (!park) {
     ctx_tr.exclude_slot = si;
     ctx_ret.exclude_slot = si;
   }
-  ctx_ret.extra.push_back(layout::car_box(car, car_to));
+  ctx_ret.add(layout::car_box(car, car_to));
   Context ins_app = ctx_app, ins_ret = ctx_ret;  // docking/undocking: the car being docked to is not an obstacle
   if (park) ins_app.exclude_extra = static_cast<int>(ctx_app.extra.size()) - 1;
   else ins_app.exclude_slot = si;
@@ -447,7 +453,7 @@ JobPlan Planner::plan_job(const JobRequest& req, const ReservationTable& table) 
           if (e.job_id != req.job_id || tb == &own_tbl)
             if (!std::isfinite(e.end())) {
               for (const auto& bx : e.at(e.trajectory.end_time())) {
-                ctx.extra.push_back(layout::inflated(bx, table.margin()));
+                ctx.add(layout::inflated(bx, table.margin()));
                 added = true;
               }
             }
@@ -460,23 +466,38 @@ JobPlan Planner::plan_job(const JobRequest& req, const ReservationTable& table) 
     out.segments.push_back(rep);
   };
 
-  // 1. Approaches, one after the other (the second keeps clear of the first).
+  // 1. Approaches, one after the other: the first keeps clear of its partner standing at
+  // its start (grown by the reservation margin), the second keeps clear of the first
+  // through its reservation. If that order fails, the other order is tried.
   Status st = Status::Found;
   std::string why;
   std::optional<Timed> app[2];
-  std::size_t own_app_index[2] = {0, 0};
-  for (int i = 0; i < 2; ++i) {
-    const auto& r = req.robots[static_cast<std::size_t>(i)];
-    run(Part::Approach, r.id, r.pose, predock(car_from, sides[i]), rshape, I.robot_lat.get(), true, ctx_app, {},
-        {dock(car_from, sides[i])}, ins_app, rlim, req.start_time, std::numeric_limits<double>::infinity(), own,
-        app[i], st, why);
-    if (!app[i]) return finish(st, Part::Approach, r.id, why);
-    own_app_index[i] = own.entries().size();
-    if (auto c = own.commit({Reservation{req.job_id, r.id + " approach", app[i]->traj, rfp, req.start_time,
-                                         std::numeric_limits<double>::infinity()}}))
-      return finish(Status::NoPath, Part::Approach, r.id, "internal: approaches conflict");
+  const double inf = std::numeric_limits<double>::infinity();
+  for (int order = 0; order < 2; ++order) {
+    const std::size_t seg_mark = out.segments.size();
+    own = ReservationTable(table.check_dt(), table.margin());
+    app[0].reset();
+    app[1].reset();
+    bool ok = true;
+    std::string failed;
+    for (int n = 0; n < 2 && ok; ++n) {
+      const int i = order == 0 ? n : 1 - n;
+      const auto& r = req.robots[static_cast<std::size_t>(i)];
+      Context cx = ctx_app;
+      if (n == 0)
+        cx.add(layout::inflated(layout::robot_box(I.L.robot, req.robots[static_cast<std::size_t>(1 - i)].pose), table.margin()));
+      run(Part::Approach, r.id, r.pose, predock(car_from, sides[i]), rshape, I.robot_lat.get(), true, cx, {},
+          {dock(car_from, sides[i])}, ins_app, rlim, req.start_time, inf, own, app[i], st, why);
+      if (!app[i] || own.commit({Reservation{req.job_id, r.id + " approach", app[i]->traj, rfp, req.start_time, inf}})) {
+        ok = false;
+        failed = r.id;
+      }
+    }
+    if (ok) break;
+    if (order == 1 || st == Status::Timeout || st == Status::InvalidStart || st == Status::InvalidGoal)
+      return finish(st == Status::Found ? Status::NoPath : st, Part::Approach, failed, why);
+    out.segments.resize(seg_mark);
   }
-  (void)own_app_index;
   // 2. Transport, once both robots are docked.
   const double T1 = std::max(app[0]->traj.end_time(), app[1]->traj.end_time());
   std::optional<Timed> tr;
@@ -485,18 +506,30 @@ JobPlan Planner::plan_job(const JobRequest& req, const ReservationTable& table) 
       none, tr, st, why);
   if (!tr) return finish(st, Part::Transport, "", why);
   const double T2 = tr->traj.end_time();
-  // 3. Returns: straight out sideways, then home.
-  ReservationTable own_ret(table.check_dt(), table.margin());
+  // 3. Returns: straight out sideways, then home; the second keeps clear of the first
+  // (and of its home once it is there); if that order fails, the other one is tried.
   std::optional<Timed> ret[2];
-  for (int i = 0; i < 2; ++i) {
-    const auto& r = req.robots[static_cast<std::size_t>(i)];
-    run(Part::Return, r.id, predock(car_to, sides[i]), r.home, rshape, I.robot_lat.get(), false, ctx_ret,
-        {dock(car_to, sides[i])}, {}, ins_ret, rlim, T2, std::numeric_limits<double>::infinity(), own_ret, ret[i], st,
-        why);
-    if (!ret[i]) return finish(st, Part::Return, r.id, why);
-    if (auto c = own_ret.commit({Reservation{req.job_id, r.id + " return", ret[i]->traj, rfp, T2,
-                                             std::numeric_limits<double>::infinity()}}))
-      return finish(Status::NoPath, Part::Return, r.id, "internal: returns conflict");
+  for (int order = 0; order < 2; ++order) {
+    const std::size_t seg_mark = out.segments.size();
+    ReservationTable own_ret(table.check_dt(), table.margin());
+    ret[0].reset();
+    ret[1].reset();
+    bool ok = true;
+    std::string failed;
+    for (int n = 0; n < 2 && ok; ++n) {
+      const int i = order == 0 ? n : 1 - n;
+      const auto& r = req.robots[static_cast<std::size_t>(i)];
+      run(Part::Return, r.id, predock(car_to, sides[i]), r.home, rshape, I.robot_lat.get(), false, ctx_ret,
+          {dock(car_to, sides[i])}, {}, ins_ret, rlim, T2, inf, own_ret, ret[i], st, why);
+      if (!ret[i] || own_ret.commit({Reservation{req.job_id, r.id + " return", ret[i]->traj, rfp, T2, inf}})) {
+        ok = false;
+        failed = r.id;
+      }
+    }
+    if (ok) break;
+    if (order == 1 || st == Status::Timeout || st == Status::InvalidStart || st == Status::InvalidGoal)
+      return finish(st == Status::Found ? Status::NoPath : st, Part::Return, failed, why);
+    out.segments.resize(seg_mark);
   }
   if (Clock::now() >= req.deadline) return finish(Status::Timeout, Part::Return, req.robots[1].id, "deadline reached");
 

@@ -22,6 +22,50 @@ std::array<Box, 3> Shape::at(const Pose2& q, double margin) const {
   return out;
 }
 
+Obb to_obb(const Box& b) {
+  Obb o;
+  o.x = b.pose.x;
+  o.y = b.pose.y;
+  o.c = std::cos(b.pose.theta);
+  o.s = std::sin(b.pose.theta);
+  o.hl = b.length / 2;
+  o.hw = b.width / 2;
+  o.ex = std::abs(o.c) * o.hl + std::abs(o.s) * o.hw;
+  o.ey = std::abs(o.s) * o.hl + std::abs(o.c) * o.hw;
+  return o;
+}
+
+bool overlap(const Obb& a, const Obb& b) {
+  constexpr double eps = 1e-9;
+  const double dx = b.x - a.x, dy = b.y - a.y;
+  if (std::abs(dx) >= a.ex + b.ex - eps || std::abs(dy) >= a.ey + b.ey - eps) return false;
+  const double uu = a.c * b.c + a.s * b.s, uv = -a.c * b.s + a.s * b.c;
+  const double vu = -a.s * b.c + a.c * b.s, vv = a.s * b.s + a.c * b.c;
+  if (std::abs(dx * a.c + dy * a.s) >= a.hl + b.hl * std::abs(uu) + b.hw * std::abs(uv) - eps) return false;
+  if (std::abs(-dx * a.s + dy * a.c) >= a.hw + b.hl * std::abs(vu) + b.hw * std::abs(vv) - eps) return false;
+  if (std::abs(dx * b.c + dy * b.s) >= b.hl + a.hl * std::abs(uu) + a.hw * std::abs(vu) - eps) return false;
+  if (std::abs(-dx * b.s + dy * b.c) >= b.hw + a.hl * std::abs(uv) + a.hw * std::abs(vv) - eps) return false;
+  return true;
+}
+
+std::array<Obb, 3> Shape::obbs(const Pose2& q, double margin) const {
+  std::array<Obb, 3> out{};
+  const double c = std::cos(q.theta), s = std::sin(q.theta);
+  for (int i = 0; i < n; ++i) {
+    const Box& p = parts[static_cast<std::size_t>(i)];
+    Obb& o = out[static_cast<std::size_t>(i)];
+    o.x = q.x + c * p.pose.x - s * p.pose.y;
+    o.y = q.y + s * p.pose.x + c * p.pose.y;
+    o.c = c;
+    o.s = s;
+    o.hl = p.length / 2 + margin;
+    o.hw = p.width / 2 + margin;
+    o.ex = std::abs(c) * o.hl + std::abs(s) * o.hw;
+    o.ey = std::abs(s) * o.hl + std::abs(c) * o.hw;
+  }
+  return out;
+}
+
 namespace {
 double far_corner(const Box& b) {
   double r = 0;
@@ -65,23 +109,11 @@ void FastWorld::Grid::init(const layout::Layout& L, double cell_size) {
   cells.assign(static_cast<std::size_t>(nx * ny), {});
 }
 
-namespace {
-struct Aabb {
-  double x0, y0, x1, y1;
-};
-Aabb aabb(const Box& b) {
-  const double c = std::abs(std::cos(b.pose.theta)), s = std::abs(std::sin(b.pose.theta));
-  const double hx = c * b.length / 2 + s * b.width / 2, hy = s * b.length / 2 + c * b.width / 2;
-  return {b.pose.x - hx, b.pose.y - hy, b.pose.x + hx, b.pose.y + hy};
-}
-}  // namespace
-
-void FastWorld::Grid::insert(const Box& b, int id) {
-  const Aabb a = aabb(b);
-  const int i0 = std::clamp(static_cast<int>(std::floor((a.x0 - x0) / cell)), 0, nx - 1);
-  const int i1 = std::clamp(static_cast<int>(std::floor((a.x1 - x0) / cell)), 0, nx - 1);
-  const int j0 = std::clamp(static_cast<int>(std::floor((a.y0 - y0) / cell)), 0, ny - 1);
-  const int j1 = std::clamp(static_cast<int>(std::floor((a.y1 - y0) / cell)), 0, ny - 1);
+void FastWorld::Grid::insert(const Obb& b, int id) {
+  const int i0 = std::clamp(static_cast<int>(std::floor((b.x - b.ex - x0) / cell)), 0, nx - 1);
+  const int i1 = std::clamp(static_cast<int>(std::floor((b.x + b.ex - x0) / cell)), 0, nx - 1);
+  const int j0 = std::clamp(static_cast<int>(std::floor((b.y - b.ey - y0) / cell)), 0, ny - 1);
+  const int j1 = std::clamp(static_cast<int>(std::floor((b.y + b.ey - y0) / cell)), 0, ny - 1);
   for (int j = j0; j <= j1; ++j)
     for (int i = i0; i <= i1; ++i) cells[static_cast<std::size_t>(j * nx + i)].push_back(id);
 }
@@ -91,12 +123,11 @@ void FastWorld::Grid::remove(int id) {
 }
 
 template <class F>
-bool FastWorld::Grid::any(const Box& b, F&& hit) const {
-  const Aabb a = aabb(b);
-  const int i0 = std::clamp(static_cast<int>(std::floor((a.x0 - x0) / cell)), 0, nx - 1);
-  const int i1 = std::clamp(static_cast<int>(std::floor((a.x1 - x0) / cell)), 0, nx - 1);
-  const int j0 = std::clamp(static_cast<int>(std::floor((a.y0 - y0) / cell)), 0, ny - 1);
-  const int j1 = std::clamp(static_cast<int>(std::floor((a.y1 - y0) / cell)), 0, ny - 1);
+bool FastWorld::Grid::any(const Obb& b, F&& hit) const {
+  const int i0 = std::clamp(static_cast<int>(std::floor((b.x - b.ex - x0) / cell)), 0, nx - 1);
+  const int i1 = std::clamp(static_cast<int>(std::floor((b.x + b.ex - x0) / cell)), 0, nx - 1);
+  const int j0 = std::clamp(static_cast<int>(std::floor((b.y - b.ey - y0) / cell)), 0, ny - 1);
+  const int j1 = std::clamp(static_cast<int>(std::floor((b.y + b.ey - y0) / cell)), 0, ny - 1);
   for (int j = j0; j <= j1; ++j)
     for (int i = i0; i <= i1; ++i)
       for (int id : cells[static_cast<std::size_t>(j * nx + i)])
@@ -107,8 +138,10 @@ bool FastWorld::Grid::any(const Box& b, F&& hit) const {
 FastWorld::FastWorld(const layout::Layout& layout) : L_(layout), static_(layout.static_obstacles()) {
   static_grid_.init(layout, 2.0);
   car_grid_.init(layout, 3.0);
-  for (std::size_t i = 0; i < static_.size(); ++i) static_grid_.insert(static_[i], static_cast<int>(i));
+  for (const auto& b : static_) static_obb_.push_back(to_obb(b));
+  for (std::size_t i = 0; i < static_.size(); ++i) static_grid_.insert(static_obb_[i], static_cast<int>(i));
   cars_.resize(layout.slots.size());
+  car_obb_.resize(layout.slots.size());
   for (const auto& s : layout.slots) max_cars_.push_back(layout::car_box(layout.max_car, s.pose));
 }
 
@@ -116,21 +149,25 @@ void FastWorld::set_car(int slot, std::optional<Box> car) {
   auto& c = cars_.at(static_cast<std::size_t>(slot));
   if (c) car_grid_.remove(slot);
   c = car;
-  if (c) car_grid_.insert(*c, slot);
+  if (c) {
+    car_obb_[static_cast<std::size_t>(slot)] = to_obb(*c);
+    car_grid_.insert(car_obb_[static_cast<std::size_t>(slot)], slot);
+  }
 }
 
-bool FastWorld::static_free(const Box& b) const {
-  if (!layout::inside(b, L_.outline_min, L_.outline_max)) return false;
-  return !static_grid_.any(b, [&](int id) { return layout::overlaps(b, static_[static_cast<std::size_t>(id)]); });
-}
-
-bool FastWorld::dynamic_free(const Box& b, const Context& ctx) const {
-  if (car_grid_.any(b, [&](int id) {
-        return id != ctx.exclude_slot && layout::overlaps(b, *cars_[static_cast<std::size_t>(id)]);
-      }))
+bool FastWorld::static_free(const Obb& b) const {
+  constexpr double eps = 1e-9;
+  if (b.x - b.ex < L_.outline_min.x - eps || b.y - b.ey < L_.outline_min.y - eps || b.x + b.ex > L_.outline_max.x + eps ||
+      b.y + b.ey > L_.outline_max.y + eps)
     return false;
-  for (std::size_t i = 0; i < ctx.extra.size(); ++i)
-    if (static_cast<int>(i) != ctx.exclude_extra && layout::overlaps(b, ctx.extra[i])) return false;
+  return !static_grid_.any(b, [&](int id) { return overlap(b, static_obb_[static_cast<std::size_t>(id)]); });
+}
+
+bool FastWorld::dynamic_free(const Obb& b, const Context& ctx) const {
+  if (car_grid_.any(b, [&](int id) { return id != ctx.exclude_slot && overlap(b, car_obb_[static_cast<std::size_t>(id)]); }))
+    return false;
+  for (std::size_t i = 0; i < ctx.extra_obb.size(); ++i)
+    if (static_cast<int>(i) != ctx.exclude_extra && overlap(b, ctx.extra_obb[i])) return false;
   return true;
 }
 

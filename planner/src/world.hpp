@@ -14,6 +14,15 @@ namespace icart::planner::detail {
 using layout::Box;
 using layout::Pose2;
 
+/// An oriented box with its heading's cosine and sine and its AABB half-extents
+/// precomputed, so that overlap tests need no trigonometry.
+struct Obb {
+  double x = 0, y = 0, c = 1, s = 0, hl = 0, hw = 0, ex = 0, ey = 0;
+};
+Obb to_obb(const Box& b);
+/// Same answers as layout::overlaps (touching is not overlapping).
+bool overlap(const Obb& a, const Obb& b);
+
 /// A rigid footprint: up to three boxes given in the body frame (box.pose relative to the
 /// body pose). One box for a robot or a car, three for the carried assembly.
 struct Shape {
@@ -22,6 +31,8 @@ struct Shape {
   double radius = 0;  ///< farthest footprint point from the body origin
   /// Parts placed at `q`, grown by `margin`.
   std::array<Box, 3> at(const Pose2& q, double margin) const;
+  /// The same as fast boxes (one sincos for all parts; parts share the body heading).
+  std::array<Obb, 3> obbs(const Pose2& q, double margin) const;
   static Shape robot(const layout::RobotSpec& r);
   static Shape car(const layout::CarSpec& c);
   static Shape assembly(const layout::RobotSpec& r, const layout::CarSpec& c);
@@ -32,7 +43,12 @@ struct Shape {
 struct Context {
   int exclude_slot = -1;
   std::vector<Box> extra;
+  std::vector<Obb> extra_obb;  ///< the same boxes, for the fast world
   int exclude_extra = -1;  ///< index into extra not to collide with (the car being docked to)
+  void add(const Box& b) {
+    extra.push_back(b);
+    extra_obb.push_back(to_obb(b));
+  }
 };
 
 class FastWorld {
@@ -42,10 +58,10 @@ class FastWorld {
   void set_car(int slot, std::optional<Box> car);
   const std::optional<Box>& car(int slot) const { return cars_[static_cast<std::size_t>(slot)]; }
   /// Box free of the outline, walls, pillars and no-go zones.
-  bool static_free(const Box& b) const;
+  bool static_free(const Obb& b) const;
   /// Box free of parked cars and the context's extras.
-  bool dynamic_free(const Box& b, const Context& ctx) const;
-  bool free(const Box& b, const Context& ctx) const { return static_free(b) && dynamic_free(b, ctx); }
+  bool dynamic_free(const Obb& b, const Context& ctx) const;
+  bool free(const Obb& b, const Context& ctx) const { return static_free(b) && dynamic_free(b, ctx); }
   /// Distance from p to the nearest static obstacle or slot's largest car (for heuristics).
   double clearance_all_slots(const layout::Vec2& p) const;
   const layout::Layout& layout() const { return L_; }
@@ -56,15 +72,17 @@ class FastWorld {
     int nx = 0, ny = 0;
     std::vector<std::vector<int>> cells;
     void init(const layout::Layout& L, double cell_size);
-    void insert(const Box& b, int id);
+    void insert(const Obb& b, int id);
     void remove(int id);
     template <class F>
-    bool any(const Box& b, F&& hit) const;
+    bool any(const Obb& b, F&& hit) const;
   };
   const layout::Layout& L_;
   std::vector<Box> static_;
+  std::vector<Obb> static_obb_;
   Grid static_grid_, car_grid_;
   std::vector<std::optional<Box>> cars_;
+  std::vector<Obb> car_obb_;
   std::vector<Box> max_cars_;
 };
 
