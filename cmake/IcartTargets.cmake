@@ -7,6 +7,11 @@ function(icart_target_options tgt)
     -Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor -Wold-style-cast
     -Wcast-align -Woverloaded-virtual -Wnull-dereference -Wdouble-promotion
     -Wformat=2 -Wimplicit-fallthrough)
+  # GCC 12 reports -Wrestrict false positives inside libstdc++'s
+  # std::string concatenation at -O2/-O3 (GCC bug 105329); keep it a warning.
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+    target_compile_options(${tgt} PRIVATE -Wno-error=restrict)
+  endif()
   if(ICART_WERROR)
     target_compile_options(${tgt} PRIVATE -Werror)
   endif()
