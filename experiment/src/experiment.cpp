@@ -3,6 +3,7 @@
 #include "icart/control/caster.hpp"
 #include "icart/control/controllers.hpp"
 #include "icart/control/quintic.hpp"
+#include "icart/control/robot_frontend.hpp"
 #include "icart/sim/rig.hpp"
 
 #include <Eigen/LU>
@@ -37,40 +38,6 @@ std::string modeName(control::Compensation m) {
 
 namespace {
 
-/// One robot's view of itself: odometry from its own encoders, its sensed
-/// wrench moved to the car centre, and its base command.
-struct RobotIo {
-  Vec3 odom;
-  Vec3 anchor;  // base pose in the car frame
-
-  // Trapezoidal odometry: the wheel rates change linearly under the
-  // acceleration limit, so the mean of two readings is the period's twist.
-  void integrate(const control::CasterKinematics& kin, const control::CasterState& enc, double dt) {
-    const Vec3 twist = kin.forward(enc);
-    odom = control::integrateTwist(odom, 0.5 * (twist + last_twist), dt);
-    last_twist = twist;
-  }
-  Vec3 stiffness;  // its own coupling's stiffness
-  Vec3 last_twist = Vec3::Zero();
-  Vec3 controlPoint(const Vec3& body_wrench) const {
-    return control::BaseTracker::controlPoint(odom, anchor, body_wrench, stiffness);
-  }
-  Vec3 wrenchAtCar(const Vec3& body_wrench, const Vec3& control_point) const {
-    const Vec2 fw = control::rotate(odom.z(), body_wrench.head<2>());
-    return control::shiftWrench(Vec3(fw.x(), fw.y(), body_wrench.z()), odom.head<2>(), control_point.head<2>());
-  }
-  control::CasterState command(const control::BaseTracker& tracker, const control::CasterKinematics& kin,
-                               const control::ControlTarget& target, const control::CasterState& enc) const {
-    const Vec3 twist = tracker.bodyTwist(target, anchor, odom);
-    control::CasterState cmd = kin.inverse(twist, enc.steer);
-    // Drive each wheel only with the part of its velocity along where the
-    // caster points now, so a caster still turning does not fight the other.
-    for (std::size_t i = 0; i < 2; ++i)
-      cmd.wheel_rate[i] *= std::max(0.0, std::cos(control::wrapAngle(cmd.steer[i] - enc.steer[i])));
-    return cmd;
-  }
-};
-
 Vec3 trueWrenchAtCar(const sim::Rig& rig, int i) {
   const Vec3& pose = rig.base(i).pose();
   const Vec3 w = rig.trueWrench(i);
@@ -95,10 +62,12 @@ Result run(const ExperimentConfig& cfg, control::Compensation mode, bool keep_lo
   const control::QuinticMove move(start, goal, cfg.move_time, cfg.start_time);
   sim::Rig rig(cfg.rig, start);
 
-  RobotIo io[2] = {{rig.base(0).pose(), cfg.rig.anchors[0], cfg.rig.coupling.stiffness},
-                   {rig.base(1).pose(), cfg.rig.anchors[1], cfg.rig.coupling.stiffness}};
-  auto ls = leader.initial(io[0].controlPoint(Vec3::Zero()));
-  auto fs = follower.initial(io[1].controlPoint(Vec3::Zero()));
+  control::RobotFrontEnd io[2] = {{kin, tracker, cfg.rig.anchors[0], cfg.rig.coupling.stiffness},
+                                  {kin, tracker, cfg.rig.anchors[1], cfg.rig.coupling.stiffness}};
+  io[0].reset(rig.base(0).pose());
+  io[1].reset(rig.base(1).pose());
+  auto ls = leader.initial(io[0].measure(Vec3::Zero()).control_point);
+  auto fs = follower.initial(io[1].measure(Vec3::Zero()).control_point);
 
   const Vec3 dir3 = cfg.move.norm() > 0 ? Vec3(cfg.move / cfg.move.norm()) : Vec3(0, 1, 0);
   const Vec2 dir = dir3.head<2>().norm() > 0 ? Vec2(dir3.head<2>().normalized()) : Vec2(0, 1);
@@ -132,25 +101,19 @@ Result run(const ExperimentConfig& cfg, control::Compensation mode, bool keep_lo
     const auto ref = move.at(t);
     const control::CasterState enc_l = rig.encoders(0);
     const control::CasterState enc_f = rig.encoders(1);
-    if (k > 0) {
-      io[0].integrate(kin, enc_l, dt);
-      io[1].integrate(kin, enc_f, dt);
-    }
-    const Vec3 cp_l = io[0].controlPoint(rig.sensorWrench(0));
-    const Vec3 cp_f = io[1].controlPoint(rig.sensorWrench(1));
-    const Vec3 f_l = io[0].wrenchAtCar(rig.sensorWrench(0), cp_l);
-    const Vec3 f_f = io[1].wrenchAtCar(rig.sensorWrench(1), cp_f);
+    const auto ml = k > 0 ? io[0].update(enc_l, rig.sensorWrench(0), dt) : io[0].measure(rig.sensorWrench(0));
+    const auto mf = k > 0 ? io[1].update(enc_f, rig.sensorWrench(1), dt) : io[1].measure(rig.sensorWrench(1));
 
-    const control::ControlTarget tl = leader.step(ls, ref.pos, ref.vel, cp_l, f_l);
+    const control::ControlTarget tl = leader.step(ls, ref.pos, ref.vel, ml.control_point, ml.wrench);
     if (k % link_period == 0) in_flight.emplace_back(k + cfg.link_latency_ticks, ls.dx_fr);
     while (!in_flight.empty() && in_flight.front().first <= k) {
       held = in_flight.front().second;
       in_flight.pop_front();
     }
-    const control::ControlTarget tf = follower.step(fs, held, f_f);
+    const control::ControlTarget tf = follower.step(fs, held, mf.wrench);
 
-    rig.command(0, io[0].command(tracker, kin, tl, enc_l));
-    rig.command(1, io[1].command(tracker, kin, tf, enc_f));
+    rig.command(0, io[0].command(tl, enc_l));
+    rig.command(1, io[1].command(tf, enc_f));
 
     // Figures, from the truth.
     const Vec3 wl = trueWrenchAtCar(rig, 0), wf = trueWrenchAtCar(rig, 1);

@@ -7,6 +7,7 @@
 #include "icart/control/caster.hpp"
 #include "icart/control/controllers.hpp"
 #include "icart/control/quintic.hpp"
+#include "icart/control/robot_frontend.hpp"
 
 #include <gtest/gtest.h>
 
@@ -104,19 +105,24 @@ TEST_F(RealTime, ControlStepsNeverAllocateLockOrThrow) {
 
   auto ls = leader.initial(Vec3::Zero());
   auto fs = follower.initial(Vec3::Zero());
-  Vec3 odom_l(0, 0.8, 0), odom_f(0, -0.8, 0);
+  RobotFrontEnd fl(kin, tracker, Vec3(0, 0.8, 0), Vec3(2e4, 2e4, 5e3));
+  RobotFrontEnd ff(kin, tracker, Vec3(0, -0.8, 0), Vec3(2e4, 2e4, 5e3));
+  fl.reset(Vec3(0, 0.8, 0));
+  ff.reset(Vec3(0, -0.8, 0));
+  static_assert(noexcept(fl.update(cs, v, 1e-3)));
+  static_assert(noexcept(fl.command(ct, cs)));
   CasterState cl, cf;
   double sink = 0.0;
   auto tick = [&](int k) {
     const auto ref = move.at(k * 1e-3);
     const Vec3 f(std::sin(k * 0.01), -40.0 + std::cos(k * 0.02), 0.1);
-    const ControlTarget tl = leader.step(ls, ref.pos, ref.vel, BaseTracker::controlPoint(odom_l, Vec3(0, 0.8, 0)), f);
-    const ControlTarget tf = follower.step(fs, ls.dx_fr, f);
-    cl = kin.inverse(tracker.bodyTwist(tl, Vec3(0, 0.8, 0), odom_l), cl.steer);
-    cf = kin.inverse(tracker.bodyTwist(tf, Vec3(0, -0.8, 0), odom_f), cf.steer);
-    odom_l = integrateTwist(odom_l, kin.forward(cl), 1e-3);
-    odom_f = integrateTwist(odom_f, kin.forward(cf), 1e-3);
-    sink += tl.pose.y() + tf.pose.y();
+    const auto ml = fl.update(cl, f, 1e-3);
+    const auto mf = ff.update(cf, f, 1e-3);
+    const ControlTarget tl = leader.step(ls, ref.pos, ref.vel, ml.control_point, ml.wrench);
+    const ControlTarget tf = follower.step(fs, ls.dx_fr, mf.wrench);
+    cl = fl.command(tl, cl);
+    cf = ff.command(tf, cf);
+    sink += tl.pose.y() + tf.pose.y() + kin.forward(cl).x() + integrateTwist(ml.base_pose, Vec3(0, 1, 0), 1e-3).y();
   };
   tick(0);  // warm up outside the guard
   long allocs = 0, locks = 0;

@@ -1,0 +1,81 @@
+#pragma once
+/// @file The robot-side glue between hardware readings and the controllers,
+/// shared by the in-process experiment and the robot agent: odometry from
+/// the caster encoders, the car pose and wrench at the control point from
+/// the robot's own base pose and force sensor, and caster commands from a
+/// control target. Real-time safe (update() and command() are noexcept and
+/// allocate nothing).
+#include "icart/control/caster.hpp"
+#include "icart/control/controllers.hpp"
+
+namespace icart::control {
+
+/// One robot's view of itself while docked to a car.
+class RobotFrontEnd {
+ public:
+  /// What the controllers need each period.
+  struct Measurement {
+    Vec3 base_pose;      ///< odometry, world frame
+    Vec3 control_point;  ///< the car centre as this robot sees it
+    Vec3 wrench;         ///< sensed wrench moved to the car centre, world frame
+  };
+
+  /// base_in_car: the base's docked pose in the car frame; stiffness: its
+  /// own coupling's stiffness (x, y, theta), used to correct the car pose
+  /// for the coupling's deflection.
+  RobotFrontEnd(const CasterKinematics& kinematics, const BaseTracker& tracker, const Vec3& base_in_car,
+                const Vec3& coupling_stiffness) noexcept
+      : kin_(&kinematics), tracker_(&tracker), anchor_(base_in_car), stiffness_(coupling_stiffness) {}
+
+  /// Starts odometry at a known base pose (at rest).
+  void reset(const Vec3& base_pose) noexcept {
+    odom_ = base_pose;
+    last_twist_.setZero();
+  }
+
+  /// Integrates one period of odometry from the encoders (trapezoidal: under
+  /// the acceleration limit the wheel rates change linearly, so the mean of
+  /// two readings is the period's twist) and forms the measurement from the
+  /// sensed body-frame wrench.
+  Measurement update(const CasterState& encoders, const Vec3& body_wrench, double dt) noexcept {
+    const Vec3 twist = kin_->forward(encoders);
+    odom_ = integrateTwist(odom_, 0.5 * (twist + last_twist_), dt);
+    last_twist_ = twist;
+    return measure(body_wrench);
+  }
+
+  /// The measurement at the current odometry, without integrating.
+  Measurement measure(const Vec3& body_wrench) const noexcept {
+    Measurement m;
+    m.base_pose = odom_;
+    m.control_point = BaseTracker::controlPoint(odom_, anchor_, body_wrench, stiffness_);
+    const Vec2 fw = rotate(odom_.z(), body_wrench.head<2>());
+    m.wrench = shiftWrench(Vec3(fw.x(), fw.y(), body_wrench.z()), odom_.head<2>(), m.control_point.head<2>());
+    return m;
+  }
+
+  /// Caster commands that move the base so the control point follows target.
+  /// Each wheel is driven with the part of its velocity along where its
+  /// caster points now, so a caster still turning does not fight the other.
+  CasterState command(const ControlTarget& target, const CasterState& encoders) const noexcept {
+    CasterState cmd = kin_->inverse(tracker_->bodyTwist(target, anchor_, odom_), encoders.steer);
+    for (std::size_t i = 0; i < 2; ++i) {
+      const double c = std::cos(wrapAngle(cmd.steer[i] - encoders.steer[i]));
+      cmd.wheel_rate[i] *= c > 0.0 ? c : 0.0;
+    }
+    return cmd;
+  }
+
+  const Vec3& odometry() const noexcept { return odom_; }
+  const Vec3& baseInCar() const noexcept { return anchor_; }
+
+ private:
+  const CasterKinematics* kin_;
+  const BaseTracker* tracker_;
+  Vec3 anchor_;
+  Vec3 stiffness_;
+  Vec3 odom_ = Vec3::Zero();
+  Vec3 last_twist_ = Vec3::Zero();
+};
+
+}  // namespace icart::control
