@@ -1,6 +1,8 @@
 #include "path.hpp"
 
 #include <algorithm>
+#include <cstdio>
+#include <cstdlib>
 #include <cmath>
 #include <numbers>
 
@@ -95,7 +97,11 @@ bool fcl_valid(const FclWorld& fcl, const Shape& shape, const Context& ctx, cons
     const auto boxes = shape.at(q, margin);
     for (int i = 0; i < shape.n; ++i) {
       ++checks;
-      if (fcl.collides(boxes[static_cast<std::size_t>(i)], ctx)) return false;
+      if (fcl.collides(boxes[static_cast<std::size_t>(i)], ctx)) {
+        if (std::getenv("ICART_PLANNER_DEBUG"))
+          std::fprintf(stderr, "fcl_valid: collision at (%.3f, %.3f, %.3f) part %d\n", q.x, q.y, q.theta, i);
+        return false;
+      }
     }
     return true;
   };

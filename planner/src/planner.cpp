@@ -417,11 +417,16 @@ JobPlan Planner::plan_job(const JobRequest& req, const ReservationTable& table) 
       std::vector<Pose2> path = prefix;
       path.insert(path.end(), seg.path.begin(), seg.path.end());
       path.insert(path.end(), suffix.begin(), suffix.end());
-      // Independent dense FCL sweep at validation_step with the safety margin.
+      // Independent dense FCL sweep at validation_step with the safety margin. FCL reports
+      // boxes that merely touch as in contact, the fast check does not: sweep with the margin
+      // less 1 um so that a pose exactly at the margin is not refused.
       std::uint64_t fc = 0;
-      bool valid = fcl_valid(I.fcl, shape, ctx, seg.path, m, I.opt.validation_step, fc);
-      if (valid && !prefix.empty()) valid = fcl_valid(I.fcl, shape, ins_ctx, {prefix.front(), seg.path.front()}, m, I.opt.validation_step, fc);
-      if (valid && !suffix.empty()) valid = fcl_valid(I.fcl, shape, ins_ctx, {seg.path.back(), suffix.back()}, m, I.opt.validation_step, fc);
+      const double fm = std::max(0.0, m - 1e-6);
+      bool valid = fcl_valid(I.fcl, shape, ctx, seg.path, fm, I.opt.validation_step, fc);
+      if (valid && !prefix.empty())
+        valid = fcl_valid(I.fcl, shape, ins_ctx, {prefix.front(), seg.path.front()}, fm, I.opt.validation_step, fc);
+      if (valid && !suffix.empty())
+        valid = fcl_valid(I.fcl, shape, ins_ctx, {seg.path.back(), suffix.back()}, fm, I.opt.validation_step, fc);
       rep.collision_checks += fc;
       if (!valid) {
         st = Status::NoPath;

@@ -1,9 +1,13 @@
 #include "icart/planner/reservations.hpp"
 
+#include <array>
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
+
+#include "world.hpp"
 
 namespace icart::planner {
 
@@ -25,52 +29,134 @@ ReservationTable::ReservationTable(double check_dt, double margin) : dt_(check_d
 }
 
 namespace {
-struct Span {
-  double x0, y0, x1, y1;
-};
-// Conservative spatial extent of a reservation over its whole life.
-Span extent(const Reservation& r) {
-  Span s{1e18, 1e18, -1e18, -1e18};
-  double reach = 0;
-  for (const auto& b : r.footprint) reach = std::max(reach, std::hypot(b.pose.x, b.pose.y) + std::hypot(b.length, b.width) / 2);
-  for (const auto& p : r.trajectory.samples) {
-    s.x0 = std::min(s.x0, p.x - reach);
-    s.y0 = std::min(s.y0, p.y - reach);
-    s.x1 = std::max(s.x1, p.x + reach);
-    s.y1 = std::max(s.y1, p.y + reach);
+
+using detail::Obb;
+
+struct Aabb {
+  double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
+  void add(double x, double y, double r) {
+    x0 = std::min(x0, x - r);
+    y0 = std::min(y0, y - r);
+    x1 = std::max(x1, x + r);
+    y1 = std::max(y1, y + r);
   }
-  return s;
-}
-bool meet(const Span& a, const Span& b, double m) {
-  return a.x0 - m < b.x1 && b.x0 - m < a.x1 && a.y0 - m < b.y1 && b.y0 - m < a.y1;
-}
+  void add(const Aabb& o) {
+    x0 = std::min(x0, o.x0);
+    y0 = std::min(y0, o.y0);
+    x1 = std::max(x1, o.x1);
+    y1 = std::max(y1, o.y1);
+  }
+  bool meets(const Aabb& o, double m) const { return x0 - m < o.x1 && o.x0 - m < x1 && y0 - m < o.y1 && o.y0 - m < y1; }
+};
+
+// Where a reservation can be during any time interval, from 1 s bins of its samples.
+class Timeline {
+ public:
+  static constexpr double kBin = 1.0;
+  explicit Timeline(const Reservation& r) : r_(r) {
+    for (const auto& b : r.footprint) reach_ = std::max(reach_, std::hypot(b.pose.x, b.pose.y) + std::hypot(b.length, b.width) / 2);
+    const auto& smp = r.trajectory.samples;
+    ts_ = r.trajectory.start_time();
+    te_ = r.trajectory.end_time();
+    bins_.resize(static_cast<std::size_t>(std::floor((te_ - ts_) / kBin)) + 1);
+    for (const auto& p : smp) {
+      const auto k = std::min(bins_.size() - 1, static_cast<std::size_t>(std::max(0.0, (p.t - ts_) / kBin)));
+      bins_[k].add(p.x, p.y, reach_);
+      // A sample on a bin edge belongs to both neighbours' intervals.
+      if (k > 0 && p.t - ts_ - static_cast<double>(k) * kBin < 1e-9) bins_[k - 1].add(p.x, p.y, reach_);
+    }
+    // Motion between samples stays within the neighbouring samples' reach grown by a step.
+    for (auto& bb : bins_) {
+      bb.x0 -= 0.5;
+      bb.y0 -= 0.5;
+      bb.x1 += 0.5;
+      bb.y1 += 0.5;
+    }
+    start_.add(smp.front().x, smp.front().y, reach_);
+    end_.add(smp.back().x, smp.back().y, reach_);
+    for (const auto& bb : bins_) all_.add(bb);
+  }
+  double begin() const { return r_.begin(); }
+  double end() const { return r_.end(); }
+  const Aabb& all() const { return all_; }
+  // Conservative extent over [ta, tb] (inside the reservation's life).
+  Aabb over(double ta, double tb) const {
+    Aabb a;
+    if (ta <= ts_) a.add(start_);
+    if (tb >= te_) a.add(end_);
+    const double lo = std::max(ta, ts_), hi = std::min(tb, te_);
+    if (lo <= hi) {
+      const auto k0 = static_cast<std::size_t>(std::max(0.0, (lo - ts_) / kBin));
+      const auto k1 = std::min(bins_.size() - 1, static_cast<std::size_t>(std::max(0.0, (hi - ts_) / kBin)));
+      for (std::size_t k = k0; k <= k1 && k < bins_.size(); ++k) a.add(bins_[k]);
+    }
+    return a;
+  }
+  // Footprint at t as fast boxes grown by margin; returns how many.
+  int at(double t, double margin, std::array<Obb, 3>& out) const {
+    if (t < begin() || t > end()) return 0;
+    const auto s = layout::sample(r_.trajectory, t);
+    const double c = std::cos(s.pose.theta), sn = std::sin(s.pose.theta);
+    int n = 0;
+    for (const auto& b : r_.footprint) {
+      if (n == 3) break;
+      Obb& o = out[static_cast<std::size_t>(n++)];
+      o.x = s.pose.x + c * b.pose.x - sn * b.pose.y;
+      o.y = s.pose.y + sn * b.pose.x + c * b.pose.y;
+      double cc = c, ss = sn;
+      if (b.pose.theta != 0.0) {
+        cc = std::cos(s.pose.theta + b.pose.theta);
+        ss = std::sin(s.pose.theta + b.pose.theta);
+      }
+      o.c = cc;
+      o.s = ss;
+      o.hl = b.length / 2 + margin;
+      o.hw = b.width / 2 + margin;
+      o.ex = std::abs(cc) * o.hl + std::abs(ss) * o.hw;
+      o.ey = std::abs(ss) * o.hl + std::abs(cc) * o.hw;
+    }
+    return n;
+  }
+
+ private:
+  const Reservation& r_;
+  double reach_ = 0, ts_ = 0, te_ = 0;
+  std::vector<Aabb> bins_;
+  Aabb start_, end_, all_;
+};
+
 }  // namespace
 
 std::optional<Conflict> ReservationTable::first_conflict(const Reservation& c, const std::string& ignore_job) const {
   if (c.trajectory.empty()) return std::nullopt;
-  const Span cs = extent(c);
-  std::vector<const Reservation*> near;
-  for (const auto& e : entries_)
-    if (e.job_id != ignore_job && meet(cs, extent(e), margin_) && e.begin() <= c.end() && c.begin() <= e.end())
-      near.push_back(&e);
-  if (near.empty()) return std::nullopt;
-  const double t0 = c.begin();
-  const double t1 = std::isfinite(c.end()) ? c.end() : t0 + 1e6;
+  const Timeline ct(c);
   std::optional<Conflict> first;
-  for (const Reservation* e : near) {
-    const double a = std::max(t0, e->begin());
-    double b = std::min(t1, e->end());
-    // Two holds that never end: one check at the later start suffices (neither moves).
-    if (!std::isfinite(std::min(c.end(), e->end()))) b = std::min(b, std::max(a, std::max(c.trajectory.end_time(), e->trajectory.end_time())) + dt_);
-    for (double t = a; t <= b + 1e-9; t += dt_) {
-      if (first && t >= first->time) break;
-      const auto mine = c.at(t);
-      const auto theirs = e->at(t);
+  std::array<Obb, 3> mine{}, theirs{};
+  for (const auto& e : entries_) {
+    if (!ignore_job.empty() && e.job_id == ignore_job) continue;
+    if (e.trajectory.empty() || e.begin() > c.end() || c.begin() > e.end()) continue;
+    const Timeline et(e);
+    if (!ct.all().meets(et.all(), margin_)) continue;  // the extents hold the holds too
+    const double a = std::max(c.begin(), e.begin());
+    double b = std::min(c.end(), e.end());
+    // Past both trajectories' ends nothing moves: one more check suffices.
+    const double last_motion = std::max(c.trajectory.end_time(), e.trajectory.end_time());
+    b = std::min(b, std::max(a, last_motion) + dt_);
+    for (double tb = a; tb <= b + 1e-9; tb += Timeline::kBin) {
+      if (first && tb >= first->time) break;
+      const double tbe = std::min(b, tb + Timeline::kBin);
+      if (!ct.over(tb, tbe).meets(et.over(tb, tbe), margin_)) continue;
       bool hit = false;
-      for (const auto& m : mine)
-        for (const auto& o : theirs) hit = hit || layout::overlaps(layout::inflated(m, margin_), o);
+      double t = tb;
+      for (; t <= tbe + 1e-9; t += dt_) {
+        const int nm = ct.at(t, margin_, mine), nt = et.at(t, 0.0, theirs);
+        for (int i = 0; i < nm && !hit; ++i)
+          for (int j = 0; j < nt && !hit; ++j)
+            hit = detail::overlap(mine[static_cast<std::size_t>(i)], theirs[static_cast<std::size_t>(j)]);
+        if (hit) break;
+      }
       if (hit) {
-        first = Conflict{e->job_id, e->label, t};
+        if (!first || t < first->time) first = Conflict{e.job_id, e.label, t};
         break;
       }
     }

@@ -223,6 +223,19 @@ bool collide_cb(fcl::CollisionObjectd* a, fcl::CollisionObjectd* b, void* data) 
 
 struct FclWorld::Impl {
   layout::Vec2 min, max;
+  // Query objects reused per box size (setTransform + computeAABB per query).
+  mutable std::vector<std::pair<std::pair<double, double>, std::unique_ptr<fcl::CollisionObjectd>>> queries;
+  fcl::CollisionObjectd* query(const Box& b) const {
+    for (auto& [k, o] : queries)
+      if (k.first == b.length && k.second == b.width) {
+        o->setTransform(tf(b.pose));
+        o->computeAABB();  // fcl#40: without it the broadphase uses a stale AABB
+        return o.get();
+      }
+    if (queries.size() > 16) queries.clear();
+    queries.emplace_back(std::make_pair(b.length, b.width), object(b));
+    return queries.back().second.get();
+  }
   std::vector<std::unique_ptr<fcl::CollisionObjectd>> statics;
   std::vector<std::unique_ptr<fcl::CollisionObjectd>> cars;  // per slot, may be null
   fcl::DynamicAABBTreeCollisionManagerd manager;
@@ -256,17 +269,22 @@ void FclWorld::set_car(int slot, std::optional<Box> car) {
 
 bool FclWorld::collides(const Box& b, const Context& ctx) const {
   if (!layout::inside(b, impl_->min, impl_->max)) return true;
-  auto q = object(b);
+  fcl::CollisionObjectd* q = impl_->query(b);
   QueryData data;
   data.exclude_tag = ctx.exclude_slot >= 0 ? ctx.exclude_slot + 1 : 0;
-  impl_->manager.collide(q.get(), &data, collide_cb);
+  impl_->manager.collide(q, &data, collide_cb);
   if (data.hit) return true;
   fcl::CollisionRequestd req;
+  const auto& qa = q->getAABB();
   for (std::size_t i = 0; i < ctx.extra.size(); ++i) {
     if (static_cast<int>(i) == ctx.exclude_extra) continue;
+    if (i < ctx.extra_obb.size()) {  // AABB prefilter
+      const Obb& o = ctx.extra_obb[i];
+      if (o.x + o.ex < qa.min_[0] || o.x - o.ex > qa.max_[0] || o.y + o.ey < qa.min_[1] || o.y - o.ey > qa.max_[1]) continue;
+    }
     auto e = object(ctx.extra[i]);
     fcl::CollisionResultd res;
-    fcl::collide(q.get(), e.get(), req, res);
+    fcl::collide(q, e.get(), req, res);
     if (res.isCollision()) return true;
   }
   return false;

@@ -1,0 +1,267 @@
+// Job planning on the demo garage: every status, every returned plan re-validated by an
+// independent dense FCL sweep, timing limits, and two jobs through the one aisle.
+#include <gtest/gtest.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdlib>
+
+#include "icart/planner/planner.hpp"
+#include "sweep.hpp"
+
+using namespace icart;
+using namespace std::chrono_literals;
+using layout::Box;
+using layout::Pose2;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+
+layout::Layout load(const char* name) {
+  const char* d = std::getenv("ICART_SOURCE_DIR");
+  return layout::load_layout(std::string(d ? d : ".") + "/garages/" + name);
+}
+
+const layout::Layout& demo() {
+  static const layout::Layout L = load("demo.json");
+  return L;
+}
+
+planner::JobRequest job(const layout::Layout& L, const std::string& id, planner::JobKind kind, const std::string& slot,
+                        const std::string& bay, const layout::RobotPair& pair) {
+  planner::JobRequest r;
+  r.job_id = id;
+  r.kind = kind;
+  r.slot_id = slot;
+  r.bay_id = bay;
+  r.car = {4.6, 1.8, 2.7, 1.5};
+  for (int i = 0; i < 2; ++i) {
+    const Pose2 h = L.home_of(pair.robots[i]);
+    r.robots[static_cast<std::size_t>(i)] = {pair.robots[i], h, h};
+  }
+  r.deadline = Clock::now() + 5s;
+  return r;
+}
+
+std::vector<Box> robot_fp(const layout::Layout& L) { return {Box{{0, 0, 0}, L.robot.length, L.robot.width}}; }
+
+// Re-validates a found plan against its own FCL world at 1 cm: approaches with the car at
+// its pick-up pose, the transport with the car and both robots, the returns with the car
+// at its drop-off pose; checks rest at both ends, limits and the docking geometry.
+void expect_valid(const planner::Planner& P, const planner::JobRequest& req, const planner::JobPlan& plan,
+                  const std::vector<std::string>& parked) {
+  ASSERT_TRUE(plan.found()) << planner::to_string(plan.status) << " " << planner::to_string(plan.failed_part) << " " << plan.failed_robot << ": " << plan.message;
+  const auto& L = P.layout();
+  const bool park = req.kind == planner::JobKind::Park;
+  const auto* slot = L.find_slot(req.slot_id);
+  const auto* bay = L.find_bay(req.bay_id);
+  const layout::CarSpec car = req.car;
+  const Pose2 from = park ? bay->pose : slot->pose, to = park ? slot->pose : bay->pose;
+  sweep::World base = sweep::static_world(L);
+  for (const auto& s : parked)
+    if (s != req.slot_id) base.add(layout::car_box(L.max_car, L.find_slot(s)->pose));
+  for (const auto& p : req.standing_robots) base.add(layout::robot_box(L.robot, p));
+  sweep::World app = base, ret = base;
+  app.add(layout::car_box(car, from));
+  ret.add(layout::car_box(car, to));
+  const auto parts = layout::assembly_parts(L.robot, car, {0, 0, 0});
+  EXPECT_LT(sweep::first_collision(base, plan.transport, {parts.begin(), parts.end()}), 0);
+  for (const auto& rp : plan.robots) {
+    EXPECT_LT(sweep::first_collision(app, rp.approach, robot_fp(L)), 0) << rp.robot_id;
+    EXPECT_LT(sweep::first_collision(ret, rp.ret, robot_fp(L)), 0) << rp.robot_id;
+    // Ends docked, after a straight sideways insertion from the pre-dock pose.
+    const auto& ap = rp.approach_path;
+    ASSERT_GE(ap.size(), 2u);
+    const Pose2 docked = layout::compose(from, rp.dock_offset);
+    EXPECT_NEAR(ap.back().x, docked.x, 1e-9);
+    EXPECT_NEAR(ap.back().y, docked.y, 1e-9);
+    const Pose2 pre = ap[ap.size() - 2];
+    const double lateral = -(pre.x - docked.x) * std::sin(from.theta) + (pre.y - docked.y) * std::cos(from.theta);
+    EXPECT_NEAR(std::abs(lateral), L.robot.insertion, 1e-9);
+    EXPECT_NEAR(layout::wrap_angle(pre.theta - from.theta), 0, 1e-9);
+    // Docked pose = transport (+) offset, and the return starts there.
+    const auto s0 = layout::sample(rp.docked, plan.transport.end_time());
+    const Pose2 expect = layout::compose(to, rp.dock_offset);
+    EXPECT_NEAR(s0.pose.x, expect.x, 1e-6);
+    EXPECT_NEAR(s0.pose.y, expect.y, 1e-6);
+    EXPECT_NEAR(rp.ret.samples.front().x, expect.x, 1e-6);
+    // Ends at rest, within the limits, in order.
+    for (const auto* tr : {&rp.approach, &rp.ret}) {
+      const auto& a = tr->samples.front();
+      const auto& b = tr->samples.back();
+      EXPECT_EQ(a.vx, 0);
+      EXPECT_EQ(a.ax, 0);
+      EXPECT_EQ(b.vx, 0);
+      EXPECT_EQ(b.vy, 0);
+      EXPECT_EQ(b.ay, 0);
+      for (const auto& s : tr->samples) {
+        EXPECT_LE(std::hypot(s.vx, s.vy), L.robot.max_speed + 1e-9);
+        EXPECT_LE(std::hypot(s.ax, s.ay), L.robot.max_accel + 1e-9);
+        EXPECT_LE(std::abs(s.omega), L.robot.max_yaw_rate + 1e-9);
+      }
+    }
+    EXPECT_LE(rp.approach.end_time(), plan.transport.start_time() + 1e-9);
+    EXPECT_GE(rp.ret.start_time(), plan.transport.end_time() - 1e-9);
+    EXPECT_NEAR(rp.ret.samples.back().x, L.home_of(rp.robot_id).x, 1e-9);
+  }
+  for (const auto& s : plan.transport.samples) {
+    EXPECT_LE(std::hypot(s.vx, s.vy), L.transport.max_speed + 1e-9);
+    EXPECT_LE(std::hypot(s.ax, s.ay), L.transport.max_accel + 1e-9);
+  }
+  EXPECT_EQ(plan.segments.size(), 5u);
+  EXPECT_EQ(plan.reservations.size(), 6u);
+}
+
+}  // namespace
+
+TEST(PlanJob, ParkIsFoundAndValid) {
+  planner::Planner P(demo());
+  std::vector<std::string> parked{"A04", "A06", "B05", "B01"};
+  for (const auto& s : parked) P.park_car(s, demo().max_car);
+  auto req = job(demo(), "j1", planner::JobKind::Park, "A05", "IN1", demo().pairs[0]);
+  req.standing_robots = {demo().home_of("R3"), demo().home_of("R4")};
+  planner::ReservationTable table;
+  const auto plan = P.plan_job(req, table);
+  expect_valid(P, req, plan, parked);
+  EXPECT_EQ(plan.status, planner::Status::Found);
+  EXPECT_FALSE(table.commit(plan.reservations).has_value());
+  // Trajectories survive the wire format.
+  const auto back = layout::trajectory_from_json(layout::to_json(plan.transport));
+  EXPECT_EQ(back.samples.size(), plan.transport.samples.size());
+}
+
+TEST(PlanJob, RetrieveIsFoundAndValid) {
+  planner::Planner P(demo());
+  std::vector<std::string> parked{"B03", "B04", "B05", "A03"};
+  for (const auto& s : parked) P.park_car(s, demo().max_car);
+  auto req = job(demo(), "j2", planner::JobKind::Retrieve, "B04", "OUT1", demo().pairs[1]);
+  req.car = demo().max_car;
+  planner::ReservationTable table;
+  const auto plan = P.plan_job(req, table);
+  expect_valid(P, req, plan, parked);
+}
+
+TEST(PlanJob, InvalidStartStatuses) {
+  planner::Planner P(demo());
+  planner::ReservationTable table;
+  auto req = job(demo(), "j", planner::JobKind::Park, "A05", "IN1", demo().pairs[0]);
+  req.robots[0].pose = {49, 1.5, 0};  // inside the ramp's no-go zone
+  auto plan = P.plan_job(req, table);
+  EXPECT_EQ(plan.status, planner::Status::InvalidStart);
+  EXPECT_EQ(plan.failed_part, planner::Part::Approach);
+  EXPECT_EQ(plan.failed_robot, "R1");
+  req.robots[0].pose = {-3, 5, 0};  // outside the garage
+  EXPECT_EQ(P.plan_job(req, table).status, planner::Status::InvalidStart);
+  // Retrieving from an empty slot.
+  auto r2 = job(demo(), "j", planner::JobKind::Retrieve, "A07", "OUT1", demo().pairs[0]);
+  plan = P.plan_job(r2, table);
+  EXPECT_EQ(plan.status, planner::Status::InvalidStart);
+  EXPECT_NE(plan.message.find("no car in slot 'A07'"), std::string::npos);
+  EXPECT_TRUE(plan.transport.empty());
+  EXPECT_TRUE(plan.reservations.empty());
+}
+
+TEST(PlanJob, InvalidGoalStatuses) {
+  planner::Planner P(demo());
+  planner::ReservationTable table;
+  P.park_car("A05", demo().max_car);
+  auto req = job(demo(), "j", planner::JobKind::Park, "A05", "IN1", demo().pairs[0]);
+  auto plan = P.plan_job(req, table);
+  EXPECT_EQ(plan.status, planner::Status::InvalidGoal);
+  EXPECT_NE(plan.message.find("occupied"), std::string::npos);
+  req.slot_id = "Z99";
+  EXPECT_EQ(P.plan_job(req, table).status, planner::Status::InvalidGoal);
+  req.slot_id = "A06";
+  req.car = {6.0, 2.0, 3.5, 1.7};  // larger than the garage takes
+  EXPECT_EQ(P.plan_job(req, table).status, planner::Status::InvalidStart);
+  // A standing robot parked on R1's home: the return cannot end there.
+  req = job(demo(), "j", planner::JobKind::Park, "A06", "IN1", demo().pairs[0]);
+  req.robots[0].pose = {5, 13.5, 0};
+  req.standing_robots = {demo().home_of("R1")};
+  plan = P.plan_job(req, table);
+  EXPECT_EQ(plan.status, planner::Status::InvalidGoal);
+  EXPECT_EQ(plan.failed_part, planner::Part::Return);
+  EXPECT_EQ(plan.failed_robot, "R1");
+}
+
+TEST(PlanJob, NoPathNamesTheTransport) {
+  planner::Planner P(demo());
+  planner::ReservationTable table;
+  // Three idle robots standing across the aisle (y 5.4..12.4) at x = 30 and cars parked on
+  // both sides of them wall off the east of the garage for the carried assembly.
+  for (const char* s : {"A06", "A07", "B06", "B07"}) P.park_car(s, demo().max_car);
+  auto req = job(demo(), "j", planner::JobKind::Park, "A10", "IN1", demo().pairs[0]);
+  req.standing_robots = {{30, 6.6, M_PI / 2}, {30, 8.9, M_PI / 2}, {30, 11.2, M_PI / 2}};
+  const auto t0 = Clock::now();
+  const auto plan = P.plan_job(req, table);
+  EXPECT_EQ(plan.status, planner::Status::NoPath) << plan.message;
+  EXPECT_EQ(plan.failed_part, planner::Part::Transport);
+  EXPECT_NE(plan.message.find("the transport"), std::string::npos);
+  EXPECT_LT(Clock::now() - t0, 3s);
+}
+
+TEST(PlanJob, TimeoutNeverHangs) {
+  planner::Planner P(demo());
+  planner::ReservationTable table;
+  auto req = job(demo(), "j", planner::JobKind::Park, "A10", "IN1", demo().pairs[0]);
+  req.deadline = Clock::now() - 1ms;
+  EXPECT_EQ(P.plan_job(req, table).status, planner::Status::Timeout);
+  // A deadline that runs out mid-search, on the large garage with a cold roadmap.
+  planner::Planner big(load("large.json"));
+  const auto& L = big.layout();
+  auto r2 = job(L, "j", planner::JobKind::Park, "H26", "IN1", L.pairs[0]);
+  r2.deadline = Clock::now() + 2ms;
+  const auto t0 = Clock::now();
+  const auto plan = big.plan_job(r2, table);
+  EXPECT_EQ(plan.status, planner::Status::Timeout) << plan.message;
+  EXPECT_LT(Clock::now() - t0, 100ms);
+  EXPECT_TRUE(plan.reservations.empty());
+}
+
+TEST(PlanJob, TwoJobsThroughTheOneAisle) {
+  planner::Planner P(demo());
+  const auto& L = demo();
+  std::vector<std::string> parked{"A01", "B01", "B10", "A09"};
+  for (const auto& s : parked) P.park_car(s, L.max_car);
+  planner::ReservationTable table;
+  // Job A parks from the west bay into A10 at the east end; job B, with the other pair,
+  // fetches the car from B01 at the west end to the east exit, both along the one aisle.
+  auto a = job(L, "A", planner::JobKind::Park, "A10", "IN1", L.pairs[0]);
+  a.standing_robots = {L.home_of("R3"), L.home_of("R4")};
+  const auto pa = P.plan_job(a, table);
+  expect_valid(P, a, pa, parked);
+  ASSERT_FALSE(table.commit(pa.reservations).has_value());
+
+  auto b = job(L, "B", planner::JobKind::Retrieve, "B01", "OUT1", L.pairs[1]);
+  b.car = L.max_car;
+  // Planned without knowing about A, B would run into it...
+  planner::ReservationTable empty;
+  const auto blind = P.plan_job(b, empty);
+  ASSERT_TRUE(blind.found());
+  planner::ReservationTable check = table;
+  EXPECT_TRUE(check.commit(blind.reservations).has_value());
+  // ...planned against A's reservations it waits or detours and stays clear of A.
+  const auto pb = P.plan_job(b, table);
+  ASSERT_TRUE(pb.found()) << pb.message;
+  double waited = 0;
+  for (const auto& s : pb.segments) waited += s.wait_s;
+  EXPECT_GT(waited + std::abs(pb.planning_ms * 0), 0.0);
+  EXPECT_FALSE(table.commit(pb.reservations).has_value());
+  // Independent check: no footprint of A overlaps one of B at the same instant (1 cm steps).
+  const double t_end = std::max(pa.robots[0].ret.end_time(), pb.robots[0].ret.end_time()) + 5;
+  int overlaps = 0;
+  for (double t = 0; t < t_end; t += 0.05)
+    for (const auto& ra : pa.reservations)
+      for (const auto& rb : pb.reservations)
+        for (const auto& x : ra.at(t))
+          for (const auto& y : rb.at(t)) overlaps += layout::overlaps(x, y);
+  EXPECT_EQ(overlaps, 0);
+  // Releasing A lets B go without waiting.
+  EXPECT_EQ(table.release("A"), pa.reservations.size());
+  table.release("B");
+  const auto pb2 = P.plan_job(b, table);
+  ASSERT_TRUE(pb2.found());
+  double waited2 = 0;
+  for (const auto& s : pb2.segments) waited2 += s.wait_s;
+  EXPECT_LT(waited2, waited);
+}
