@@ -29,8 +29,11 @@ ControlTarget LeaderController::step(State& s, const Vec3& x_d, const Vec3& xd_r
   s.reference = r;
   s.dx_fr = ReferenceModel::frictionDisplacement(s.href, x, r);
   href_.step(s.href, r);
-  if (improved && xd_rate.head<2>().norm() > params_.improved_min_speed) {
-    shift_rate = (0.5 * s.dx_fr - s.shift) / params_.improved_tau;
+  if (improved) {
+    // Moving: follow each robot's friction compliance. At rest: release it,
+    // so the pair stops pre-loading a car that stiction now holds.
+    const Vec3 goal = xd_rate.head<2>().norm() > params_.improved_min_speed ? Vec3(0.5 * s.dx_fr) : Vec3(Vec3::Zero());
+    shift_rate = (goal - s.shift) / params_.improved_tau;
     s.shift += params_.dt * shift_rate;
     r_rate -= shift_rate;
   }

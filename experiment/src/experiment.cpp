@@ -91,7 +91,7 @@ Result run(const ExperimentConfig& cfg, control::Compensation mode, bool keep_lo
   if (keep_log) res.log.reserve(static_cast<std::size_t>(n_ticks / log_period + 2));
   const double t_mid0 = cfg.start_time + cfg.middle_begin * cfg.move_time;
   const double t_mid1 = cfg.start_time + cfg.middle_end * cfg.move_time;
-  double sum_fl = 0.0, sum_ff = 0.0;
+  double sum_fl = 0.0, sum_ff = 0.0, sum_shift = 0.0;
   long n_mid = 0;
 
   const auto wall0 = std::chrono::steady_clock::now();
@@ -124,6 +124,7 @@ Result run(const ExperimentConfig& cfg, control::Compensation mode, bool keep_lo
     if (t >= t_mid0 && t <= t_mid1) {
       sum_fl += along(wl);
       sum_ff += along(wf);
+      sum_shift += std::abs(along(ls.shift));
       ++n_mid;
     }
     if (keep_log && k % log_period == 0)
@@ -144,7 +145,7 @@ Result run(const ExperimentConfig& cfg, control::Compensation mode, bool keep_lo
   s.shortfall_mm = 1000.0 * (cfg.move.head<2>().norm() - along(x - start));
   s.final_error_mm = 1000.0 * std::abs(along(goal - x));
   s.final_estimation_error_mm = 1000.0 * std::abs(along(ls.reference - fs.est.x_ef));
-  s.reference_shift_mm = 1000.0 * std::abs(along(ls.shift));
+  s.reference_shift_mm = n_mid ? 1000.0 * sum_shift / static_cast<double>(n_mid) : 0.0;
   s.leader_force_N = n_mid ? sum_fl / static_cast<double>(n_mid) : 0.0;
   s.follower_force_N = n_mid ? sum_ff / static_cast<double>(n_mid) : 0.0;
   s.sim_time_s = static_cast<double>(std::min(k, n_ticks)) * dt;

@@ -16,7 +16,9 @@
 
 #include <gtest/gtest.h>
 
+#include <cstdint>
 #include <cstdlib>
+#include <map>
 #include <fstream>
 #include <nlohmann/json.hpp>
 
@@ -105,4 +107,21 @@ TEST(ExperimentCli, WritesCsvSvgAndOneJsonObject) {
   std::string first;
   std::getline(svg, first);
   EXPECT_EQ(first.rfind("<svg", 0), 0u);
+}
+
+TEST(Experiment, OutcomesHoldAcrossNoiseSeeds) {
+  // The pattern must not hinge on one noise realisation.
+  for (std::uint64_t seed = 2; seed <= 5; ++seed) {
+    ExperimentConfig c = cfg();
+    c.rig.seed = seed;
+    const Summary off = run(c, Compensation::kOff, false).summary;
+    const Summary on = run(c, Compensation::kOn, false).summary;
+    const Summary imp = run(c, Compensation::kImproved, false).summary;
+    ASSERT_TRUE(off.converged && on.converged && imp.converged) << seed;
+    EXPECT_NEAR(off.shortfall_mm, FoverK_mm(), 0.15 * FoverK_mm()) << seed;
+    EXPECT_NEAR(on.shortfall_mm, FoverK_mm() / 2, 0.15 * FoverK_mm()) << seed;
+    EXPECT_LT(on.final_estimation_error_mm, 0.1 * FoverK_mm()) << seed;
+    EXPECT_LT(imp.final_error_mm, 1.0) << seed;
+    EXPECT_NEAR(imp.follower_force_N, -F() / 2, 0.1 * F()) << seed;
+  }
 }

@@ -20,9 +20,9 @@ struct ControllerParams {
   Compensation mode = Compensation::kOn;     ///< how eq. 16 is formed
   /// kImproved only: time constant [s] of the leader's reference shift.
   double improved_tau = 1.0;
-  /// kImproved only: the shift adapts only while the reference moves faster
-  /// than this [m/s] (rolling friction is what dx_fr measures then; at rest
-  /// stiction makes the force meaningless) and is held otherwise.
+  /// kImproved only: the shift follows dx_fr/2 only while the reference
+  /// moves faster than this [m/s] (rolling friction is what dx_fr measures
+  /// then) and decays to zero otherwise (at rest stiction holds the car).
   double improved_min_speed = 0.002;
   /// Force deadband applied to the measured wrench before the impedance
   /// model (per axis: N, N, N m): f' = sign(f) max(0, |f| - band). It keeps
@@ -60,8 +60,10 @@ struct ControlTarget {
 /// In steady motion dx_fr / 2 = K^-1 f_fr / 2 (each robot's friction share),
 /// so the shifted reference puts the pair's compliance offset back on x_d:
 /// the car ends on x_d while each robot still carries half the friction.
-/// c adapts only while the reference moves (see improved_min_speed) and is
-/// held at rest, where stiction, not rolling friction, sets the force. The follower never sees x_d or c; it gets
+/// c adapts only while the reference moves (see improved_min_speed); at rest,
+/// where stiction rather than rolling friction sets the force, it decays to
+/// zero with the same time constant, releasing the pair's preload on a car
+/// that stiction now holds. The follower never sees x_d or c; it gets
 /// dx_fr only (computed against r). Derivation: docs/control.md.
 /// step() is real-time safe.
 class LeaderController {

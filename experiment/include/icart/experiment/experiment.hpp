@@ -35,7 +35,7 @@ struct Summary {
   double max_internal_force_N = 0.0;  ///< max |f_l - f_f| / 2 (translation)
   double friction_N = 0.0;          ///< rolling friction of the assembly (config)
   double compliance_shortfall_mm = 0.0;  ///< F_fr / K along the move: the no-compensation prediction
-  double reference_shift_mm = 0.0;  ///< improved: final |c| along the move
+  double reference_shift_mm = 0.0;  ///< improved: mean |c| along the move, middle window
   bool converged = true;            ///< false if the run was aborted by a safety limit
   std::string abort_reason;
   double abort_time = 0.0;
