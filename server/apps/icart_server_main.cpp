@@ -35,6 +35,10 @@ int main(int argc, char** argv) {
   app.add_option("--plan-time-limit", o.plan_time_limit_s, "s per job")->capture_default_str();
   app.add_option("--park-max-wait-s", park_wait_s, "a park older than this goes before retrieves")
       ->capture_default_str();
+  bool dispatch_early = false;
+  app.add_flag("--dispatch-early", dispatch_early,
+               "send each step when the previous one completes instead of at its planned time "
+               "(single pair or test robots; other pairs' reservations assume planned times)");
   app.add_option("--log-level", log_level, "trace, debug, info, warn, error")->capture_default_str();
 
   auto* token = app.add_subcommand("token", "manage API tokens");
@@ -83,6 +87,7 @@ int main(int argc, char** argv) {
     o.heartbeat_interval = std::chrono::milliseconds(hb_interval);
     o.heartbeat_timeout = std::chrono::milliseconds(hb_timeout);
     o.park_max_wait = std::chrono::milliseconds(park_wait_s * 1000);
+    o.dispatch_at_plan_time = !dispatch_early;
     server::Server srv(o, server::make_planner_adapter);
     const auto p = srv.start();
     std::cout << "icart-server listening http=" << p.http << " tcp=" << p.tcp << " robots=" << p.robots

@@ -504,7 +504,7 @@ void Engine::dispatch_step(JobRt& j) {
     case rp::StepKind::ret: t0 = std::min(first_t(p.leader_return), first_t(p.follower_return)); break;
     default: break;
   }
-  const double delay = std::isfinite(t0) ? t0 - plan_now() : 0.0;
+  const double delay = std::isfinite(t0) && opt_.dispatch_at_plan_time ? t0 - plan_now() : 0.0;
   if (delay > 0.002) {
     j.step_timer = std::make_shared<asio::steady_timer>(strand_);
     j.step_timer->expires_after(std::chrono::microseconds(static_cast<std::int64_t>(delay * 1e6)));

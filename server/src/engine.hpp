@@ -54,6 +54,11 @@ struct EngineOptions {
   std::size_t max_pending = 20000;               ///< waiting submissions before 503
   std::chrono::milliseconds park_max_wait{120000};  ///< a park older than this goes first
   double plan_time_limit_s = 10.0;
+  /// Send each step at its planned start on the plan clock (what the
+  /// reservations of other pairs assume). false: send it as soon as the
+  /// previous step completed (single pair, or test robots that finish steps
+  /// instantly).
+  bool dispatch_at_plan_time = true;
 };
 
 class Engine {

@@ -62,6 +62,7 @@ Server::Server(ServerOptions options, PlannerFactory planner) : impl_(std::make_
   EngineOptions eo;
   eo.plan_time_limit_s = m.opt.plan_time_limit_s;
   eo.park_max_wait = m.opt.park_max_wait;
+  eo.dispatch_at_plan_time = m.opt.dispatch_at_plan_time;
   m.engine = std::make_unique<Engine>(m.io, *m.store, m.garage, *m.planner, m.hub, m.metrics, eo);
   m.auth = std::make_unique<TokenAuth>(*m.store);
   m.router = std::make_unique<Router>(*m.store, m.garage, *m.engine, m.metrics, *m.auth);

@@ -26,6 +26,7 @@ struct ServerOptions {
   std::chrono::milliseconds heartbeat_timeout{2000};
   double plan_time_limit_s = 10.0;
   std::chrono::milliseconds park_max_wait{120000};
+  bool dispatch_at_plan_time = true;   ///< see EngineOptions in docs/server.md
 };
 
 struct BoundPorts {
