@@ -7,6 +7,7 @@
 #include "icart/experiment/experiment.hpp"
 
 #include <benchmark/benchmark.h>
+#include <ctime>
 
 using namespace icart;
 using control::Vec3;
@@ -55,17 +56,30 @@ static void BM_FollowerStep(benchmark::State& st) {
 }
 BENCHMARK(BM_FollowerStep);
 
-// The in-process experiment: 30 s of simulated time per iteration.
+namespace {
+double threadCpuSeconds() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
+}  // namespace
+
+// The in-process experiment: 30 s of simulated time per iteration. The
+// factor is given against this thread's CPU time (what the code costs) and
+// against the wall clock (what it got on this machine, other load included).
 static void BM_ExperimentRealTimeFactor(benchmark::State& st) {
   const auto cfg = experiment::defaultConfig();
-  double sim = 0.0, wall = 0.0;
+  double sim = 0.0, wall = 0.0, cpu = 0.0;
   for (auto _ : st) {
+    const double c0 = threadCpuSeconds();
     const auto r = experiment::run(cfg, control::Compensation::kOn, false);
+    cpu += threadCpuSeconds() - c0;
     sim += r.summary.sim_time_s;
     wall += r.summary.wall_time_s;
   }
-  st.counters["real_time_factor"] = sim / wall;
-  st.counters["us_per_tick"] = 1e6 * wall / (sim * cfg.control_rate);
+  st.counters["rtf_cpu"] = sim / cpu;
+  st.counters["rtf_wall"] = sim / wall;
+  st.counters["us_per_tick_cpu"] = 1e6 * cpu / (sim * cfg.control_rate);
 }
 BENCHMARK(BM_ExperimentRealTimeFactor)->Unit(benchmark::kMillisecond)->MinTime(2.0);
 

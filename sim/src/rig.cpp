@@ -36,9 +36,12 @@ void SimBase::step(double dt) noexcept {
     actual_.wheel_rate[i] += clampAbs(goal - actual_.wheel_rate[i], limits_.max_wheel_accel * dt);
   }
   body_twist_ = kin_.forward(actual_);
-  pose_ = control::integrateTwist(pose_, body_twist_, dt);
-  const Vec2 v = rotate(pose_.z(), body_twist_.head<2>());
+  // Midpoint-heading integration (as control::integrateTwist); the same
+  // rotation gives the world twist over the step.
+  const double mid = pose_.z() + 0.5 * body_twist_.z() * dt;
+  const Vec2 v = rotate(mid, body_twist_.head<2>());
   world_twist_ = {v.x(), v.y(), body_twist_.z()};
+  pose_ = {pose_.x() + v.x() * dt, pose_.y() + v.y() * dt, wrapAngle(pose_.z() + body_twist_.z() * dt)};
 }
 
 Assembly::Assembly(const AssemblyParams& p, const Vec3& pose) : params_(p), pose_(pose) {
@@ -87,8 +90,9 @@ CouplingWrench couplingWrench(const CouplingParams& c, const Vec3& anchor, const
                               const Vec3& base_twist, const Vec3& car_pose, const Vec3& car_twist) noexcept {
   // Rotation of the lifter (anchor) frame, computed once.
   const double th = car_pose.z() + anchor.z();
-  const double ca = std::cos(th), sa = std::sin(th);
   const double cc = std::cos(car_pose.z()), sc = std::sin(car_pose.z());
+  const bool aligned = anchor.z() == 0.0;  // the usual docking: lifter parallel to the car
+  const double ca = aligned ? cc : std::cos(th), sa = aligned ? sc : std::sin(th);
   const Vec2 r(cc * anchor.x() - sc * anchor.y(), sc * anchor.x() + cc * anchor.y());  // centre -> anchor
   const Vec2 p_anchor = car_pose.head<2>() + r;
   const Vec2 v_anchor = control::pointVelocity(car_twist, r);
@@ -100,7 +104,11 @@ CouplingWrench couplingWrench(const CouplingParams& c, const Vec3& anchor, const
   const Vec3 rate(dv_xy.x(), dv_xy.y(), base_twist.z() - car_twist.z());
   const Vec3 on_robot_anchor = -(c.stiffness.cwiseProduct(defl) + c.damping.cwiseProduct(rate));
   // On the robot, in its base frame (rotated by the small angular deflection).
-  const double cd = std::cos(defl.z()), sd = std::sin(defl.z());
+  // The angular deflection is tiny; its series is exact to rounding below 1e-2 rad.
+  const double dz = defl.z();
+  const bool small = std::abs(dz) < 1e-2;
+  const double cd = small ? 1.0 - 0.5 * dz * dz : std::cos(dz);
+  const double sd = small ? dz - dz * dz * dz / 6.0 : std::sin(dz);
   CouplingWrench out;
   out.on_robot_body = {cd * on_robot_anchor.x() + sd * on_robot_anchor.y(),
                        -sd * on_robot_anchor.x() + cd * on_robot_anchor.y(), on_robot_anchor.z()};
@@ -127,8 +135,10 @@ void Rig::step(double dt) noexcept {
   for (int k = 0; k < params_.substeps; ++k) {
     Vec3 on_assembly = Vec3::Zero();
     for (std::size_t i = 0; i < 2; ++i) {
-      const CouplingWrench cw = couplingWrench(params_.coupling, params_.anchors[i], bases_[i].pose(),
-                                               bases_[i].worldTwist(), assembly_.pose(), assembly_.twist());
+      // The first substep starts from the state sample() just evaluated.
+      const CouplingWrench cw = k == 0 ? couplings_[i]
+                                       : couplingWrench(params_.coupling, params_.anchors[i], bases_[i].pose(),
+                                                        bases_[i].worldTwist(), assembly_.pose(), assembly_.twist());
       on_assembly += cw.on_assembly_world;
     }
     assembly_.step(h, on_assembly);
@@ -139,9 +149,9 @@ void Rig::step(double dt) noexcept {
 
 void Rig::sample() noexcept {
   for (std::size_t i = 0; i < 2; ++i) {
-    true_wrench_[i] = couplingWrench(params_.coupling, params_.anchors[i], bases_[i].pose(), bases_[i].worldTwist(),
-                                     assembly_.pose(), assembly_.twist())
-                          .on_robot_body;
+    couplings_[i] = couplingWrench(params_.coupling, params_.anchors[i], bases_[i].pose(), bases_[i].worldTwist(),
+                                   assembly_.pose(), assembly_.twist());
+    true_wrench_[i] = couplings_[i].on_robot_body;
     const SensorNoise& n = params_.noise;
     Vec3 w = true_wrench_[i];
     if (n.force > 0.0) {

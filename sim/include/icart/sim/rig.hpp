@@ -166,6 +166,7 @@ class Rig {
   RigParams params_;
   std::array<SimBase, 2> bases_;
   Assembly assembly_;
+  std::array<CouplingWrench, 2> couplings_{};  // at the state of the last sample()
   std::array<Vec3, 2> true_wrench_{Vec3::Zero(), Vec3::Zero()};
   std::array<Vec3, 2> sensed_{Vec3::Zero(), Vec3::Zero()};
   std::array<control::CasterState, 2> encoders_{};
