@@ -56,22 +56,31 @@ void panel(std::ostringstream& svg, const std::vector<LogRow>& log, double x0, d
   const double pad = 0.05 * (hi - lo);
   lo -= pad, hi += pad;
   const double t0 = log.front().t, t1 = std::max(log.back().t, t0 + 1e-9);
-  const double px = x0 + 60, pw = w - 75, py = y0 + 25, ph = h - 55;
+  const double px = x0 + 70, pw = w - 85, py = y0 + 25, ph = h - 55;
   auto X = [&](double t) { return px + (t - t0) / (t1 - t0) * pw; };
   auto Y = [&](double v) { return py + ph - (v - lo) / (hi - lo) * ph; };
   svg << "<g font-family='sans-serif' font-size='11'>\n";
   svg << "<text x='" << px << "' y='" << y0 + 15 << "' font-size='13' font-weight='bold'>" << title << "</text>\n";
   svg << "<rect x='" << px << "' y='" << py << "' width='" << pw << "' height='" << ph
       << "' fill='none' stroke='#444'/>\n";
+  // Ticks at integer multiples of a nice step, labelled without rounding noise.
+  auto label = [](double v, double step) {
+    char b[32];
+    std::snprintf(b, sizeof b, "%g", std::abs(v) < 1e-9 * step ? 0.0 : v);
+    return std::string(b);
+  };
   const double ys = niceStep(hi - lo);
-  for (double v = std::ceil(lo / ys) * ys; v <= hi; v += ys) {
+  for (long k = static_cast<long>(std::ceil(lo / ys)); static_cast<double>(k) * ys <= hi; ++k) {
+    const double v = static_cast<double>(k) * ys;
     svg << "<line x1='" << px << "' x2='" << px + pw << "' y1='" << Y(v) << "' y2='" << Y(v)
-        << "' stroke='#ddd'/><text x='" << px - 5 << "' y='" << Y(v) + 4 << "' text-anchor='end'>" << v
+        << "' stroke='#ddd'/><text x='" << px - 5 << "' y='" << Y(v) + 4 << "' text-anchor='end'>" << label(v, ys)
         << "</text>\n";
   }
   const double ts = niceStep(t1 - t0);
-  for (double t = std::ceil(t0 / ts) * ts; t <= t1 + 1e-9; t += ts)
-    svg << "<text x='" << X(t) << "' y='" << py + ph + 14 << "' text-anchor='middle'>" << t << "</text>\n";
+  for (long k = static_cast<long>(std::ceil(t0 / ts)); static_cast<double>(k) * ts <= t1 + 1e-9; ++k) {
+    const double t = static_cast<double>(k) * ts;
+    svg << "<text x='" << X(t) << "' y='" << py + ph + 14 << "' text-anchor='middle'>" << label(t, ts) << "</text>\n";
+  }
   svg << "<text x='" << px + pw / 2 << "' y='" << py + ph + 28 << "' text-anchor='middle'>time [s]</text>\n";
   svg << "<text transform='translate(" << x0 + 12 << "," << py + ph / 2 << ") rotate(-90)' text-anchor='middle'>"
       << unit << "</text>\n";
