@@ -32,3 +32,8 @@ endif()
 icart_add_executable(icart-server
   SOURCES apps/icart_server_main.cpp
   DEPS icart::server CLI11::CLI11 spdlog::spdlog)
+
+icart_add_executable(icartctl
+  SOURCES apps/icartctl_main.cpp
+  DEPS icart::api icart::asio CLI11::CLI11)
+target_compile_options(icartctl PRIVATE -Wno-null-dereference)
