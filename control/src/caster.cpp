@@ -25,13 +25,21 @@ CasterState CasterKinematics::inverse(const Vec3& t, const std::array<double, 2>
     const Vec2& r = geom_.positions[i];
     const Vec2 v(t.x() - t.z() * r.y(), t.y() + t.z() * r.x());
     const double speed = v.norm();
-    double steer = current[i];
     if (speed > geom_.hold_speed) {
-      steer = std::atan2(v.y(), v.x());
-      if (std::abs(wrapAngle(steer - current[i])) > 0.5 * kPi) steer = wrapAngle(steer + kPi);
+      // Along the velocity the wheel turns at |v|/R; reversed if the caster flips.
+      double steer = std::atan2(v.y(), v.x());
+      double sign = 1.0;
+      if (std::abs(wrapAngle(steer - current[i])) > 0.5 * kPi) {
+        steer = wrapAngle(steer + kPi);
+        sign = -1.0;
+      }
+      out.steer[i] = steer;
+      out.wheel_rate[i] = sign * speed / geom_.wheel_radius;
+    } else {
+      // Held: drive only the part of v along where the caster points.
+      out.steer[i] = current[i];
+      out.wheel_rate[i] = (v.x() * std::cos(current[i]) + v.y() * std::sin(current[i])) / geom_.wheel_radius;
     }
-    out.steer[i] = steer;
-    out.wheel_rate[i] = (v.x() * std::cos(steer) + v.y() * std::sin(steer)) / geom_.wheel_radius;
   }
   return out;
 }
