@@ -40,10 +40,14 @@ Lattice::Lattice(const FastWorld& world, Shape shape, double resolution, int hea
   target_.assign(N, 0);
   target_cost_.assign(N, 0);
   clearance_.resize(static_cast<std::size_t>(nx_ * ny_));
+  roomy_clearance_.resize(static_cast<std::size_t>(nx_ * ny_));
   for (int j = 0; j < ny_; ++j)
-    for (int i = 0; i < nx_; ++i)
-      clearance_[static_cast<std::size_t>(j * nx_ + i)] =
-          static_cast<float>(world.clearance_all_slots({x0_ + i * res_, y0_ + j * res_}));
+    for (int i = 0; i < nx_; ++i) {
+      const layout::Vec2 p{x0_ + i * res_, y0_ + j * res_};
+      const auto k = static_cast<std::size_t>(j * nx_ + i);
+      clearance_[k] = static_cast<float>(world.clearance_all_slots(p));
+      roomy_clearance_[k] = std::min(clearance_[k], static_cast<float>(world.clearance_all_slots_and_homes(p)));
+    }
 }
 
 double Lattice::heading(int k) const { return layout::wrap_angle(2 * std::numbers::pi * k / K_); }
@@ -141,12 +145,20 @@ bool Lattice::edge_free(int s, int move, const Context& ctx, std::uint64_t& chec
 }
 
 std::vector<float> Lattice::distance_map(const std::vector<Seed>& seeds) const {
+  return dijkstra(seeds, static_cast<float>(inscribed_ + margin_), clearance_);
+}
+
+std::vector<float> Lattice::roomy_map(const std::vector<Seed>& seeds) const {
+  return dijkstra(seeds, static_cast<float>(shape_.radius + margin_), roomy_clearance_);
+}
+
+std::vector<float> Lattice::dijkstra(const std::vector<Seed>& seeds, float need, const std::vector<float>& clearance) const {
   std::vector<float> d(static_cast<std::size_t>(nx_ * ny_), kInf);
   using Item = std::pair<float, int>;
   std::priority_queue<Item, std::vector<Item>, std::greater<>> q;
-  const float need = static_cast<float>(inscribed_ + margin_);
   for (const auto& s : seeds) {
     const int c = cell_of(s.state);
+    if (clearance[static_cast<std::size_t>(c)] < need) continue;
     if (static_cast<float>(s.cost) < d[static_cast<std::size_t>(c)]) {
       d[static_cast<std::size_t>(c)] = static_cast<float>(s.cost);
       q.push({static_cast<float>(s.cost), c});
@@ -161,7 +173,7 @@ std::vector<float> Lattice::distance_map(const std::vector<Seed>& seeds) const {
       const int ii = i + kDx[m], jj = j + kDy[m];
       if (ii < 0 || jj < 0 || ii >= nx_ || jj >= ny_) continue;
       const int cc = jj * nx_ + ii;
-      if (clearance_[static_cast<std::size_t>(cc)] < need) continue;
+      if (clearance[static_cast<std::size_t>(cc)] < need) continue;
       const float nd = dc + static_cast<float>(res_ * ((m & 1) ? std::numbers::sqrt2 : 1.0));
       if (nd < d[static_cast<std::size_t>(cc)]) {
         d[static_cast<std::size_t>(cc)] = nd;
@@ -170,6 +182,32 @@ std::vector<float> Lattice::distance_map(const std::vector<Seed>& seeds) const {
     }
   }
   return d;
+}
+
+std::vector<layout::Vec2> Lattice::descend(int state, const std::vector<float>& h) const {
+  std::vector<layout::Vec2> out;
+  int c = cell_of(state);
+  if (!(h[static_cast<std::size_t>(c)] < kInf)) return out;
+  for (int guard = 0; guard < nx_ * ny_; ++guard) {
+    out.push_back({x0_ + (c % nx_) * res_, y0_ + (c / nx_) * res_});
+    const int i = c % nx_, j = c / nx_;
+    int best = -1;
+    float bv = h[static_cast<std::size_t>(c)];
+    for (int m = 0; m < 8; ++m) {
+      const int ii = i + kDx[m], jj = j + kDy[m];
+      if (ii < 0 || jj < 0 || ii >= nx_ || jj >= ny_) continue;
+      const int cc = jj * nx_ + ii;
+      // Only moves consistent with the map (a step of exactly one edge cost) lead to a seed.
+      const float v = h[static_cast<std::size_t>(cc)];
+      if (v < bv - 1e-4f) {
+        bv = v;
+        best = cc;
+      }
+    }
+    if (best < 0) return out;  // a local minimum of the map is a seed cell
+    c = best;
+  }
+  return {};
 }
 
 std::optional<std::vector<int>> Lattice::search(const std::vector<Seed>& from, const std::vector<Seed>& to,

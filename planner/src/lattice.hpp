@@ -39,6 +39,14 @@ class Lattice {
   /// Distance-to-seeds map over cells (m; +inf where the footprint's inscribed disc
   /// cannot be): the A* heuristic for searches towards these seeds.
   std::vector<float> distance_map(const std::vector<Seed>& seeds) const;
+  /// The same over cells where the footprint's circumscribed disc fits (any heading is
+  /// clear of static obstacles and of a largest car in every slot): paths descending it
+  /// can turn anywhere.
+  std::vector<float> roomy_map(const std::vector<Seed>& seeds) const;
+  /// State's cell has room for the circumscribed disc.
+  bool roomy(int state) const {
+    return roomy_clearance_[static_cast<std::size_t>(cell_of(state))] >= static_cast<float>(shape_.radius + margin_);
+  }
 
   /// A* from `from` to any of `to`, guided by `h` (a distance_map of `to`). Returns the
   /// state sequence (first in `from`, last in `to`).
@@ -46,12 +54,19 @@ class Lattice {
                                          const std::vector<float>& h, const Context& ctx,
                                          std::chrono::steady_clock::time_point deadline, SearchStats& stats);
 
+  /// Steepest descent on a distance_map from `state`'s cell to a seed cell: the 2D shortest
+  /// path for the footprint's inscribed disc, as cell centres (x, y); empty if stuck.
+  std::vector<layout::Vec2> descend(int state, const std::vector<float>& h) const;
+  /// Cell index of a state, and the map value there.
+  float h_at(int state, const std::vector<float>& h) const { return h[static_cast<std::size_t>(cell_of(state))]; }
+
   double resolution() const { return res_; }
   int headings() const { return K_; }
   const Shape& shape() const { return shape_; }
 
  private:
   int cell_of(int s) const { return s / K_; }
+  std::vector<float> dijkstra(const std::vector<Seed>& seeds, float need, const std::vector<float>& clearance) const;
   bool edge_free(int s, int move, const Context& ctx, std::uint64_t& checks);
   bool check_move(int s, int move, bool dynamic, const Context& ctx, std::uint64_t& checks) const;
   double heading(int k) const;
@@ -67,6 +82,7 @@ class Lattice {
   double inscribed_;
   std::vector<std::uint32_t> cache_;  // per state: 2 bits per check (known, free)
   std::vector<float> clearance_;      // per cell, static + every slot's largest car
+  std::vector<float> roomy_clearance_;  // the same + a robot on every home
   // A* scratch, reused across queries (generation stamps avoid clearing).
   std::vector<double> g_;
   std::vector<int> parent_;

@@ -76,7 +76,7 @@ struct Planner::Impl {
     if (opt.method != Method::RrtConnectDefault) {
       const double res = opt.method == Method::Reference ? 0.25 : opt.lattice_resolution;
       const int K = opt.method == Method::Reference ? 32 : opt.lattice_headings;
-      const double w = opt.method == Method::Reference ? 1.0 : 1.05;
+      const double w = opt.method == Method::Reference ? 1.0 : 1.5;  // greedy A*: shortcutting straightens it
       robot_lat = std::make_unique<Lattice>(fast, robot_shape, res, K, opt.safety_margin, w);
       asm_lat = std::make_unique<Lattice>(fast, Shape::assembly(L.robot, L.max_car), res, K, opt.safety_margin, w);
     }
@@ -98,6 +98,7 @@ struct Planner::Impl {
     const double step = 0.25, reach = 10.0;
     for (int di = 0; di < 4; ++di) {
       int found = 0;
+      bool have_roomy = false;
       Pose2 prev = q;
       for (double d = (di == 0 ? 0.0 : step); d <= reach + 1e-9; d += step) {
         const Pose2 qd{q.x + d * dirs[di][0], q.y + d * dirs[di][1], q.theta};
@@ -105,6 +106,8 @@ struct Planner::Impl {
         prev = qd;
         if (std::fmod(d + 1e-9, 0.5) > 0.01) continue;
         for (int st : lat.near(qd)) {
+          // After the first two, only a state with room to turn (for the descent fast path).
+          if (found >= 2 && !lat.roomy(st)) continue;
           if (chains.count(st) || !lat.state_free(st, ctx, checks)) continue;
           const Pose2 p = lat.pose(st);
           if (!chk.segment_free(qd, p)) continue;
@@ -115,20 +118,23 @@ struct Planner::Impl {
           chain.push_back(p);
           chains[st] = chain;
           ++found;
+          have_roomy = have_roomy || lat.roomy(st);
+          if (have_roomy && found >= 2) break;
         }
-        if (found >= 2) break;
+        if (found >= 2 && have_roomy) break;
       }
     }
     return seeds;
   }
 
-  const std::vector<float>& heuristic(Lattice& lat, const Pose2& anchor, const std::vector<Lattice::Seed>& seeds) {
-    const auto key = std::make_tuple(&lat, std::lround(anchor.x * 100), std::lround(anchor.y * 100),
+  const std::vector<float>& heuristic(Lattice& lat, const Pose2& anchor, const std::vector<Lattice::Seed>& seeds,
+                                      bool roomy = false) {
+    const auto key = std::make_tuple(&lat, std::lround(anchor.x * 100) * (roomy ? -1 : 1), std::lround(anchor.y * 100),
                                      std::lround(layout::wrap_angle(anchor.theta) * 100));
     auto it = hmaps.find(key);
     if (it == hmaps.end()) {
       if (hmaps.size() > 256) hmaps.clear();
-      it = hmaps.emplace(key, lat.distance_map(seeds)).first;
+      it = hmaps.emplace(key, roomy ? lat.roomy_map(seeds) : lat.distance_map(seeds)).first;
     }
     return it->second;
   }
@@ -167,10 +173,71 @@ struct Planner::Impl {
     if (!seeds_a.empty() && !seeds_b.empty()) {
       const auto& anchor_seeds = anchor_is_a ? seeds_a : seeds_b;
       const auto& h = heuristic(*lat, anchor_is_a ? a : b, anchor_seeds);
+      const auto& hr = heuristic(*lat, anchor_is_a ? a : b, anchor_seeds, true);
+      // Fast path: follow the distance map downhill (the inscribed disc's 2D shortest path)
+      // with the heading turning evenly from one end's to the other's; kept if every
+      // segment of it is clear for the real footprint.
+      if (opt.method == Method::Lattice) {
+        const auto& from_seeds = anchor_is_a ? seeds_b : seeds_a;
+        const auto& from_chains = anchor_is_a ? chains_b : chains_a;
+        const auto& to_chains = anchor_is_a ? chains_a : chains_b;
+        const Lattice::Seed* best = nullptr;
+        double best_f = std::numeric_limits<double>::infinity();
+        for (const auto& sd : from_seeds) {
+          const double f = sd.cost + static_cast<double>(lat->h_at(sd.state, hr));
+          if (f < best_f) {
+            best_f = f;
+            best = &sd;
+          }
+        }
+        if (best) {
+          const auto cells = lat->descend(best->state, hr);
+          // The anchor seed at the last cell.
+          const std::vector<Pose2>* end_chain = nullptr;
+          if (!cells.empty())
+            for (const auto& [stt, ch] : to_chains) {
+              const Pose2 p = lat->pose(stt);
+              if (std::abs(p.x - cells.back().x) < 1e-6 && std::abs(p.y - cells.back().y) < 1e-6) {
+                end_chain = &ch;
+                break;
+              }
+            }
+          if (end_chain) {
+            const auto& start_chain = from_chains.at(best->state);
+            const double th0 = start_chain.back().theta;
+            const double th1 = end_chain->back().theta;
+            std::vector<Pose2> raw = start_chain;
+            double total = 0;
+            for (std::size_t k = 1; k < cells.size(); ++k) total += std::hypot(cells[k].x - cells[k - 1].x, cells[k].y - cells[k - 1].y);
+            double run_len = 0;
+            for (std::size_t k = 1; k + 1 < cells.size(); ++k) {
+              run_len += std::hypot(cells[k].x - cells[k - 1].x, cells[k].y - cells[k - 1].y);
+              const double u = total > 0 ? run_len / total : 1.0;
+              raw.push_back({cells[k].x, cells[k].y, th0 + u * layout::wrap_angle(th1 - th0)});
+            }
+            for (auto it = end_chain->rbegin(); it != end_chain->rend(); ++it) raw.push_back(*it);
+            bool ok = true;
+            for (std::size_t k = 1; k < raw.size() && ok; ++k) ok = chk.segment_free(raw[k - 1], raw[k]);
+            if (ok) {
+              if (!anchor_is_a) {
+              } else {
+                std::reverse(raw.begin(), raw.end());
+              }
+              seg.method = "lattice-descent";
+              seg.path = shortcut(raw, chk, deadline);
+              return done(Segment::Outcome::Ok);
+            }
+          }
+        }
+      }
       SearchStats st;
       auto states = anchor_is_a ? lat->search(seeds_b, seeds_a, h, ctx, deadline, st)
                                 : lat->search(seeds_a, seeds_b, h, ctx, deadline, st);
       seg.checks += st.checks;
+      if (std::getenv("ICART_PLANNER_DEBUG"))
+        std::fprintf(stderr, "segment: shape n=%d seeds %zu/%zu expansions %llu checks %llu %s\n", shape.n, seeds_a.size(),
+                     seeds_b.size(), static_cast<unsigned long long>(st.expansions), static_cast<unsigned long long>(st.checks),
+                     states ? "found" : "none");
       if (st.timed_out) return done(Segment::Outcome::Timeout);
       exhausted = st.exhausted;
       if (states) {

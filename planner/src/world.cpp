@@ -143,6 +143,7 @@ FastWorld::FastWorld(const layout::Layout& layout) : L_(layout), static_(layout.
   cars_.resize(layout.slots.size());
   car_obb_.resize(layout.slots.size());
   for (const auto& s : layout.slots) max_cars_.push_back(layout::car_box(layout.max_car, s.pose));
+  for (const auto& h : layout.homes) homes_.push_back(layout::robot_box(layout.robot, h.pose));
 }
 
 void FastWorld::set_car(int slot, std::optional<Box> car) {
@@ -169,6 +170,22 @@ bool FastWorld::dynamic_free(const Obb& b, const Context& ctx) const {
   for (std::size_t i = 0; i < ctx.extra_obb.size(); ++i)
     if (static_cast<int>(i) != ctx.exclude_extra && overlap(b, ctx.extra_obb[i])) return false;
   return true;
+}
+
+namespace {
+double point_box(const layout::Vec2& p, const Box& b) {
+  const double c = std::cos(b.pose.theta), s = std::sin(b.pose.theta);
+  const double dx = p.x - b.pose.x, dy = p.y - b.pose.y;
+  const double u = std::abs(c * dx + s * dy) - b.length / 2, v = std::abs(-s * dx + c * dy) - b.width / 2;
+  if (u <= 0 && v <= 0) return 0.0;
+  return std::hypot(std::max(u, 0.0), std::max(v, 0.0));
+}
+}  // namespace
+
+double FastWorld::clearance_all_slots_and_homes(const layout::Vec2& p) const {
+  double d = clearance_all_slots(p);
+  for (const auto& b : homes_) d = std::min(d, point_box(p, b));
+  return d;
 }
 
 double FastWorld::clearance_all_slots(const layout::Vec2& p) const {

@@ -64,6 +64,8 @@ class FastWorld {
   bool free(const Obb& b, const Context& ctx) const { return static_free(b) && dynamic_free(b, ctx); }
   /// Distance from p to the nearest static obstacle or slot's largest car (for heuristics).
   double clearance_all_slots(const layout::Vec2& p) const;
+  /// The same, also counting a robot standing on every home spot.
+  double clearance_all_slots_and_homes(const layout::Vec2& p) const;
   const layout::Layout& layout() const { return L_; }
 
  private:
@@ -84,6 +86,7 @@ class FastWorld {
   std::vector<std::optional<Box>> cars_;
   std::vector<Obb> car_obb_;
   std::vector<Box> max_cars_;
+  std::vector<Box> homes_;
 };
 
 /// The FCL reference world: static obstacles and parked cars as FCL boxes (2 m tall) in a
