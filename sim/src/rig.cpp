@@ -131,18 +131,28 @@ Rig::Rig(const RigParams& p, const Vec3& car_pose)
 void Rig::command(int robot, const control::CasterState& target) noexcept { bases_[idx(robot)].command(target); }
 
 void Rig::step(double dt) noexcept {
+  // The stiff part (couplings and the assembly) takes `substeps` substeps;
+  // the bases are velocity sources whose casters change slowly under their
+  // limits, so they take one step per period and are interpolated linearly
+  // in between.
   const double h = dt / params_.substeps;
+  std::array<Vec3, 2> start{bases_[0].pose(), bases_[1].pose()};
+  for (auto& b : bases_) b.step(dt);
   for (int k = 0; k < params_.substeps; ++k) {
     Vec3 on_assembly = Vec3::Zero();
+    const double a = static_cast<double>(k) / params_.substeps;
     for (std::size_t i = 0; i < 2; ++i) {
       // The first substep starts from the state sample() just evaluated.
-      const CouplingWrench cw = k == 0 ? couplings_[i]
-                                       : couplingWrench(params_.coupling, params_.anchors[i], bases_[i].pose(),
-                                                        bases_[i].worldTwist(), assembly_.pose(), assembly_.twist());
-      on_assembly += cw.on_assembly_world;
+      if (k == 0) {
+        on_assembly += couplings_[i].on_assembly_world;
+        continue;
+      }
+      const Vec3 pose = start[i] + a * control::poseDiff(bases_[i].pose(), start[i]);
+      on_assembly += couplingWrench(params_.coupling, params_.anchors[i], pose, bases_[i].worldTwist(),
+                                    assembly_.pose(), assembly_.twist())
+                         .on_assembly_world;
     }
     assembly_.step(h, on_assembly);
-    for (auto& b : bases_) b.step(h);
   }
   sample();
 }

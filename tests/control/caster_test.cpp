@@ -65,3 +65,18 @@ TEST(BaseTracker, FollowsATargetThatIsAlreadyReached) {
   EXPECT_NEAR(rot.x(), -0.08, 1e-12);
   EXPECT_NEAR(rot.z(), 0.1, 1e-12);
 }
+
+#include "icart/control/robot_frontend.hpp"
+
+TEST(RobotFrontEnd, MeasurementMatchesTheComposedPoses) {
+  const CasterKinematics kin(CasterGeometry{});
+  const BaseTracker tr(BaseTrackerParams{});
+  const Vec3 anchor(0.1, 0.8, 0.05), k(2e4, 2e4, 5e3);
+  RobotFrontEnd fe(kin, tr, anchor, k);
+  fe.reset(Vec3(3.0, -1.0, 0.7));
+  const Vec3 f(12.0, -40.0, 3.0);
+  const auto m = fe.measure(f);
+  EXPECT_LT((m.control_point - BaseTracker::controlPoint(Vec3(3.0, -1.0, 0.7), anchor, f, k)).norm(), 1e-12);
+  const Vec2 fw = rotate(0.7, f.head<2>());
+  EXPECT_LT((m.wrench.head<2>() - fw).norm(), 1e-12);
+}

@@ -25,7 +25,11 @@ class RobotFrontEnd {
   /// for the coupling's deflection.
   RobotFrontEnd(const CasterKinematics& kinematics, const BaseTracker& tracker, const Vec3& base_in_car,
                 const Vec3& coupling_stiffness) noexcept
-      : kin_(&kinematics), tracker_(&tracker), anchor_(base_in_car), stiffness_(coupling_stiffness) {}
+      : kin_(&kinematics),
+        tracker_(&tracker),
+        anchor_(base_in_car),
+        car_in_lifter_(inverse(base_in_car)),
+        stiffness_(coupling_stiffness) {}
 
   /// Starts odometry at a known base pose (at rest).
   void reset(const Vec3& base_pose) noexcept {
@@ -48,8 +52,17 @@ class RobotFrontEnd {
   Measurement measure(const Vec3& body_wrench) const noexcept {
     Measurement m;
     m.base_pose = odom_;
-    m.control_point = BaseTracker::controlPoint(odom_, anchor_, body_wrench, stiffness_);
-    const Vec2 fw = rotate(odom_.z(), body_wrench.head<2>());
+    // base (+) lifter deflection (+) car-in-lifter, as BaseTracker::controlPoint,
+    // with the base rotation computed once for the pose and the wrench.
+    const double c = std::cos(odom_.z()), s = std::sin(odom_.z());
+    const Vec3 d = body_wrench.cwiseQuotient(stiffness_);
+    const Vec2 lifter(odom_.x() + c * d.x() - s * d.y(), odom_.y() + s * d.x() + c * d.y());
+    const double th = odom_.z() + d.z();
+    const double cl = std::cos(th), sl = std::sin(th);
+    m.control_point = {lifter.x() + cl * car_in_lifter_.x() - sl * car_in_lifter_.y(),
+                       lifter.y() + sl * car_in_lifter_.x() + cl * car_in_lifter_.y(),
+                       wrapAngle(th + car_in_lifter_.z())};
+    const Vec2 fw(c * body_wrench.x() - s * body_wrench.y(), s * body_wrench.x() + c * body_wrench.y());
     m.wrench = shiftWrench(Vec3(fw.x(), fw.y(), body_wrench.z()), odom_.head<2>(), m.control_point.head<2>());
     return m;
   }
@@ -73,6 +86,7 @@ class RobotFrontEnd {
   const CasterKinematics* kin_;
   const BaseTracker* tracker_;
   Vec3 anchor_;
+  Vec3 car_in_lifter_;
   Vec3 stiffness_;
   Vec3 odom_ = Vec3::Zero();
   Vec3 last_twist_ = Vec3::Zero();
