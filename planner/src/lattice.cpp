@@ -270,6 +270,7 @@ std::optional<std::vector<int>> Lattice::search(const std::vector<Seed>& from, c
       stats.timed_out = true;
       return std::nullopt;
     }
+    if (stats.expansions > stats.max_expansions) return std::nullopt;
     const int k = s % K_, c = s / K_, i = c % nx_, j = c / nx_;
     for (int m = 0; m < 10; ++m) {
       int ns;

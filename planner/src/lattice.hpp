@@ -16,6 +16,7 @@ struct SearchStats {
   std::uint64_t expansions = 0;
   bool exhausted = false;  ///< the whole reachable lattice was searched without success
   bool timed_out = false;
+  std::uint64_t max_expansions = ~std::uint64_t{0};  ///< input: give up (not exhausted) beyond this
 };
 
 class Lattice {

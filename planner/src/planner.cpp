@@ -143,7 +143,7 @@ struct Planner::Impl {
   // lattice's shape). `anchor_is_a`: which end is a fixed place (home, bay) whose
   // heuristic map is cached.
   Segment plan_segment(const Pose2& a, const Pose2& b, const Shape& shape, Lattice* lat, bool anchor_is_a,
-                       const Context& ctx, Clock::time_point deadline) {
+                       const Context& ctx, Clock::time_point deadline, bool fallback = true) {
     Segment seg;
     Checker chk{&fast, &shape, &ctx, opt.safety_margin, opt.validation_step, 0};
     auto done = [&](Segment::Outcome o) {
@@ -231,6 +231,8 @@ struct Planner::Impl {
         }
       }
       SearchStats st;
+      // A first try that may be retried another way (the other robot first) gives up early.
+      if (!fallback) st.max_expansions = 5000;
       auto states = anchor_is_a ? lat->search(seeds_b, seeds_a, h, ctx, deadline, st)
                                 : lat->search(seeds_a, seeds_b, h, ctx, deadline, st);
       seg.checks += st.checks;
@@ -259,6 +261,7 @@ struct Planner::Impl {
       exhausted = true;
     }
     (void)exhausted;
+    if (!fallback) return done(Segment::Outcome::NoPath);
     // Fallback: OMPL RRTConnect with a garage-sized range and checking resolution.
     seg.method = "rrtconnect";
     const auto budget = std::min(deadline, Clock::now() + std::chrono::duration_cast<Clock::duration>(
@@ -297,6 +300,7 @@ struct Planner::Impl {
         std::fprintf(stderr, "wait %.1f: conflict with %s at t=%.2f (candidate %.2f..%.2f)\n", d, c->label.c_str(), c->time,
                      cand.trajectory.start_time(), cand.trajectory.end_time());
       w.conflict = c;
+      if (c->permanent) break;  // standing still for good against standing still for good
     }
     return w;
   }
@@ -462,7 +466,8 @@ JobPlan Planner::plan_job(const JobRequest& req, const ReservationTable& table) 
   auto run = [&](Part part, const std::string& robot, const Pose2& a, const Pose2& b, const Shape& shape, Lattice* lat,
                  bool anchor_a, Context ctx, const std::vector<Pose2>& prefix, const std::vector<Pose2>& suffix,
                  const Context& ins_ctx, const Limits& lim, double t_ready, double hold_after,
-                 const ReservationTable& own_tbl, std::optional<Timed>& res, Status& st, std::string& why) {
+                 const ReservationTable& own_tbl, std::optional<Timed>& res, Status& st, std::string& why,
+                 bool fallback) {
     const auto t0 = Clock::now();
     SegmentReport rep;
     rep.part = part;
@@ -470,7 +475,7 @@ JobPlan Planner::plan_job(const JobRequest& req, const ReservationTable& table) 
     const std::string what = part == Part::Transport ? std::string("the transport")
                                                      : "robot " + robot + "'s " + to_string(part);
     for (int attempt = 0; attempt < 2; ++attempt) {
-      Segment seg = I.plan_segment(a, b, shape, lat, anchor_a, ctx, req.deadline);
+      Segment seg = I.plan_segment(a, b, shape, lat, anchor_a, ctx, req.deadline, fallback);
       rep.collision_checks += seg.checks;
       rep.method = seg.method;
       if (seg.outcome != Segment::Outcome::Ok) {
@@ -559,7 +564,7 @@ JobPlan Planner::plan_job(const JobRequest& req, const ReservationTable& table) 
       if (n == 0)
         cx.add(layout::inflated(layout::robot_box(I.L.robot, req.robots[static_cast<std::size_t>(1 - i)].pose), table.margin()));
       run(Part::Approach, r.id, r.pose, predock(car_from, sides[i]), rshape, I.robot_lat.get(), true, cx, {},
-          {dock(car_from, sides[i])}, ins_app, rlim, req.start_time, inf, own, app[i], st, why);
+          {dock(car_from, sides[i])}, ins_app, rlim, req.start_time, inf, own, app[i], st, why, order == 1);
       if (!app[i] || own.commit({Reservation{req.job_id, r.id + " approach", app[i]->traj, rfp, req.start_time, inf}})) {
         ok = false;
         failed = r.id;
@@ -575,7 +580,7 @@ JobPlan Planner::plan_job(const JobRequest& req, const ReservationTable& table) 
   std::optional<Timed> tr;
   ReservationTable none(table.check_dt(), table.margin());
   run(Part::Transport, "", car_from, car_to, asm_shape, I.asm_lat.get(), park, ctx_tr, {}, {}, ctx_tr, tlim, T1, 0.0,
-      none, tr, st, why);
+      none, tr, st, why, true);
   if (!tr) return finish(st, Part::Transport, "", why);
   const double T2 = tr->traj.end_time();
   // 3. Returns: straight out sideways, then home; the second keeps clear of the first
@@ -592,7 +597,7 @@ JobPlan Planner::plan_job(const JobRequest& req, const ReservationTable& table) 
       const int i = order == 0 ? n : 1 - n;
       const auto& r = req.robots[static_cast<std::size_t>(i)];
       run(Part::Return, r.id, predock(car_to, sides[i]), r.home, rshape, I.robot_lat.get(), false, ctx_ret,
-          {dock(car_to, sides[i])}, {}, ins_ret, rlim, T2, inf, own_ret, ret[i], st, why);
+          {dock(car_to, sides[i])}, {}, ins_ret, rlim, T2, inf, own_ret, ret[i], st, why, order == 1);
       if (!ret[i] || own_ret.commit({Reservation{req.job_id, r.id + " return", ret[i]->traj, rfp, T2, inf}})) {
         ok = false;
         failed = r.id;

@@ -156,7 +156,11 @@ std::optional<Conflict> ReservationTable::first_conflict(const Reservation& c, c
         if (hit) break;
       }
       if (hit) {
-        if (!first || t < first->time) first = Conflict{e.job_id, e.label, t};
+        if (!first || t < first->time) {
+          const bool they_stay = !std::isfinite(e.end()) && t >= e.trajectory.end_time();
+          const bool we_stay = (t >= c.trajectory.end_time() && !std::isfinite(c.end())) || t <= c.trajectory.start_time();
+          first = Conflict{e.job_id, e.label, t, they_stay && we_stay};
+        }
         break;
       }
     }

@@ -32,6 +32,9 @@ struct Conflict {
   std::string job_id;  ///< owner of the reservation that is in the way
   std::string label;
   double time = 0.0;
+  /// The other footprint stands still for good from then on and so does the candidate (its
+  /// final hold, or its wait before starting): delaying the candidate cannot resolve it.
+  bool permanent = false;
 };
 
 /// The set of reservations of all committed jobs. Not thread-safe: the owner serialises
