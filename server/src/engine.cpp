@@ -888,12 +888,14 @@ void Engine::on_step_completed(const std::string& robot, const rp::StepCompleted
 }
 
 void Engine::publish_job(const JobRt& j) {
+  if (hub_.subscribers() == 0) return;  // nothing to encode for
   api::ChangeEvent e;
   e.type = "job";
   e.job = j.view;
   hub_.publish("job", api::encode(e));
 }
 void Engine::publish_robot(const RobotRt& r) {
+  if (hub_.subscribers() == 0) return;
   api::ChangeEvent e;
   e.type = "robot";
   e.robot = r.view;
