@@ -1,2 +1,9 @@
-# Module 'robot_agent': see docs/architecture.md. Target icart::robot_agent is defined here once
-# the module has sources (icart_add_library(robot_agent SOURCES ...)).
+# robot_agent: one process per robot. The library holds the control core
+# (state machine, controllers, safety), the hardware interface and its
+# simulator implementation, the partner link and the real-time helpers.
+icart_add_library(robot_agent
+  SOURCES src/agent.cpp src/link.cpp src/rt.cpp src/sim_hardware.cpp
+  PUBLIC_DEPS icart::control icart::sim_protocol
+  PRIVATE_DEPS Threads::Threads)
+icart_add_executable(icart-agent SOURCES apps/icart_agent.cpp
+  DEPS icart::robot_agent icart::experiment CLI11::CLI11 nlohmann_json::nlohmann_json Threads::Threads)

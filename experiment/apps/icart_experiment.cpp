@@ -2,6 +2,8 @@
 #include "icart/experiment/config.hpp"
 #include "icart/experiment/experiment.hpp"
 
+#include "processes.hpp"
+
 #include <CLI/CLI.hpp>
 #include <filesystem>
 #include <iostream>
@@ -21,6 +23,11 @@ int main(int argc, char** argv) {
   app.add_flag("--print-config", print_config, "Print the configuration in use and exit");
   app.add_option("--out", out_dir, "Directory for experiment.csv and experiment.svg");
   app.add_flag("--ideal-steering", ideal_steering, "Instant steering, as the paper assumes");
+  bool processes = false;
+  std::string run_dir;
+  app.add_flag("--processes", processes,
+               "Run through the real processes: icart-sim and two icart-agent in lockstep on loopback");
+  app.add_option("--run-dir", run_dir, "--processes: keep the processes' config, logs and stderr in this directory");
   CLI11_PARSE(app, argc, argv);
 
   try {
@@ -32,7 +39,15 @@ int main(int argc, char** argv) {
       return 0;
     }
     const auto m = paper_sign ? icart::control::Compensation::kPaperSign : icart::experiment::parseMode(mode);
-    const auto res = icart::experiment::run(cfg, m, !out_dir.empty());
+    icart::experiment::Result res;
+    if (processes) {
+      icart::experiment::processes::Options po;
+      po.bin_dir = std::filesystem::read_symlink("/proc/self/exe").parent_path().string();
+      po.work_dir = run_dir;
+      res = icart::experiment::processes::run(cfg, m, po, !out_dir.empty());
+    } else {
+      res = icart::experiment::run(cfg, m, !out_dir.empty());
+    }
     if (!out_dir.empty()) {
       std::filesystem::create_directories(out_dir);
       icart::experiment::writeCsv(out_dir + "/experiment.csv", res.log);

@@ -1,0 +1,232 @@
+// icart-agent: one robot's agent. It configures its hardware (the simulator
+// at --hardware sim://HOST:PORT), then runs the 1 kHz control loop on its own
+// thread (real-time safe: the loop only reads the hardware and the partner
+// link, steps the controller and writes; events go to the main thread
+// through a lock-free queue, and the main thread prints them as JSON lines).
+#include "icart/experiment/config.hpp"
+#include "icart/experiment/experiment.hpp"
+#include "icart/robot_agent/agent.hpp"
+#include "icart/robot_agent/rt.hpp"
+#include "icart/sim/net.hpp"
+
+#include <CLI/CLI.hpp>
+#include <signal.h>
+#include <unistd.h>
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <csignal>
+#include <cstdio>
+#include <iostream>
+#include <nlohmann/json.hpp>
+#include <thread>
+#include <vector>
+
+namespace ra = icart::robot_agent;
+namespace hw = icart::sim::hw;
+
+namespace {
+
+std::atomic<bool> g_cancel{false};
+extern "C" void onSignal(int) { g_cancel.store(true); }
+
+struct Event {
+  enum Kind : std::uint8_t { kStop, kHardwareEnded, kHardwareLost } kind = kStop;
+  std::uint64_t tick = 0;
+  double t = 0.0;
+  ra::StopCause cause = ra::StopCause::kNone;
+  ra::StopCause peer_cause = ra::StopCause::kNone;
+};
+
+void emit(const nlohmann::ordered_json& j) { std::cout << j.dump() << std::endl; }
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"iCART robot agent: drives one robot's hardware with the paper's leader or follower controller."};
+  std::string id = "R1", role = "leader", hardware, config_path, mode = "on";
+  std::string link_bind = "127.0.0.1:0", link_peer;
+  int robot = -1;
+  double link_rate = -1, link_drop = 0.0, link_silence_after = -1.0;
+  int link_latency = 1;
+  std::uint64_t link_seed = 1;
+  ra::SafetyLimits safety;
+  bool lock_memory = false, fifo = false;
+  int lost_ms = 5000;
+  double die_at = -1.0;
+  app.add_option("--id", id, "Robot id");
+  app.add_option("--role", role, "leader | follower")->check(CLI::IsMember({"leader", "follower"}));
+  app.add_option("--robot", robot, "Robot index in the simulator (default: 0 leader, 1 follower)");
+  app.add_option("--hardware", hardware, "sim://HOST:PORT of the simulated hardware")->required();
+  app.add_option("--config", config_path, "Experiment configuration (controller, robot, link, move)");
+  app.add_option("--compensation", mode, "off | on | improved | paper-sign")
+      ->check(CLI::IsMember({"off", "on", "improved", "paper-sign"}));
+  app.add_option("--link-bind", link_bind, "HOST:PORT of this end of the partner link (port printed)");
+  app.add_option("--link-peer", link_peer, "HOST:PORT of the partner (leader; the follower answers the sender)");
+  app.add_option("--link-rate", link_rate, "dx_fr / heartbeat rate [Hz] (default: the config's, 50)");
+  app.add_option("--link-latency-ticks", link_latency, "Follower: apply dx_fr this many ticks after it was sent (>= 1 for repeatable lockstep)");
+  app.add_option("--link-timeout", safety.link_timeout, "Stop after the partner is silent this long [s]");
+  app.add_option("--link-drop", link_drop, "Fault injection: drop each outgoing datagram with this probability");
+  app.add_option("--link-seed", link_seed, "Seed of the drop generator");
+  app.add_option("--link-silence-after", link_silence_after, "Fault injection: stop sending on the link after this time [s]");
+  app.add_option("--max-force", safety.max_force, "Internal-force limit [N] (default: the config's abort_internal_force)");
+  app.add_option("--max-tracking-error", safety.max_tracking_error, "Tracking-error limit [m]");
+  app.add_option("--stop-decel", safety.decel, "Deceleration of a stop [m/s^2]");
+  app.add_option("--hardware-timeout-ms", lost_ms, "Lockstep: the hardware is lost after this long without a frame");
+  app.add_option("--die-at", die_at, "Fault injection: SIGKILL this agent at this time [s] (a crash)");
+  app.add_flag("--rt-lock-memory", lock_memory, "mlockall before the loop starts");
+  app.add_flag("--rt-fifo", fifo, "Ask SCHED_FIFO for the loop thread");
+  CLI11_PARSE(app, argc, argv);
+
+  try {
+    const auto cfg = config_path.empty() ? icart::experiment::defaultConfig() : icart::experiment::loadConfig(config_path);
+    const bool leader = role == "leader";
+    ra::AgentParams p;
+    p.role = leader ? ra::Role::kLeader : ra::Role::kFollower;
+    p.controller = cfg.controller;
+    p.controller.mode = icart::experiment::parseMode(mode);
+    p.controller.dt = 1.0 / cfg.control_rate;
+    p.tracker = cfg.tracker;
+    p.geometry = cfg.rig.geometry;
+    const int want = robot >= 0 ? robot : (leader ? 0 : 1);
+    p.coupling_stiffness = cfg.rig.coupling.stiffness;
+    p.link_rate = link_rate > 0 ? link_rate : cfg.link_rate;
+    p.link_latency_ticks = link_latency;
+    if (app.count("--max-force") == 0) safety.max_force = cfg.abort_internal_force;
+    p.safety = safety;
+
+    ra::PartnerLink link = [&] {
+      const auto ep = icart::sim::net::parseEndpoint(link_bind);
+      return ra::PartnerLink(ep.host, ep.port, link_drop, link_seed);
+    }();
+    if (!link_peer.empty()) {
+      const auto ep = icart::sim::net::parseEndpoint(link_peer);
+      link.setPeer(ep.host, ep.port);
+    }
+    emit({{"event", "link"}, {"port", link.port()}});
+
+    const auto hw_ep = icart::sim::net::parseEndpoint(hardware);
+    auto hardware_if = ra::makeSimHardware(hw_ep.host, hw_ep.port, id, want, 10000, lost_ms);
+    ra::HardwareInfo info;
+    if (hardware_if->configure(info) != ra::HwStatus::kOk) throw std::runtime_error("hardware refused configuration");
+    if (info.robot < 0 || info.robot > 1) throw std::runtime_error("hardware gave an unknown robot index");
+    p.base_in_car = cfg.rig.anchors[static_cast<std::size_t>(info.robot)];
+    if (std::abs(info.dt - p.controller.dt) > 1e-12) throw std::runtime_error("hardware period differs from the config's");
+
+    const icart::control::QuinticMove move(icart::control::Vec3::Zero(), cfg.move, cfg.move_time, cfg.start_time);
+    const ra::QuinticReference reference(move);
+    ra::AgentCore core(p, info.base_pose, leader ? &reference : nullptr);
+    emit({{"event", "configured"}, {"id", id}, {"robot", info.robot}, {"role", role}, {"lockstep", info.lockstep}});
+
+    std::signal(SIGINT, onSignal);
+    std::signal(SIGTERM, onSignal);
+
+    ra::SpscQueue<Event, 64> events;
+    std::atomic<bool> done{false};
+    std::vector<std::int64_t> late_ns;
+    late_ns.reserve(info.lockstep ? 0 : 3'600'000);
+    ra::RtSetupResult rt;
+    std::uint64_t ticks_run = 0;
+    const long die_tick = die_at >= 0 ? std::lround(die_at / p.controller.dt) : -1;
+    const long silence_tick = link_silence_after >= 0 ? std::lround(link_silence_after / p.controller.dt) : -1;
+
+    std::thread loop([&] {
+      if (lock_memory || fifo) rt = ra::rtSetup(lock_memory, fifo);
+      ra::PeriodicClock clock(info.dt);
+      ra::TickInput in;
+      std::uint64_t own_tick = 0;
+      bool have_sample = false;
+      for (;; ++own_tick) {
+        if (!info.lockstep) {
+          const std::int64_t late = clock.wait();
+          if (late_ns.size() < late_ns.capacity()) late_ns.push_back(late);
+        }
+        const ra::HwStatus st = hardware_if->read(in.sensor);
+        if (st == ra::HwStatus::kEnded || st == ra::HwStatus::kLost || st == ra::HwStatus::kError) {
+          Event e;
+          e.kind = st == ra::HwStatus::kEnded ? Event::kHardwareEnded : Event::kHardwareLost;
+          e.tick = in.sensor.tick;
+          (void)events.push(e);
+          break;
+        }
+        if (st == ra::HwStatus::kOk) have_sample = true;
+        if (!have_sample) continue;
+        if (!info.lockstep) {  // the agent's own clock sets the period
+          in.sensor.tick = own_tick;
+          in.sensor.t = static_cast<double>(own_tick) * info.dt;
+        }
+        if (die_tick >= 0 && static_cast<long>(in.sensor.tick) >= die_tick) ::kill(::getpid(), SIGKILL);
+        in.n_link = 0;
+        while (in.n_link < static_cast<int>(in.link.size()) && link.receive(in.link[static_cast<std::size_t>(in.n_link)]))
+          ++in.n_link;
+        in.cancel = g_cancel.load(std::memory_order_relaxed);
+        const ra::TickOutput out = core.step(in);
+        const bool silenced = silence_tick >= 0 && static_cast<long>(in.sensor.tick) >= silence_tick;
+        if (out.send_link && !silenced) (void)link.send(out.link);  // before the command: see docs/agent.md
+        if (out.stopped_now) {
+          Event e;
+          e.tick = in.sensor.tick;
+          e.t = in.sensor.t;
+          e.cause = core.cause();
+          e.peer_cause = core.peerCause();
+          (void)events.push(e);
+        }
+        const ra::HwStatus ws = hardware_if->write(out.command);
+        ++ticks_run;
+        if (ws == ra::HwStatus::kLost || ws == ra::HwStatus::kError) {
+          Event e;
+          e.kind = Event::kHardwareLost;
+          e.tick = in.sensor.tick;
+          (void)events.push(e);
+          break;
+        }
+      }
+      done.store(true, std::memory_order_release);
+    });
+
+    int rc = 0;
+    auto drain = [&] {
+      Event e;
+      while (events.pop(e)) {
+        if (e.kind == Event::kStop) {
+          nlohmann::ordered_json j{{"event", "stop"}, {"id", id}, {"cause", hw::toString(e.cause)}, {"tick", e.tick}, {"t", e.t}};
+          if (e.cause == ra::StopCause::kPeerStopped) j["partner_cause"] = hw::toString(e.peer_cause);
+          emit(j);
+        } else if (e.kind == Event::kHardwareLost) {
+          emit({{"event", "hardware_lost"}, {"id", id}, {"tick", e.tick}});
+          rc = 3;
+        }
+      }
+    };
+    while (!done.load(std::memory_order_acquire)) {
+      drain();
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
+    loop.join();
+    drain();
+    nlohmann::ordered_json j{{"event", "end"},
+                             {"id", id},
+                             {"state", hw::toString(core.state())},
+                             {"cause", hw::toString(core.cause())},
+                             {"ticks", ticks_run},
+                             {"link_sent", link.sent()},
+                             {"link_dropped", link.dropped()}};
+    if (lock_memory || fifo) {
+      j["mlockall"] = rt.mlockall;
+      j["sched_fifo"] = rt.sched_fifo;
+      if (!rt.detail.empty()) j["rt_refused"] = rt.detail;
+    }
+    if (!late_ns.empty()) {
+      std::vector<std::int64_t> v = late_ns;
+      std::sort(v.begin(), v.end());
+      j["wake_late_p50_us"] = 1e-3 * static_cast<double>(v[v.size() / 2]);
+      j["wake_late_p99_us"] = 1e-3 * static_cast<double>(v[v.size() * 99 / 100]);
+      j["wake_late_max_us"] = 1e-3 * static_cast<double>(v.back());
+    }
+    emit(j);
+    return rc;
+  } catch (const std::exception& e) {
+    std::cerr << "icart-agent: " << e.what() << "\n";
+    return 2;
+  }
+}

@@ -1,0 +1,147 @@
+#pragma once
+/// @file The agent's control core: one robot's state machine, controller
+/// (the paper's leader or follower, exactly as the in-process experiment runs
+/// them, through control::RobotFrontEnd), safety limits and link handling.
+/// step() is the body of the 1 kHz loop and is real-time safe: noexcept, no
+/// allocation, no locks. It does no I/O: the caller reads the hardware and
+/// the link, calls step(), then sends what it returns.
+///
+/// States: running (the controller drives the base) -> stopping (a stop was
+/// triggered: the base's target decelerates from its last rate at a bounded
+/// rate, the car stays lifted) -> holding (target still; the car is kept
+/// lifted and still). Stop causes: internal-force limit, tracking-error
+/// limit, link silent for longer than the timeout, partner stopped (its
+/// cause arrives on the link), server lost, cancel. Once stopped the agent
+/// keeps telling its partner, so both robots decelerate together.
+#include "icart/control/controllers.hpp"
+#include "icart/control/quintic.hpp"
+#include "icart/control/robot_frontend.hpp"
+#include "icart/robot_agent/hardware.hpp"
+#include "icart/robot_agent/link.hpp"
+
+#include <array>
+#include <cstdint>
+
+namespace icart::robot_agent {
+
+using sim::hw::AgentState;
+using sim::hw::StopCause;
+
+enum class Role : std::uint8_t { kLeader, kFollower };
+
+/// Limits that stop the pair.
+struct SafetyLimits {
+  double max_force = 2000.0;         ///< |f| at the control point, translation [N] (internal force + friction share)
+  double max_tracking_error = 0.3;   ///< |target - control point|, translation [m]
+  double link_timeout = 0.2;         ///< partner silent for longer than this [s] -> stop
+  double decel = 0.5;                ///< stop deceleration [m/s^2]
+  double yaw_decel = 0.5;            ///< [rad/s^2]
+};
+
+struct AgentParams {
+  Role role = Role::kLeader;
+  control::ControllerParams controller;  ///< dt is the control period
+  control::BaseTrackerParams tracker;
+  control::CasterGeometry geometry;
+  Vec3 base_in_car = Vec3::Zero();        ///< this robot's docked pose in the car frame
+  Vec3 coupling_stiffness{2e4, 2e4, 5e3};
+  double link_rate = 50.0;                ///< dx_fr / heartbeat rate [Hz]
+  /// The follower applies a dx_fr stamped at leader tick j from its tick
+  /// j + latency on. In lockstep a datagram sent at tick j is always there
+  /// by tick j + 1, so latency >= 1 makes runs repeat bit for bit.
+  int link_latency_ticks = 1;
+  SafetyLimits safety;
+};
+
+/// The leader's reference x_d(t) and its rate.
+class Reference {
+ public:
+  virtual ~Reference() = default;
+  virtual void at(double t, Vec3& pos, Vec3& vel) const noexcept = 0;
+};
+
+/// The paper's quintic move as a Reference.
+class QuinticReference final : public Reference {
+ public:
+  explicit QuinticReference(const control::QuinticMove& m) : move_(m) {}
+  void at(double t, Vec3& pos, Vec3& vel) const noexcept override {
+    const auto s = move_.at(t);
+    pos = s.pos;
+    vel = s.vel;
+  }
+
+ private:
+  control::QuinticMove move_;
+};
+
+/// What one period brings in.
+struct TickInput {
+  SensorSample sensor;
+  std::array<LinkMessage, 8> link{};  ///< datagrams received since the last period
+  int n_link = 0;
+  bool cancel = false;
+  bool server_lost = false;
+};
+
+/// What one period sends out.
+struct TickOutput {
+  CommandSample command;
+  bool send_link = false;
+  LinkMessage link;
+  bool stopped_now = false;  ///< a stop was triggered in this period
+};
+
+class AgentCore {
+ public:
+  /// Throws std::invalid_argument on invalid parameters, or if a leader has
+  /// no reference. `reference` must outlive the core (leader only).
+  AgentCore(const AgentParams& params, const Vec3& base_pose, const Reference* reference);
+  AgentCore(const AgentCore&) = delete;
+  AgentCore& operator=(const AgentCore&) = delete;
+
+  /// One control period. Real-time safe.
+  TickOutput step(const TickInput& in) noexcept;
+
+  AgentState state() const noexcept { return state_; }
+  StopCause cause() const noexcept { return cause_; }
+  StopCause peerCause() const noexcept { return peer_cause_; }
+  std::uint64_t stopTick() const noexcept { return stop_tick_; }
+  const Vec3& heldDxFr() const noexcept { return held_; }
+  const control::LeaderController::State& leaderState() const noexcept { return ls_; }
+  const control::FollowerController::State& followerState() const noexcept { return fs_; }
+  const control::RobotFrontEnd& frontEnd() const noexcept { return io_; }
+  const AgentParams& params() const noexcept { return p_; }
+
+ private:
+  void trigger(StopCause c, std::uint64_t tick, const control::ControlTarget& from) noexcept;
+  void intake(const TickInput& in, std::uint64_t k) noexcept;
+
+  AgentParams p_;
+  control::LeaderController leader_;
+  control::FollowerController follower_;
+  control::CasterKinematics kin_;
+  control::BaseTracker tracker_;
+  control::RobotFrontEnd io_;
+  const Reference* ref_;
+  control::LeaderController::State ls_;
+  control::FollowerController::State fs_;
+  long link_period_;
+  long timeout_ticks_;
+
+  AgentState state_ = AgentState::kRunning;
+  StopCause cause_ = StopCause::kNone;
+  StopCause peer_cause_ = StopCause::kNone;
+  std::uint64_t stop_tick_ = 0;
+  control::ControlTarget stop_target_;
+  control::ControlTarget last_target_;
+  bool first_ = true;
+  std::uint64_t last_rx_tick_ = 0;
+  bool have_seq_ = false;
+  std::uint32_t last_seq_ = 0;
+  std::uint32_t seq_ = 0;
+  Vec3 held_ = Vec3::Zero();
+  std::array<LinkMessage, 16> pending_{};
+  std::size_t pending_head_ = 0, pending_n_ = 0;
+};
+
+}  // namespace icart::robot_agent

@@ -1,0 +1,143 @@
+#include "icart/robot_agent/agent.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+namespace icart::robot_agent {
+
+using control::ControlTarget;
+
+AgentCore::AgentCore(const AgentParams& p, const Vec3& base_pose, const Reference* reference)
+    : p_(p),
+      leader_(p.controller),
+      follower_(p.controller),
+      kin_(p.geometry),
+      tracker_(p.tracker),
+      io_(kin_, tracker_, p.base_in_car, p.coupling_stiffness),
+      ref_(reference) {
+  if (p.role == Role::kLeader && !reference) throw std::invalid_argument("a leader needs a reference");
+  if (!(p.link_rate > 0.0)) throw std::invalid_argument("link rate must be positive");
+  if (p.link_latency_ticks < 0) throw std::invalid_argument("link latency must be >= 0 ticks");
+  if (!(p.safety.link_timeout > 0.0) || !(p.safety.decel > 0.0) || !(p.safety.yaw_decel > 0.0) ||
+      !(p.safety.max_force > 0.0) || !(p.safety.max_tracking_error > 0.0))
+    throw std::invalid_argument("safety limits must be positive");
+  const double dt = p.controller.dt;
+  // Same rounding as the in-process experiment (control_rate / link_rate).
+  link_period_ = std::max(1L, std::lround((1.0 / dt) / p.link_rate));
+  timeout_ticks_ = std::max(1L, std::lround(p.safety.link_timeout / dt));
+  io_.reset(base_pose);
+  const Vec3 x0 = io_.measure(Vec3::Zero()).control_point;
+  ls_ = leader_.initial(x0);
+  fs_ = follower_.initial(x0);
+  last_target_.pose = x0;
+}
+
+void AgentCore::trigger(StopCause c, std::uint64_t tick, const ControlTarget& from) noexcept {
+  if (state_ != AgentState::kRunning) return;
+  state_ = AgentState::kStopping;
+  cause_ = c;
+  stop_tick_ = tick;
+  stop_target_ = from;
+}
+
+void AgentCore::intake(const TickInput& in, std::uint64_t k) noexcept {
+  const bool leader = p_.role == Role::kLeader;
+  for (int i = 0; i < in.n_link && i < static_cast<int>(in.link.size()); ++i) {
+    const LinkMessage& m = in.link[static_cast<std::size_t>(i)];
+    if (m.kind != (leader ? LinkKind::kHeartbeat : LinkKind::kDxFr)) continue;
+    if (have_seq_ && static_cast<std::int32_t>(m.seq - last_seq_) <= 0) continue;  // old or repeated
+    have_seq_ = true;
+    last_seq_ = m.seq;
+    last_rx_tick_ = k;
+    if (m.cause != StopCause::kNone && peer_cause_ == StopCause::kNone) peer_cause_ = m.cause;
+    if (!leader) {
+      if (pending_n_ == pending_.size()) {  // full: the oldest is superseded anyway
+        pending_head_ = (pending_head_ + 1) % pending_.size();
+        --pending_n_;
+      }
+      pending_[(pending_head_ + pending_n_) % pending_.size()] = m;
+      ++pending_n_;
+    }
+  }
+  // The follower holds the newest dx_fr that is due.
+  while (pending_n_ > 0 && pending_[pending_head_].tick + static_cast<std::uint64_t>(p_.link_latency_ticks) <= k) {
+    held_ = pending_[pending_head_].dx_fr;
+    pending_head_ = (pending_head_ + 1) % pending_.size();
+    --pending_n_;
+  }
+}
+
+TickOutput AgentCore::step(const TickInput& in) noexcept {
+  TickOutput out;
+  const std::uint64_t k = in.sensor.tick;
+  const double dt = p_.controller.dt;
+  const auto m = first_ ? io_.measure(in.sensor.wrench) : io_.update(in.sensor.encoders, in.sensor.wrench, dt);
+  if (first_) last_rx_tick_ = k;
+  first_ = false;
+  intake(in, k);
+  const bool leader = p_.role == Role::kLeader;
+  const bool was_running = state_ == AgentState::kRunning;
+
+  if (state_ == AgentState::kRunning) {
+    if (in.cancel) trigger(StopCause::kCancel, k, last_target_);
+    else if (in.server_lost) trigger(StopCause::kServerLost, k, last_target_);
+    else if (peer_cause_ != StopCause::kNone) trigger(StopCause::kPeerStopped, k, last_target_);
+    else if (k > last_rx_tick_ && static_cast<long>(k - last_rx_tick_) > timeout_ticks_)
+      trigger(StopCause::kLinkLost, k, last_target_);
+  }
+  ControlTarget target;
+  if (state_ == AgentState::kRunning) {
+    if (leader) {
+      Vec3 pos, vel;
+      ref_->at(in.sensor.t, pos, vel);
+      target = leader_.step(ls_, pos, vel, m.control_point, m.wrench);
+    } else {
+      target = follower_.step(fs_, held_, m.wrench);
+    }
+    last_target_ = target;
+    if (m.wrench.head<2>().norm() > p_.safety.max_force) trigger(StopCause::kForceLimit, k, target);
+    else if ((target.pose - m.control_point).head<2>().norm() > p_.safety.max_tracking_error)
+      trigger(StopCause::kTrackingLimit, k, target);
+  }
+  if (state_ == AgentState::kStopping || state_ == AgentState::kHolding) {
+    ControlTarget& s = stop_target_;
+    const double v = s.rate.head<2>().norm();
+    if (v > 0.0) s.rate.head<2>() *= std::max(0.0, v - p_.safety.decel * dt) / v;
+    const double w = std::abs(s.rate.z());
+    if (w > 0.0) s.rate.z() = std::copysign(std::max(0.0, w - p_.safety.yaw_decel * dt), s.rate.z());
+    s.pose += dt * s.rate;
+    s.pose.z() = control::wrapAngle(s.pose.z());
+    if (s.rate.isZero(0.0)) state_ = AgentState::kHolding;
+    target = s;
+  }
+  out.stopped_now = was_running && state_ != AgentState::kRunning;
+
+  if (static_cast<long>(k % static_cast<std::uint64_t>(link_period_)) == 0) {
+    out.send_link = true;
+    out.link.kind = leader ? LinkKind::kDxFr : LinkKind::kHeartbeat;
+    out.link.seq = ++seq_;
+    out.link.tick = k;
+    out.link.dx_fr = leader ? ls_.dx_fr : Vec3::Zero();
+    out.link.cause = cause_;
+  }
+
+  CommandSample& c = out.command;
+  c.tick = k;
+  c.casters = io_.command(target, in.sensor.encoders);
+  c.lift = sim::hw::Lift::kKeep;
+  c.state = state_;
+  c.cause = cause_;
+  if (leader) {
+    c.estimate = ls_.reference;
+    c.aux = ls_.shift;
+    c.dx_fr = ls_.dx_fr;
+  } else {
+    c.estimate = fs_.est.x_ef;
+    c.aux = held_;
+    c.dx_fr = held_;
+  }
+  return out;
+}
+
+}  // namespace icart::robot_agent
