@@ -266,3 +266,141 @@ layout::Trajectory standing(const Pose2& p, double t, double dt) {
 }
 
 }  // namespace icart::planner::detail
+
+namespace icart::planner::detail {
+
+TimedPath::TimedPath(const std::vector<Pose2>& path, const std::vector<bool>& stop, const Limits& lim) {
+  // Unwrap theta and drop repeated vertices, remembering original indices.
+  std::vector<std::array<double, 3>> q;
+  std::vector<std::size_t> idx;
+  std::vector<bool> st;
+  for (std::size_t i = 0; i < path.size(); ++i) {
+    std::array<double, 3> p{path[i].x, path[i].y, path[i].theta};
+    if (!q.empty()) {
+      p[2] = q.back()[2] + wrap_angle(path[i].theta - q.back()[2]);
+      if (std::hypot(p[0] - q.back()[0], p[1] - q.back()[1]) < 1e-9 && std::abs(p[2] - q.back()[2]) < 1e-9) {
+        if (i < stop.size() && stop[i]) st.back() = true;
+        continue;
+      }
+    }
+    q.push_back(p);
+    idx.push_back(i);
+    st.push_back(i < stop.size() && stop[i]);
+  }
+  double t = 0;
+  std::size_t first = 0;
+  auto make_piece = [&](std::size_t a, std::size_t b) {  // vertices a..b
+    Piece pc;
+    pc.start = t;
+    pc.q.assign(q.begin() + static_cast<long>(a), q.begin() + static_cast<long>(b) + 1);
+    const std::size_t m = b - a;  // segments
+    std::vector<double> u(m + 1, 0.0), len(m + 1, 0.0), rot(m + 1, 0.0);
+    for (std::size_t k = 1; k <= m; ++k) {
+      len[k] = std::hypot(pc.q[k][0] - pc.q[k - 1][0], pc.q[k][1] - pc.q[k - 1][1]);
+      rot[k] = std::abs(pc.q[k][2] - pc.q[k - 1][2]);
+      u[k] = 1e9;
+      if (len[k] > 1e-12) u[k] = std::min(u[k], lim.v / len[k]);
+      if (rot[k] > 1e-12) u[k] = std::min(u[k], lim.w / rot[k]);
+    }
+    pc.V.assign(m + 2, {0, 0, 0});
+    pc.tau.assign(m + 1, 0);
+    pc.tv.assign(m + 1, 0);
+    for (int iter = 0; iter < 200; ++iter) {
+      for (std::size_t k = 1; k <= m; ++k)
+        for (int c = 0; c < 3; ++c) pc.V[k][static_cast<std::size_t>(c)] = u[k] * (pc.q[k][static_cast<std::size_t>(c)] - pc.q[k - 1][static_cast<std::size_t>(c)]);
+      for (std::size_t k = 0; k <= m; ++k) {
+        const double dx = pc.V[k + 1][0] - pc.V[k][0], dy = pc.V[k + 1][1] - pc.V[k][1], dw = pc.V[k + 1][2] - pc.V[k][2];
+        pc.tau[k] = std::numbers::pi / 2 * std::max(std::hypot(dx, dy) / lim.a, std::abs(dw) / lim.alpha);
+      }
+      bool ok = true;
+      for (std::size_t k = 1; k <= m; ++k)
+        if (1.0 / u[k] < (pc.tau[k - 1] + pc.tau[k]) / 2 - 1e-12) {
+          u[k] *= 0.9;
+          ok = false;
+        }
+      if (ok) break;
+    }
+    pc.tv[0] = pc.tau[0] / 2;
+    for (std::size_t k = 1; k <= m; ++k) pc.tv[k] = pc.tv[k - 1] + 1.0 / u[k];
+    pc.T = pc.tv[m] + pc.tau[m] / 2;
+    for (std::size_t k = 1; k < m; ++k)
+      blends_.push_back({idx[a + k], t + pc.tv[k] - pc.tau[k] / 2, t + pc.tv[k] + pc.tau[k] / 2});
+    t += pc.T;
+    pieces_.push_back(std::move(pc));
+  };
+  for (std::size_t i = 1; i < q.size(); ++i)
+    if (st[i] || i + 1 == q.size()) {
+      make_piece(first, i);
+      first = i;
+    }
+  if (q.size() == 1) {
+    Piece pc;
+    pc.q = q;
+    pc.V.assign(2, {0, 0, 0});
+    pc.tau.assign(1, 0);
+    pc.tv.assign(1, 0);
+    pieces_.push_back(pc);
+  }
+  duration_ = t;
+}
+
+void TimedPath::eval(double t, layout::TrajectorySample& s) const {
+  t = std::clamp(t, 0.0, duration_);
+  std::size_t p = 0;
+  while (p + 1 < pieces_.size() && t >= pieces_[p + 1].start) ++p;
+  const Piece& pc = pieces_[p];
+  const double tl = std::clamp(t - pc.start, 0.0, pc.T);
+  const std::size_t m = pc.q.size() - 1;
+  std::array<double, 3> pos{}, vel{}, acc{};
+  bool done = false;
+  for (std::size_t k = 0; k <= m && !done; ++k) {
+    const double b0 = pc.tv[k] - pc.tau[k] / 2, b1 = pc.tv[k] + pc.tau[k] / 2;
+    if (tl >= b0 && tl <= b1 && pc.tau[k] > 0) {
+      const double sb = tl - b0, tau = pc.tau[k], w = std::numbers::pi / tau;
+      for (std::size_t c = 0; c < 3; ++c) {
+        const double v0 = pc.V[k][c], dv = pc.V[k + 1][c] - v0;
+        pos[c] = pc.q[k][c] - v0 * tau / 2 + v0 * sb + dv / 2 * (sb - std::sin(w * sb) / w);
+        vel[c] = v0 + dv / 2 * (1 - std::cos(w * sb));
+        acc[c] = dv / 2 * w * std::sin(w * sb);
+      }
+      done = true;
+    } else if (k < m && tl > b1 && tl < pc.tv[k + 1] - pc.tau[k + 1] / 2) {
+      for (std::size_t c = 0; c < 3; ++c) {
+        pos[c] = pc.q[k][c] + pc.V[k + 1][c] * (tl - pc.tv[k]);
+        vel[c] = pc.V[k + 1][c];
+        acc[c] = 0;
+      }
+      done = true;
+    }
+  }
+  if (!done) pos = tl <= pc.tv[0] ? pc.q.front() : pc.q.back();
+  s.t = t;
+  s.x = pos[0];
+  s.y = pos[1];
+  s.theta = pos[2];
+  s.vx = vel[0];
+  s.vy = vel[1];
+  s.omega = vel[2];
+  s.ax = acc[0];
+  s.ay = acc[1];
+  s.alpha = acc[2];
+}
+
+layout::Trajectory TimedPath::sampled(double t0, double dt) const {
+  layout::Trajectory tr;
+  tr.dt = dt;
+  const int n = static_cast<int>(std::ceil(duration_ / dt - 1e-9));
+  for (int k = 0; k <= n; ++k) {
+    layout::TrajectorySample s;
+    eval(k * dt, s);
+    s.t = t0 + k * dt;
+    tr.samples.push_back(s);
+  }
+  auto& b = tr.samples.back();
+  eval(duration_, b);
+  b.t = t0 + n * dt;
+  b.vx = b.vy = b.omega = b.ax = b.ay = b.alpha = 0;
+  return tr;
+}
+
+}  // namespace icart::planner::detail

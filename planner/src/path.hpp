@@ -1,6 +1,7 @@
 #pragma once
 // Paths (internal): SE(2) polylines, their dense checks, shortcutting, the FCL sweep and
 // time parameterisation.
+#include <array>
 #include <chrono>
 #include <cstdint>
 #include <vector>
@@ -60,5 +61,45 @@ layout::Trajectory attached(const layout::Trajectory& carrier, const Pose2& offs
 
 /// A single pose as a one-sample trajectory at time t.
 layout::Trajectory standing(const Pose2& p, double t, double dt);
+
+}  // namespace icart::planner::detail
+
+namespace icart::planner::detail {
+
+/// Time law along a polyline that does not stop at every vertex: constant velocity along
+/// each straight piece, and at each vertex a raised-cosine blend of the velocity from one
+/// piece's to the next over tau = pi/2 * max(|dv|/a, |dw|/alpha), so that speed stays
+/// within the limits (a blend's velocity is a convex combination of its ends'), the
+/// acceleration is continuous and bounded, and the motion leaves the polyline only inside
+/// the blend windows (cutting the corner) and rejoins it exactly. Vertices marked `stop`
+/// (and both ends) are passed at rest. Speeds are lowered where a piece is too short for
+/// its two half-blends.
+class TimedPath {
+ public:
+  TimedPath(const std::vector<Pose2>& path, const std::vector<bool>& stop, const Limits& lim);
+  double duration() const { return duration_; }
+  /// State at t in [0, duration] (clamped).
+  void eval(double t, layout::TrajectorySample& s) const;
+  /// A corner blend: where the motion leaves the polyline (to be validated).
+  struct Blend {
+    std::size_t vertex;  ///< index into the path given to the constructor
+    double t0, t1;
+  };
+  const std::vector<Blend>& corner_blends() const { return blends_; }
+  /// Samples every dt from t0 (last sample at rest on the final pose).
+  layout::Trajectory sampled(double t0, double dt) const;
+
+ private:
+  struct Piece {
+    double start = 0;
+    std::vector<std::array<double, 3>> q;   // unwrapped vertices
+    std::vector<std::array<double, 3>> V;   // V[k]: velocity on segment k (k = 1..m), V[0] = V[m+1] = 0
+    std::vector<double> tau, tv;            // per vertex: blend duration, virtual passing time
+    double T = 0;
+  };
+  std::vector<Piece> pieces_;
+  std::vector<Blend> blends_;
+  double duration_ = 0;
+};
 
 }  // namespace icart::planner::detail

@@ -499,13 +499,48 @@ JobPlan Planner::plan_job(const JobRequest& req, const ReservationTable& table) 
         valid = fcl_valid(I.fcl, shape, ins_ctx, {prefix.front(), seg.path.front()}, fm, I.opt.validation_step, fc);
       if (valid && !suffix.empty())
         valid = fcl_valid(I.fcl, shape, ins_ctx, {seg.path.back(), suffix.back()}, fm, I.opt.validation_step, fc);
-      rep.collision_checks += fc;
       if (!valid) {
+        rep.collision_checks += fc;
         st = Status::NoPath;
         why = what + ": path rejected by the dense FCL validation (method " + seg.method + ")";
         break;
       }
-      layout::Trajectory traj = time_parameterise(path, lim, t_ready, dt);
+      // Smooth in time: blend through the corners where the blended motion (which cuts
+      // each corner) checks clear, fast and FCL; stop at the others, at the pre-dock pose
+      // and at both ends.
+      std::vector<bool> stops(path.size(), false);
+      if (!prefix.empty()) stops[prefix.size()] = true;
+      if (!suffix.empty()) stops[path.size() - 1 - suffix.size()] = true;
+      Checker bchk{&I.fast, &shape, &ctx, m, I.opt.validation_step, 0};
+      const double dtv = I.opt.validation_step / (lim.v + shape.radius * lim.w);
+      std::optional<TimedPath> tp;
+      for (std::size_t iter = 0; iter <= path.size(); ++iter) {
+        tp.emplace(path, stops, lim);
+        bool bad = false;
+        for (const auto& bl : tp->corner_blends()) {
+          for (double tt = bl.t0; tt <= bl.t1 + 1e-12 && !bad; tt += dtv) {
+            layout::TrajectorySample smp;
+            tp->eval(tt, smp);
+            const Pose2 q{smp.x, smp.y, smp.theta};
+            bool ok = bchk.pose_free(q);
+            if (ok) {
+              const auto boxes = shape.at(q, fm);
+              for (int pi = 0; pi < shape.n && ok; ++pi) {
+                ++fc;
+                ok = !I.fcl.collides(boxes[static_cast<std::size_t>(pi)], ctx);
+              }
+            }
+            if (!ok) {
+              stops[bl.vertex] = true;
+              bad = true;
+            }
+          }
+          if (bad) break;
+        }
+        if (!bad) break;
+      }
+      rep.collision_checks += bchk.checks + fc;
+      layout::Trajectory traj = tp->sampled(t_ready, dt);
       const auto fp = footprint_of(shape);
       Impl::Wait w = I.find_wait(traj, fp, t_ready, hold_after, table, own_tbl, req.job_id, req.deadline);
       if (w.timed_out) {
