@@ -14,6 +14,8 @@
 #include <iostream>
 #include <random>
 
+#include <time.h>
+
 #include "icart/layout/layout.hpp"
 #include "icart/planner/planner.hpp"
 
@@ -31,9 +33,15 @@ double quantile(std::vector<double> v, double q) {
   return i + 1 < v.size() ? v[i] * (1 - f) + v[i + 1] * f : v[i];
 }
 
+double cpu_ms() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) * 1e3 + static_cast<double>(ts.tv_nsec) * 1e-6;
+}
+
 struct Run {
   std::vector<bool> ok;
-  std::vector<double> ms, length;
+  std::vector<double> ms, cpu, length;
   std::vector<std::string> failures;
 };
 
@@ -110,8 +118,10 @@ int main(int argc, char** argv) {
       req.deadline = Clock::now() + std::chrono::milliseconds(static_cast<long>(budget_s * 1000));
       planner::ReservationTable table;
       const auto t0 = Clock::now();
+      const double c0 = cpu_ms();
       const auto plan = P.plan_job(req, table);
       const double ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+      runs[c].cpu.push_back(cpu_ms() - c0);
       double len = 0;
       for (const auto& s : plan.segments) len += s.length_m;
       runs[c].ok.push_back(plan.found());
@@ -136,6 +146,10 @@ int main(int argc, char** argv) {
     j["median_ms"] = quantile(r.ms, 0.5);
     j["p95_ms"] = quantile(r.ms, 0.95);
     j["max_ms"] = quantile(r.ms, 1.0);
+    // CPU time of the planning thread: the same figures without the other processes'
+    // share of this 2-core machine.
+    j["median_cpu_ms"] = quantile(r.cpu, 0.5);
+    j["p95_cpu_ms"] = quantile(r.cpu, 0.95);
     j["length_ratio"] = quantile(ratios, 0.5);
     j["length_ratio_p95"] = quantile(ratios, 0.95);
     j["roadmap_build_ms"] = build[configs[c].first];

@@ -1,7 +1,9 @@
 icart_add_gtest(test_planner
-  SOURCES world_test.cpp planner_test.cpp reservations_test.cpp
+  SOURCES world_test.cpp planner_test.cpp reservations_test.cpp cli_test.cpp
   DEPS icart::planner icart::layout fcl Eigen3::Eigen
   LABELS planner unit
   TIMEOUT 120)
 # world_test checks the internal fast and FCL worlds directly.
 target_include_directories(test_planner PRIVATE ${CMAKE_SOURCE_DIR}/planner/src)
+# cli_test runs the real icart-plan.
+add_dependencies(test_planner icart-plan)

@@ -243,9 +243,10 @@ TEST(PlanJob, TwoJobsThroughTheOneAisle) {
   // ...planned against A's reservations it waits or detours and stays clear of A.
   const auto pb = P.plan_job(b, table);
   ASSERT_TRUE(pb.found()) << pb.message;
+  expect_valid(P, b, pb, parked);
   double waited = 0;
   for (const auto& s : pb.segments) waited += s.wait_s;
-  EXPECT_GT(waited + std::abs(pb.planning_ms * 0), 0.0);
+  EXPECT_GT(waited, 0.0);
   EXPECT_FALSE(table.commit(pb.reservations).has_value());
   // Independent check: no footprint of A overlaps one of B at the same instant (1 cm steps).
   const double t_end = std::max(pa.robots[0].ret.end_time(), pb.robots[0].ret.end_time()) + 5;
