@@ -50,12 +50,6 @@ struct Limits {
   double v, a, w, alpha;
 };
 
-/// Rest-to-rest at every vertex; along each straight segment the progress u(t) has a
-/// raised-cosine acceleration: v = vp (1 - cos(pi t / Ta)) / 2 up, cruise, mirror down, so
-/// speed, acceleration and yaw rate stay within the limits and velocity and acceleration
-/// are continuous and zero at every vertex. Sampled every dt from t0.
-layout::Trajectory time_parameterise(const std::vector<Pose2>& path, const Limits& lim, double t0, double dt);
-
 /// A rigidly attached point's trajectory: the carrier's trajectory composed with `offset`.
 layout::Trajectory attached(const layout::Trajectory& carrier, const Pose2& offset);
 
