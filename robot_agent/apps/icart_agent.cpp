@@ -53,7 +53,7 @@ int main(int argc, char** argv) {
   ra::SafetyLimits safety;
   bool lock_memory = false, fifo = false;
   int lost_ms = 5000;
-  double die_at = -1.0;
+  double die_at = -1.0, cancel_at = -1.0;
   app.add_option("--id", id, "Robot id");
   app.add_option("--role", role, "leader | follower")->check(CLI::IsMember({"leader", "follower"}));
   app.add_option("--robot", robot, "Robot index in the simulator (default: 0 leader, 1 follower)");
@@ -74,6 +74,7 @@ int main(int argc, char** argv) {
   app.add_option("--stop-decel", safety.decel, "Deceleration of a stop [m/s^2]");
   app.add_option("--hardware-timeout-ms", lost_ms, "Lockstep: the hardware is lost after this long without a frame");
   app.add_option("--die-at", die_at, "Fault injection: SIGKILL this agent at this time [s] (a crash)");
+  app.add_option("--cancel-at", cancel_at, "Cancel at this time [s], as a server Stop would");
   app.add_flag("--rt-lock-memory", lock_memory, "mlockall before the loop starts");
   app.add_flag("--rt-fifo", fifo, "Ask SCHED_FIFO for the loop thread");
   CLI11_PARSE(app, argc, argv);
@@ -128,6 +129,7 @@ int main(int argc, char** argv) {
     ra::RtSetupResult rt;
     std::uint64_t ticks_run = 0;
     const long die_tick = die_at >= 0 ? std::lround(die_at / p.controller.dt) : -1;
+    const long cancel_tick = cancel_at >= 0 ? std::lround(cancel_at / p.controller.dt) : -1;
     const long silence_tick = link_silence_after >= 0 ? std::lround(link_silence_after / p.controller.dt) : -1;
 
     std::thread loop([&] {
@@ -159,7 +161,8 @@ int main(int argc, char** argv) {
         in.n_link = 0;
         while (in.n_link < static_cast<int>(in.link.size()) && link.receive(in.link[static_cast<std::size_t>(in.n_link)]))
           ++in.n_link;
-        in.cancel = g_cancel.load(std::memory_order_relaxed);
+        in.cancel = g_cancel.load(std::memory_order_relaxed) ||
+                    (cancel_tick >= 0 && static_cast<long>(in.sensor.tick) >= cancel_tick);
         const ra::TickOutput out = core.step(in);
         const bool silenced = silence_tick >= 0 && static_cast<long>(in.sensor.tick) >= silence_tick;
         if (out.send_link && !silenced) (void)link.send(out.link);  // before the command: see docs/agent.md

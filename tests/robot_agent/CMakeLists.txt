@@ -1,0 +1,8 @@
+icart_add_gtest(test_robot_agent
+  SOURCES agent_core_test.cpp link_test.cpp
+  DEPS icart::robot_agent LABELS unit)
+# Real processes on loopback, all in lockstep (no wall-clock assertions).
+icart_add_gtest(test_agent_processes
+  SOURCES processes_test.cpp
+  DEPS icart::sim icart::experiment nlohmann_json::nlohmann_json LABELS integration TIMEOUT 300)
+add_dependencies(test_agent_processes icart-sim icart-agent icart-experiment)
