@@ -55,11 +55,13 @@ int main(int argc, char** argv) {
   unsigned seed = 7;
   double occupancy = 0.7;
   bool skip_baseline = false, skip_reference = false;
+  std::string kind = "park";
   app.add_option("--garage", garage, "garage file");
   app.add_option("--jobs", n, "number of park jobs");
   app.add_option("--seed", seed, "random seed");
   app.add_option("--occupancy", occupancy, "fraction of the other slots holding a car");
   app.add_flag("--skip-baseline", skip_baseline, "leave out OMPL RRTConnect");
+  app.add_option("--kind", kind, "park (the issue's benchmark), retrieve, or mixed")->check(CLI::IsMember({"park", "retrieve", "mixed"}));
   app.add_flag("--skip-reference", skip_reference, "leave out the reference (no length ratios; for profiling)");
   CLI11_PARSE(app, argc, argv);
 
@@ -81,9 +83,11 @@ int main(int argc, char** argv) {
     planners.push_back(std::make_unique<planner::Planner>(L, o));
     build[name] = std::chrono::duration<double, std::milli>(Clock::now() - t).count();
   }
-  std::vector<const layout::Bay*> entries;
-  for (const auto& b : L.bays)
+  std::vector<const layout::Bay*> entries, exits;
+  for (const auto& b : L.bays) {
     if (b.kind != layout::Bay::Kind::Exit) entries.push_back(&b);
+    if (b.kind != layout::Bay::Kind::Entry) exits.push_back(&b);
+  }
 
   std::mt19937 rng(seed);
   std::uniform_real_distribution<double> u(0, 1);
@@ -94,7 +98,10 @@ int main(int argc, char** argv) {
     std::vector<bool> full(L.slots.size());
     for (std::size_t s = 0; s < L.slots.size(); ++s) full[s] = s != target && u(rng) < occupancy;
     const auto& pair = L.pairs[static_cast<std::size_t>(q) % L.pairs.size()];
-    const auto* bay = entries[std::uniform_int_distribution<std::size_t>(0, entries.size() - 1)(rng)];
+    const bool park = kind == "park" || (kind == "mixed" && q % 2 == 0);
+    const auto& bays = park ? entries : exits;
+    const auto* bay = bays[std::uniform_int_distribution<std::size_t>(0, bays.size() - 1)(rng)];
+    if (!park) full[target] = true;
     for (std::size_t c = 0; c < configs.size(); ++c) {
       auto& P = *planners[c];
       for (std::size_t s = 0; s < L.slots.size(); ++s) {
@@ -103,7 +110,7 @@ int main(int argc, char** argv) {
       }
       planner::JobRequest req;
       req.job_id = "job" + std::to_string(q);
-      req.kind = planner::JobKind::Park;
+      req.kind = park ? planner::JobKind::Park : planner::JobKind::Retrieve;
       req.slot_id = L.slots[target].id;
       req.bay_id = bay->id;
       req.car = L.max_car;
@@ -152,6 +159,7 @@ int main(int argc, char** argv) {
     j["p95_cpu_ms"] = quantile(r.cpu, 0.95);
     j["length_ratio"] = quantile(ratios, 0.5);
     j["length_ratio_p95"] = quantile(ratios, 0.95);
+    j["length_ratio_min"] = quantile(ratios, 0.0);
     j["roadmap_build_ms"] = build[configs[c].first];
     if (!r.failures.empty()) j["first_failures"] = r.failures;
     return j;
@@ -160,10 +168,12 @@ int main(int argc, char** argv) {
   out["garage"] = L.name;
   out["jobs"] = n;
   out["occupancy"] = occupancy;
+  out["kind"] = kind;
   if (!skip_reference) {
     out["reference"] = summary(1);
     out["reference"].erase("length_ratio");
     out["reference"].erase("length_ratio_p95");
+    out["reference"].erase("length_ratio_min");
     out["reference"]["method"] = "A* on a 0.25 m x 32-heading lattice, unweighted, exact checks, shortcut";
   }
   if (!skip_baseline) out["baseline_rrtconnect"] = summary(skip_reference ? 1 : 2);
