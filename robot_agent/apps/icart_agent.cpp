@@ -54,6 +54,7 @@ int main(int argc, char** argv) {
   bool lock_memory = false, fifo = false;
   int lost_ms = 5000;
   double die_at = -1.0, cancel_at = -1.0;
+  int spin_us = 300, spin_tail_us = 0;
   app.add_option("--id", id, "Robot id");
   app.add_option("--role", role, "leader | follower")->check(CLI::IsMember({"leader", "follower"}));
   app.add_option("--robot", robot, "Robot index in the simulator (default: 0 leader, 1 follower)");
@@ -75,6 +76,8 @@ int main(int argc, char** argv) {
   app.add_option("--hardware-timeout-ms", lost_ms, "Lockstep: the hardware is lost after this long without a frame");
   app.add_option("--die-at", die_at, "Fault injection: SIGKILL this agent at this time [s] (a crash)");
   app.add_option("--cancel-at", cancel_at, "Cancel at this time [s], as a server Stop would");
+  app.add_option("--spin-us", spin_us, "Lockstep: poll this long (yielding) for the next tick before blocking");
+  app.add_option("--rt-spin-tail-us", spin_tail_us, "Real time: sleep until this long before each deadline, then poll the clock");
   app.add_flag("--rt-lock-memory", lock_memory, "mlockall before the loop starts");
   app.add_flag("--rt-fifo", fifo, "Ask SCHED_FIFO for the loop thread");
   CLI11_PARSE(app, argc, argv);
@@ -107,7 +110,7 @@ int main(int argc, char** argv) {
     emit({{"event", "link"}, {"port", link.port()}});
 
     const auto hw_ep = icart::sim::net::parseEndpoint(hardware);
-    auto hardware_if = ra::makeSimHardware(hw_ep.host, hw_ep.port, id, want, 10000, lost_ms);
+    auto hardware_if = ra::makeSimHardware(hw_ep.host, hw_ep.port, id, want, 10000, lost_ms, spin_us);
     ra::HardwareInfo info;
     if (hardware_if->configure(info) != ra::HwStatus::kOk) throw std::runtime_error("hardware refused configuration");
     if (info.robot < 0 || info.robot > 1) throw std::runtime_error("hardware gave an unknown robot index");
@@ -134,7 +137,7 @@ int main(int argc, char** argv) {
 
     std::thread loop([&] {
       if (lock_memory || fifo) rt = ra::rtSetup(lock_memory, fifo);
-      ra::PeriodicClock clock(info.dt);
+      ra::PeriodicClock clock(info.dt, spin_tail_us);
       ra::TickInput in;
       std::uint64_t own_tick = 0;
       bool have_sample = false;

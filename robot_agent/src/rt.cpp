@@ -26,7 +26,16 @@ RtSetupResult rtSetup(bool lock_memory, bool fifo, int priority) {
   return r;
 }
 
-PeriodicClock::PeriodicClock(double period_s) noexcept : period_ns_(std::lround(period_s * 1e9)) { restart(); }
+PeriodicClock::PeriodicClock(double period_s, int spin_tail_us) noexcept
+    : period_ns_(std::lround(period_s * 1e9)), spin_ns_(1000L * spin_tail_us) {
+  restart();
+}
+
+namespace {
+std::int64_t diffNs(const timespec& a, const timespec& b) noexcept {
+  return static_cast<std::int64_t>(a.tv_sec - b.tv_sec) * 1000000000LL + (a.tv_nsec - b.tv_nsec);
+}
+}  // namespace
 
 void PeriodicClock::restart() noexcept { ::clock_gettime(CLOCK_MONOTONIC, &next_); }
 
@@ -36,11 +45,20 @@ std::int64_t PeriodicClock::wait() noexcept {
     next_.tv_nsec -= 1000000000L;
     ++next_.tv_sec;
   }
-  while (::clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &next_, nullptr) == EINTR) {
+  timespec wake = next_;
+  if (spin_ns_ > 0) {
+    wake.tv_nsec -= spin_ns_;
+    while (wake.tv_nsec < 0) {
+      wake.tv_nsec += 1000000000L;
+      --wake.tv_sec;
+    }
+  }
+  while (::clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &wake, nullptr) == EINTR) {
   }
   timespec now{};
   ::clock_gettime(CLOCK_MONOTONIC, &now);
-  return static_cast<std::int64_t>(now.tv_sec - next_.tv_sec) * 1000000000LL + (now.tv_nsec - next_.tv_nsec);
+  while (spin_ns_ > 0 && diffNs(now, next_) < 0) ::clock_gettime(CLOCK_MONOTONIC, &now);
+  return diffNs(now, next_);
 }
 
 }  // namespace icart::robot_agent

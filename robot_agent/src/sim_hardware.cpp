@@ -1,7 +1,9 @@
 #include "icart/robot_agent/hardware.hpp"
 #include "icart/sim/net.hpp"
 
+#include <sched.h>
 #include <sys/socket.h>
+#include <time.h>
 
 #include <cerrno>
 #include <cstring>
@@ -20,8 +22,14 @@ namespace {
 /// a fixed buffer: no allocation, no locks.
 class SimHardware final : public HardwareInterface {
  public:
-  SimHardware(std::string host, int port, std::string id, int want, int connect_ms, int lost_ms)
-      : host_(std::move(host)), port_(port), id_(std::move(id)), want_(want), connect_ms_(connect_ms), lost_ms_(lost_ms) {}
+  SimHardware(std::string host, int port, std::string id, int want, int connect_ms, int lost_ms, int spin_us)
+      : host_(std::move(host)),
+        port_(port),
+        id_(std::move(id)),
+        want_(want),
+        connect_ms_(connect_ms),
+        lost_ms_(lost_ms),
+        spin_us_(spin_us) {}
 
   HwStatus configure(HardwareInfo& info) override {
     fd_ = sim::net::connectTcp(host_, port_, connect_ms_);
@@ -101,7 +109,19 @@ class SimHardware final : public HardwareInterface {
       const auto st = reader_.next(f);
       if (st == hw::FrameReader::Status::kFrame) return HwStatus::kOk;
       if (st != hw::FrameReader::Status::kNeedMore) return HwStatus::kError;
-      const ssize_t n = ::recv(fd_.get(), reader_.space(), reader_.spaceSize(), block ? 0 : MSG_DONTWAIT);
+      ssize_t n = ::recv(fd_.get(), reader_.space(), reader_.spaceSize(), MSG_DONTWAIT);
+      if (block && n < 0 && (errno == EAGAIN || errno == EWOULDBLOCK) && spin_us_ > 0) {
+        timespec t0{}, now{};
+        ::clock_gettime(CLOCK_MONOTONIC, &t0);
+        do {
+          ::sched_yield();
+          n = ::recv(fd_.get(), reader_.space(), reader_.spaceSize(), MSG_DONTWAIT);
+          ::clock_gettime(CLOCK_MONOTONIC, &now);
+        } while (n < 0 && (errno == EAGAIN || errno == EWOULDBLOCK) &&
+                 (now.tv_sec - t0.tv_sec) * 1000000L + (now.tv_nsec - t0.tv_nsec) / 1000 <= spin_us_);
+      }
+      if (block && n < 0 && (errno == EAGAIN || errno == EWOULDBLOCK))
+        n = ::recv(fd_.get(), reader_.space(), reader_.spaceSize(), 0);
       if (n > 0) {
         reader_.commit(static_cast<std::size_t>(n));
         continue;
@@ -117,7 +137,7 @@ class SimHardware final : public HardwareInterface {
   int port_;
   std::string id_;
   int want_;
-  int connect_ms_, lost_ms_;
+  int connect_ms_, lost_ms_, spin_us_;
   bool lockstep_ = true;
   sim::net::Fd fd_;
   hw::FrameReader reader_;
@@ -126,9 +146,10 @@ class SimHardware final : public HardwareInterface {
 }  // namespace
 
 std::unique_ptr<HardwareInterface> makeSimHardware(const std::string& host, int port, const std::string& robot_id,
-                                                   int want_robot, int connect_timeout_ms, int lost_timeout_ms) {
+                                                   int want_robot, int connect_timeout_ms, int lost_timeout_ms,
+                                                   int spin_us) {
   if (port <= 0 || port > 65535) throw std::invalid_argument("simulator port out of range");
-  return std::make_unique<SimHardware>(host, port, robot_id, want_robot, connect_timeout_ms, lost_timeout_ms);
+  return std::make_unique<SimHardware>(host, port, robot_id, want_robot, connect_timeout_ms, lost_timeout_ms, spin_us);
 }
 
 }  // namespace icart::robot_agent

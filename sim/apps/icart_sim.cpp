@@ -25,6 +25,8 @@ int main(int argc, char** argv) {
   app.add_option("--log", log_path, "Binary per-tick log (see sim/include/icart/sim/rig_server.hpp)");
   app.add_option("--agent-timeout-ms", agent_timeout_ms, "Lockstep: wall time an agent may take to answer");
   app.add_option("--connect-timeout-ms", connect_timeout_ms, "Wall time to wait for the agents");
+  int spin_us = 0;
+  app.add_option("--spin-us", spin_us, "Lockstep: poll this long (yielding) for commands before blocking");
   CLI11_PARSE(app, argc, argv);
   try {
     const auto cfg = config_path.empty() ? icart::experiment::defaultConfig() : icart::experiment::loadConfig(config_path);
@@ -41,6 +43,7 @@ int main(int argc, char** argv) {
     o.log_path = log_path;
     o.agent_timeout_ms = agent_timeout_ms;
     o.connect_timeout_ms = connect_timeout_ms;
+    o.spin_us = spin_us;
     icart::sim::RigServer server(o);
     std::cout << "{\"event\":\"listening\",\"host\":\"" << o.host << "\",\"port\":" << server.port() << "}" << std::endl;
     const auto rep = server.run();

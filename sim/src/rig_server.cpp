@@ -4,6 +4,7 @@
 
 #include <netinet/in.h>
 #include <poll.h>
+#include <sched.h>
 #include <sys/socket.h>
 #include <time.h>
 #include <unistd.h>
@@ -55,6 +56,30 @@ struct Conn {
   bool alive = false;
   hw::Command last;
 };
+
+/// Polls a socket without blocking for up to spin_us, yielding the CPU in
+/// between (on a 2-core machine the agents must get to run), before the
+/// caller falls back to a blocking receive. Returns recv()'s result, or -1
+/// with EAGAIN when nothing came within the spin.
+ssize_t spinRecv(int fd, void* buf, std::size_t len, int spin_us) noexcept {
+  if (spin_us <= 0) {
+    errno = EAGAIN;
+    return -1;
+  }
+  timespec t0{};
+  ::clock_gettime(CLOCK_MONOTONIC, &t0);
+  for (;;) {
+    const ssize_t n = ::recv(fd, buf, len, MSG_DONTWAIT);
+    if (n >= 0 || (errno != EAGAIN && errno != EWOULDBLOCK)) return n;
+    timespec now{};
+    ::clock_gettime(CLOCK_MONOTONIC, &now);
+    if ((now.tv_sec - t0.tv_sec) * 1000000L + (now.tv_nsec - t0.tv_nsec) / 1000 > spin_us) {
+      errno = EAGAIN;
+      return -1;
+    }
+    ::sched_yield();
+  }
+}
 
 double percentile(std::vector<double> v, double p) {
   if (v.empty()) return 0.0;
@@ -214,7 +239,8 @@ struct RigServer::Impl {
         continue;  // stale or other frames are ignored
       }
       if (st != hw::FrameReader::Status::kNeedMore) return false;
-      const ssize_t n = ::recv(c.fd.get(), c.reader.space(), c.reader.spaceSize(), 0);
+      ssize_t n = spinRecv(c.fd.get(), c.reader.space(), c.reader.spaceSize(), opt.spin_us);
+      if (n < 0 && (errno == EAGAIN || errno == EWOULDBLOCK)) n = ::recv(c.fd.get(), c.reader.space(), c.reader.spaceSize(), 0);
       if (n > 0) {
         c.reader.commit(static_cast<std::size_t>(n));
         continue;

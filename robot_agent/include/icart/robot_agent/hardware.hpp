@@ -69,9 +69,10 @@ class HardwareInterface {
 
 /// The simulator's hardware at host:port (icart-sim), as robot `want_robot`
 /// (-1: any free). connect_timeout_ms bounds configure(); in lockstep read()
-/// reports kLost after lost_timeout_ms without a frame.
+/// reports kLost after lost_timeout_ms without a frame, and polls (yielding
+/// the CPU) for spin_us before it blocks on the socket.
 std::unique_ptr<HardwareInterface> makeSimHardware(const std::string& host, int port, const std::string& robot_id,
                                                    int want_robot, int connect_timeout_ms = 10000,
-                                                   int lost_timeout_ms = 5000);
+                                                   int lost_timeout_ms = 5000, int spin_us = 0);
 
 }  // namespace icart::robot_agent

@@ -23,9 +23,12 @@ struct RtSetupResult {
 RtSetupResult rtSetup(bool lock_memory, bool fifo, int priority = 80);
 
 /// Absolute-deadline periodic wake-ups on CLOCK_MONOTONIC. wait() is real-time safe.
+/// With spin_tail_us > 0 it sleeps until that long before each deadline and
+/// polls the clock for the rest (hybrid wait: the kernel's wake-up latency
+/// is hidden at the cost of that much CPU per period).
 class PeriodicClock {
  public:
-  explicit PeriodicClock(double period_s) noexcept;
+  explicit PeriodicClock(double period_s, int spin_tail_us = 0) noexcept;
   /// Sleeps until the next deadline; returns how late it woke [ns].
   std::int64_t wait() noexcept;
   /// Restarts the deadlines from now.
@@ -33,6 +36,7 @@ class PeriodicClock {
 
  private:
   long period_ns_;
+  long spin_ns_;
   timespec next_{};
 };
 

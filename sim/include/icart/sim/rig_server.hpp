@@ -51,6 +51,8 @@ struct RigServerOptions {
   /// Lockstep: an agent that sends no command for this long (wall clock) is
   /// declared lost, and its robot is stopped. A process killed is seen at once.
   int agent_timeout_ms = 5000;
+  /// Lockstep: poll (yielding) this long for a command before blocking.
+  int spin_us = 0;
   /// Contact monitor: coupling travel before the base strikes the car.
   double coupling_travel_m = 0.05;
   double coupling_travel_rad = 0.1;
