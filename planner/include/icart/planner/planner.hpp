@@ -122,7 +122,7 @@ struct PlannerOptions {
 /// planning call at a time. Planning calls never throw for bad job data; they return a status.
 class Planner {
  public:
-  /// Builds the worlds and the roadmap (about 0.1-0.5 s for a 200-slot garage).
+  /// Builds the worlds and the roadmap (about 1 s for the 208-slot sample garage, 15 ms for the demo).
   explicit Planner(layout::Layout layout, PlannerOptions options = {});
   ~Planner();
   Planner(const Planner&) = delete;
