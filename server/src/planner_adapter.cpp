@@ -65,6 +65,13 @@ class PlannerAdapter final : public JobPlanner {
 
     PlanOutput out;
     planner::JobPlan jp = planner_.plan_job(rq, table_);
+    if (jp.status == planner::Status::NoPath && std::chrono::steady_clock::now() < rq.deadline) {
+      // The planner's result depends on the order of the two robots (which
+      // one takes which side of the car); try the other order before giving up.
+      std::swap(rq.robots[0], rq.robots[1]);
+      planner::JobPlan other = planner_.plan_job(rq, table_);
+      if (other.found()) jp = std::move(other);
+    }
     if (!jp.found()) {
       out.status = map_status(jp.status);
       out.reason = std::string(planner::to_string(jp.status)) +

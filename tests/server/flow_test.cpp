@@ -144,8 +144,9 @@ class Flow : public ::testing::Test {
     EXPECT_EQ(r.status, 201) << r.body;
     return json::parse(r.body)["id"].get<int64_t>();
   }
-  static std::string park(const std::string& plate) {
-    return R"({"kind":"park","plate":")" + plate + R"(","car":{"length_m":4.5,"width_m":1.8},"entry_bay":"IN1"})";
+  static std::string park(const std::string& plate, const std::string& slot = "") {
+    return R"({"kind":"park","plate":")" + plate + R"(","car":{"length_m":4.5,"width_m":1.8},"entry_bay":"IN1")" +
+           (slot.empty() ? "" : R"(,"slot":")" + slot + "\"") + "}";
   }
   TempDir dir;
   std::string op;
@@ -242,7 +243,9 @@ TEST_F(Flow, DeadRobotBeforeTheCar_JobIsReplannedWithTheOtherPair) {
   auto r2 = robot("R2", h);
   r1->go_silent_on = "approach";
   r2->hold = "approach";
-  const int64_t id = submit(park("FLOW-3"));
+  // Slot A05: with the current planner, R3 finds no path back from A01 in an
+  // empty demo garage (icart-plan --park A01 --pair P2 --occupancy 0).
+  const int64_t id = submit(park("FLOW-3", "A05"));
   // R1 goes silent during the approach; the job goes back to the queue.
   const auto deadline = std::chrono::steady_clock::now() + 10s;
   bool requeued = false;
@@ -274,7 +277,7 @@ TEST_F(Flow, Restart_ReplansUntouchedJobsAndFailsCarriedOnes) {
     auto r3 = robot("R3", h);
     auto r4 = robot("R4", h);
     r3->hold = r4->hold = "approach";
-    approaching = submit(park("FLOW-5"));
+    approaching = submit(park("FLOW-5", "A05"));
     wait_state(approaching, {"approaching"});
     srv->kill9();
   }

@@ -31,7 +31,12 @@ inline std::string env_or(const char* name, const char* fallback) {
   const char* v = std::getenv(name);
   return v ? v : fallback;
 }
-inline fs::path bin_dir() { return env_or("ICART_BIN_DIR", "build/bin"); }
+/// The executables' directory: $ICART_BIN_DIR, else the test binary's own
+/// directory (every executable of a build lands in the same bin/).
+inline fs::path bin_dir() {
+  if (const char* v = std::getenv("ICART_BIN_DIR")) return v;
+  return fs::read_symlink("/proc/self/exe").parent_path();
+}
 inline fs::path source_dir() { return env_or("ICART_SOURCE_DIR", "."); }
 
 struct TempDir {
@@ -117,7 +122,16 @@ class ServerProc {
       if (poll(&p, 1, 200) > 0) {
         char buf[512];
         const ssize_t n = read(out_, buf, sizeof buf);
-        if (n <= 0) throw std::runtime_error("server exited at start; see " + (dir_ / "server.log").string());
+        if (n <= 0) {
+          std::string log;
+          if (std::FILE* f = std::fopen((dir_ / "server.log").c_str(), "r")) {
+            char b[4096];
+            std::size_t k;
+            while ((k = std::fread(b, 1, sizeof b, f)) > 0) log.append(b, k);
+            std::fclose(f);
+          }
+          throw std::runtime_error("server exited at start: " + log);
+        }
         line.append(buf, static_cast<std::size_t>(n));
       }
     }
