@@ -55,6 +55,8 @@ function(icart_add_gtest name)
   gtest_discover_tests(${name}
     WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}
     PROPERTIES LABELS "${A_LABELS}" TIMEOUT ${A_TIMEOUT}
-               ENVIRONMENT "ICART_SOURCE_DIR=${CMAKE_SOURCE_DIR};ICART_BIN_DIR=${CMAKE_BINARY_DIR}/bin"
+               # One variable each: gtest_discover_tests splits list values.
+               ENVIRONMENT "ICART_SOURCE_DIR=${CMAKE_SOURCE_DIR}"
+               ENVIRONMENT_MODIFICATION "ICART_BIN_DIR=set:${CMAKE_BINARY_DIR}/bin"
     DISCOVERY_TIMEOUT 60)
 endfunction()
