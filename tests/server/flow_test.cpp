@@ -310,4 +310,31 @@ TEST_F(Flow, Restart_ReplansUntouchedJobsAndFailsCarriedOnes) {
   EXPECT_EQ(parked["state"], "parked");
 }
 
+TEST_F(Flow, WaitingRetrieveGoesBeforeAWaitingPark) {
+  const json h = homes();
+  {
+    auto r1 = robot("R1", h);
+    auto r2 = robot("R2", h);
+    ASSERT_EQ(wait_state(submit(park("FAIR-1", "A05")), {"done", "failed"})["state"], "done");
+  }
+  // No robot online: both wait. The park was submitted first.
+  std::this_thread::sleep_for(300ms);
+  const int64_t p = submit(park("FAIR-2", "B05"));
+  const int64_t r = submit(R"({"kind":"retrieve","plate":"FAIR-1","exit_bay":"OUT1"})");
+  auto r1 = robot("R1", h);
+  auto r2 = robot("R2", h);
+  wait_state(p, {"done", "failed"});
+  wait_state(r, {"done", "failed"});
+  auto planned_at = [&](int64_t id) {
+    const json d = job(id);
+    for (const auto& e : d["events"]) {
+      if (e["to"] == "planning") return e["seq"].get<int64_t>();
+    }
+    return int64_t{-1};
+  };
+  EXPECT_LT(planned_at(r), planned_at(p));
+  EXPECT_EQ(job(r)["state"], "done");
+  EXPECT_EQ(job(p)["state"], "done");
+}
+
 }  // namespace
