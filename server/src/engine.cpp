@@ -272,11 +272,12 @@ void Engine::commit_batch(std::vector<Pending>& batch) {
   metrics_.commit_batch_items += batch.size();
   metrics_.jobs_submitted += admitted.size();
   metrics_.jobs_rejected += batch.size() - admitted.size();
-  // Durable now: answer, then let the scheduler see the new jobs.
-  for (std::size_t i = 0; i < batch.size(); ++i) batch[i].reply(status[i], std::move(body[i]));
+  // Durable now. Hand the new jobs to the strand before answering, so any
+  // later call about them (a cancel) reaches the strand after they do.
   if (!admitted.empty()) {
     asio::post(strand_, [this, a = std::move(admitted)]() mutable { on_admitted(std::move(a)); });
   }
+  for (std::size_t i = 0; i < batch.size(); ++i) batch[i].reply(status[i], std::move(body[i]));
 }
 
 void Engine::on_admitted(std::vector<api::JobView> jobs) {
