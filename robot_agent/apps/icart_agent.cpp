@@ -7,6 +7,7 @@
 #include "icart/experiment/experiment.hpp"
 #include "icart/robot_agent/agent.hpp"
 #include "icart/robot_agent/rt.hpp"
+#include "icart/robot_agent/server_link.hpp"
 #include "icart/sim/net.hpp"
 
 #include <CLI/CLI.hpp>
@@ -15,6 +16,8 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <fstream>
+#include <memory>
 #include <csignal>
 #include <cstdio>
 #include <iostream>
@@ -55,9 +58,12 @@ int main(int argc, char** argv) {
   int lost_ms = 5000;
   double die_at = -1.0, cancel_at = -1.0;
   int spin_us = 300, spin_tail_us = 0;
+  std::string server, secret_file;
   app.add_option("--id", id, "Robot id");
   app.add_option("--role", role, "leader | follower")->check(CLI::IsMember({"leader", "follower"}));
   app.add_option("--robot", robot, "Robot index in the simulator (default: 0 leader, 1 follower)");
+  app.add_option("--server", server, "HOST:PORT of the server's robot gateway");
+  app.add_option("--secret-file", secret_file, "File holding this robot's secret (first line)");
   app.add_option("--hardware", hardware, "sim://HOST:PORT of the simulated hardware")->required();
   app.add_option("--config", config_path, "Experiment configuration (controller, robot, link, move)");
   app.add_option("--compensation", mode, "off | on | improved | paper-sign")
@@ -109,6 +115,25 @@ int main(int argc, char** argv) {
     }
     emit({{"event", "link"}, {"port", link.port()}});
 
+    std::unique_ptr<ra::ServerLink> server_link;
+    if (!server.empty()) {
+      if (secret_file.empty()) throw std::runtime_error("--server needs --secret-file");
+      std::ifstream sf(secret_file);
+      std::string secret;
+      if (!sf || !std::getline(sf, secret) || secret.empty()) throw std::runtime_error("cannot read a secret from " + secret_file);
+      const auto sep = icart::sim::net::parseEndpoint(server);
+      ra::ServerLinkOptions so;
+      so.host = sep.host;
+      so.port = sep.port;
+      so.robot_id = id;
+      so.secret = secret;
+      so.link_address = "127.0.0.1:" + std::to_string(link.port());
+      server_link = std::make_unique<ra::ServerLink>(so);
+      server_link->connect();
+      emit({{"event", "authenticated"}, {"id", id}, {"heartbeat_interval_ms", server_link->heartbeatIntervalMs()},
+            {"heartbeat_timeout_ms", server_link->heartbeatTimeoutMs()}});
+    }
+
     const auto hw_ep = icart::sim::net::parseEndpoint(hardware);
     auto hardware_if = ra::makeSimHardware(hw_ep.host, hw_ep.port, id, want, 10000, lost_ms, spin_us);
     ra::HardwareInfo info;
@@ -135,6 +160,7 @@ int main(int argc, char** argv) {
     const long cancel_tick = cancel_at >= 0 ? std::lround(cancel_at / p.controller.dt) : -1;
     const long silence_tick = link_silence_after >= 0 ? std::lround(link_silence_after / p.controller.dt) : -1;
 
+    if (server_link) server_link->start();
     std::thread loop([&] {
       if (lock_memory || fifo) rt = ra::rtSetup(lock_memory, fifo);
       ra::PeriodicClock clock(info.dt, spin_tail_us);
@@ -164,7 +190,22 @@ int main(int argc, char** argv) {
         in.n_link = 0;
         while (in.n_link < static_cast<int>(in.link.size()) && link.receive(in.link[static_cast<std::size_t>(in.n_link)]))
           ++in.n_link;
-        in.cancel = g_cancel.load(std::memory_order_relaxed) ||
+        if (server_link) {
+          in.server_lost = server_link->serverLost();
+          if (in.sensor.tick % 10 == 0) {
+            const auto& o = core.frontEnd().odometry();
+            ra::PublishedState ps;
+            ps.tick = in.sensor.tick;
+            ps.x = o.x();
+            ps.y = o.y();
+            ps.theta = o.z();
+            ps.state = core.state();
+            ps.cause = core.cause();
+            ps.lifted = in.sensor.lifted;
+            server_link->publish(ps);
+          }
+        }
+        in.cancel = g_cancel.load(std::memory_order_relaxed) || (server_link && server_link->cancelRequested()) ||
                     (cancel_tick >= 0 && static_cast<long>(in.sensor.tick) >= cancel_tick);
         const ra::TickOutput out = core.step(in);
         const bool silenced = silence_tick >= 0 && static_cast<long>(in.sensor.tick) >= silence_tick;
@@ -210,6 +251,11 @@ int main(int argc, char** argv) {
     }
     loop.join();
     drain();
+    std::string server_cause;
+    if (server_link) {
+      server_link->shutdown();
+      server_cause = server_link->stopCauseFromServer();
+    }
     nlohmann::ordered_json j{{"event", "end"},
                              {"id", id},
                              {"state", hw::toString(core.state())},
@@ -217,6 +263,10 @@ int main(int argc, char** argv) {
                              {"ticks", ticks_run},
                              {"link_sent", link.sent()},
                              {"link_dropped", link.dropped()}};
+    if (server_link) {
+      j["server_lost"] = server_link->serverLost();
+      if (!server_cause.empty()) j["server_stop_cause"] = server_cause;
+    }
     if (lock_memory || fifo) {
       j["mlockall"] = rt.mlockall;
       j["sched_fifo"] = rt.sched_fifo;

@@ -6,3 +6,8 @@ icart_add_gtest(test_agent_processes
   SOURCES processes_test.cpp
   DEPS icart::sim icart::experiment nlohmann_json::nlohmann_json LABELS integration TIMEOUT 300)
 add_dependencies(test_agent_processes icart-sim icart-agent icart-experiment)
+# Against the real icart-server (built by the full build; skipped if absent).
+icart_add_gtest(test_agent_server
+  SOURCES server_test.cpp
+  DEPS icart::sim nlohmann_json::nlohmann_json LABELS integration TIMEOUT 120)
+add_dependencies(test_agent_server icart-sim icart-agent)

@@ -1,0 +1,175 @@
+#include "icart/robot_agent/server_link.hpp"
+
+#include "icart/api/framing.hpp"
+#include "icart/api/robot_protocol.hpp"
+#include "icart/sim/net.hpp"
+
+#include <poll.h>
+#include <sys/socket.h>
+
+#include <cerrno>
+#include <chrono>
+#include <cstdio>
+#include <mutex>
+#include <stdexcept>
+#include <thread>
+
+namespace icart::robot_agent {
+
+namespace rp = api::robot;
+using Clock = std::chrono::steady_clock;
+
+struct ServerLink::Impl {
+  sim::net::Fd fd;
+  api::FrameDecoder decoder{1u << 20};
+  std::thread thread;
+  mutable std::mutex mu;  // guards stop_cause (I/O thread and reporting only, never the loop)
+  std::string stop_cause;
+  std::int64_t job_id = 0;
+
+  bool send(const rp::Message& m) {
+    const std::string f = api::encode_frame(rp::encode(m));
+    return sim::net::sendAll(fd.get(), f.data(), f.size());
+  }
+
+  // Next message, waiting up to timeout_ms. nullopt on timeout; throws on a broken stream.
+  std::optional<rp::Message> receive(int timeout_ms) {
+    std::string payload;
+    for (;;) {
+      const auto st = decoder.next(payload);
+      if (st == api::FrameDecoder::Status::frame) {
+        auto m = rp::decode(payload);
+        if (!m.ok()) throw std::runtime_error("bad message from the server: " + m.error.field + ": " + m.error.message);
+        return std::move(*m.value);
+      }
+      if (st != api::FrameDecoder::Status::need_more)
+        throw std::runtime_error("bad frame from the server: " + std::string(api::to_string(st)));
+      pollfd pf{fd.get(), POLLIN, 0};
+      const int r = ::poll(&pf, 1, timeout_ms);
+      if (r < 0 && errno == EINTR) continue;
+      if (r <= 0) return std::nullopt;
+      char buf[8192];
+      const ssize_t n = ::recv(fd.get(), buf, sizeof buf, 0);
+      if (n <= 0) throw std::runtime_error("the server closed the connection");
+      decoder.feed(buf, static_cast<std::size_t>(n));
+    }
+  }
+};
+
+ServerLink::ServerLink(ServerLinkOptions options) : impl_(std::make_unique<Impl>()), opt_(std::move(options)) {
+  if (opt_.robot_id.empty()) throw std::invalid_argument("server link: empty robot id");
+  if (opt_.secret.empty()) throw std::invalid_argument("server link: empty secret");
+}
+
+ServerLink::~ServerLink() { shutdown(); }
+
+void ServerLink::connect() {
+  impl_->fd = sim::net::connectTcp(opt_.host, opt_.port, opt_.connect_timeout_ms);
+  rp::Hello h;
+  h.robot_id = opt_.robot_id;
+  h.link_address = opt_.link_address;
+  if (!impl_->send(h)) throw std::runtime_error("cannot send hello to the server");
+  auto m = impl_->receive(opt_.connect_timeout_ms);
+  const auto* c = m ? std::get_if<rp::Challenge>(&*m) : nullptr;
+  if (!c) {
+    const auto* r = m ? std::get_if<rp::AuthResult>(&*m) : nullptr;
+    throw std::runtime_error("server did not send a challenge" + (r ? ": " + r->reason : std::string()));
+  }
+  rp::AuthResponse a;
+  a.mac = rp::challenge_mac(opt_.secret, opt_.robot_id, c->nonce);
+  if (!impl_->send(a)) throw std::runtime_error("cannot send the auth response");
+  m = impl_->receive(opt_.connect_timeout_ms);
+  const auto* r = m ? std::get_if<rp::AuthResult>(&*m) : nullptr;
+  if (!r) throw std::runtime_error("server did not answer the authentication");
+  if (!r->ok) throw std::runtime_error("server refused the robot: " + r->reason);
+  hb_interval_ms_ = r->heartbeat_interval_ms > 0 ? r->heartbeat_interval_ms : 500;
+  hb_timeout_ms_ = r->heartbeat_timeout_ms > 0 ? r->heartbeat_timeout_ms : 2000;
+}
+
+void ServerLink::start() {
+  if (!impl_->fd) throw std::logic_error("server link: start() before connect()");
+  impl_->thread = std::thread([this] { run(); });
+}
+
+void ServerLink::shutdown() noexcept {
+  quit_.store(true);
+  if (impl_ && impl_->thread.joinable()) impl_->thread.join();
+  if (impl_) impl_->fd.reset();
+}
+
+std::string ServerLink::stopCauseFromServer() const {
+  std::lock_guard lk(impl_->mu);
+  return impl_->stop_cause;
+}
+
+void ServerLink::run() noexcept {
+  try {
+    auto last_rx = Clock::now();
+    auto next_hb = Clock::now();
+    auto next_report = Clock::now();
+    std::int64_t seq = 0;
+    PublishedState latest;
+    bool have_state = false;
+    bool reported_stop = false;
+    sim::hw::AgentState last_mode = sim::hw::AgentState::kIdle;
+    while (!quit_.load()) {
+      PublishedState s;
+      while (states_.pop(s)) {
+        latest = s;
+        have_state = true;
+      }
+      const auto now = Clock::now();
+      if (now >= next_hb) {
+        if (!impl_->send(rp::Heartbeat{++seq})) throw std::runtime_error("cannot write to the server");
+        next_hb = now + std::chrono::milliseconds(hb_interval_ms_);
+      }
+      if (have_state && (now >= next_report || latest.state != last_mode)) {
+        rp::StateReport r;
+        r.pose = {latest.x, latest.y, latest.theta};
+        r.mode = latest.state == sim::hw::AgentState::kRunning || latest.state == sim::hw::AgentState::kIdle
+                     ? (latest.state == sim::hw::AgentState::kIdle ? rp::RobotMode::idle : rp::RobotMode::busy)
+                     : rp::RobotMode::stopped;
+        r.lifted = latest.lifted;
+        r.job_id = impl_->job_id;
+        if (!impl_->send(r)) throw std::runtime_error("cannot write to the server");
+        last_mode = latest.state;
+        next_report = now + std::chrono::milliseconds(200);
+      }
+      if (have_state && latest.cause != sim::hw::StopCause::kNone && !reported_stop) {
+        rp::Stopped st;
+        st.job_id = impl_->job_id;
+        st.cause = std::string(sim::hw::toString(latest.cause));
+        if (!impl_->send(st)) throw std::runtime_error("cannot write to the server");
+        reported_stop = true;
+      }
+      if (auto m = impl_->receive(20)) {
+        last_rx = Clock::now();
+        if (auto* stop = std::get_if<rp::Stop>(&*m)) {
+          {
+            std::lock_guard lk(impl_->mu);
+            impl_->stop_cause = stop->cause;
+          }
+          cancel_.store(true, std::memory_order_release);
+        } else if (auto* role = std::get_if<rp::RoleAssign>(&*m)) {
+          impl_->job_id = role->job_id;
+        } else if (auto* step = std::get_if<rp::StepAssign>(&*m)) {
+          // This agent drives the paper's rig, which has no garage to drive
+          // through: say so instead of pretending (the garage simulator and
+          // the step executor are not built yet).
+          rp::StepFailed f;
+          f.job_id = step->job_id;
+          f.step_id = step->step_id;
+          f.reason = "this robot's hardware (the two-robot rig) cannot run garage steps";
+          (void)impl_->send(f);
+        }
+      }
+      if (Clock::now() - last_rx > std::chrono::milliseconds(hb_timeout_ms_))
+        throw std::runtime_error("the server went silent");
+    }
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "icart-agent: server lost: %s\n", e.what());
+    lost_.store(true, std::memory_order_release);
+  }
+}
+
+}  // namespace icart::robot_agent
