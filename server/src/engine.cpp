@@ -52,7 +52,8 @@ std::string_view to_string(PlanOutput::Status s) {
 }
 
 Engine::Engine(asio::io_context& io, db::Store& store, const GarageModel& garage,
-               JobPlanner& planner, EventHub& hub, Metrics& metrics, EngineOptions options)
+               JobPlanner& planner, EventHub& hub, Metrics& metrics, JobCache& cache,
+               EngineOptions options)
     : io_(io),
       strand_(asio::make_strand(io)),
       store_(store),
@@ -60,6 +61,7 @@ Engine::Engine(asio::io_context& io, db::Store& store, const GarageModel& garage
       planner_(planner),
       hub_(hub),
       metrics_(metrics),
+      cache_(cache),
       opt_(options) {
   for (const auto& r : garage_.robots) {
     RobotRt rt;
@@ -594,6 +596,7 @@ bool Engine::transition(JobRt& j, JobState to, const std::string& reason,
                   api::to_string(to), e.what());
     return false;
   }
+  cache_.invalidate(j.view.id);
   j.view.state = to;
   j.view.reason = reason;
   j.view.progress = j.saved_progress = progress;
@@ -859,6 +862,7 @@ void Engine::on_step_progress(const std::string& robot, const rp::StepProgress& 
   if (p - j.saved_progress >= 0.02) {
     try {
       store_.write([&](db::Tx& tx) { tx.set_job_progress(j.view.id, p); });
+      cache_.invalidate(j.view.id);
       j.saved_progress = p;
       publish_job(j);
     } catch (const std::exception& e) {

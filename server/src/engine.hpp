@@ -28,6 +28,7 @@
 #include <vector>
 
 #include "event_hub.hpp"
+#include "job_cache.hpp"
 #include "garage_model.hpp"
 #include "icart/api/robot_protocol.hpp"
 #include "icart/db/store.hpp"
@@ -64,7 +65,8 @@ struct EngineOptions {
 class Engine {
  public:
   Engine(boost::asio::io_context& io, db::Store& store, const GarageModel& garage,
-         JobPlanner& planner, EventHub& hub, Metrics& metrics, EngineOptions options = {});
+         JobPlanner& planner, EventHub& hub, Metrics& metrics, JobCache& cache,
+         EngineOptions options = {});
   ~Engine();
 
   /// Restart recovery (synchronous; call before serving), then starts the
@@ -148,6 +150,7 @@ class Engine {
   JobPlanner& planner_;
   EventHub& hub_;
   Metrics& metrics_;
+  JobCache& cache_;
   EngineOptions opt_;
   std::chrono::steady_clock::time_point epoch_ = std::chrono::steady_clock::now();
 

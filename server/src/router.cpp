@@ -194,10 +194,14 @@ void Router::handle(const ApiRequest& r, Reply done) {
     if (!need(seg.size() == 5 ? Role::operator_ : Role::viewer) || !only_params({})) return;
     if (!id || *id <= 0) return done(400, err(400, "invalid_value", "id", "job id must be a positive integer"));
     if (seg.size() == 5) return engine_.cancel(*id, std::move(done));
+    if (auto hit = cache_.get(*id)) return done(200, std::move(*hit));
+    const auto gen = cache_.generation();
     auto j = store_.job(*id);
     if (!j) return done(404, err(404, "job_not_found", "id", "no job " + std::to_string(*id)));
     api::JobDetail d{*j, store_.job_events(*id)};
-    return done(200, api::encode(d));
+    std::string body = api::encode(d);
+    cache_.put(*id, body, gen);
+    return done(200, std::move(body));
   }
   if (res == "slots" && seg.size() == 3) {
     if (!get) return method_not_allowed();

@@ -21,8 +21,8 @@ struct ApiRequest {
 class Router {
  public:
   Router(db::Store& store, const GarageModel& garage, Engine& engine, Metrics& metrics,
-         TokenAuth& auth)
-      : store_(store), garage_(garage), engine_(engine), metrics_(metrics), auth_(auth) {}
+         TokenAuth& auth, JobCache& cache)
+      : store_(store), garage_(garage), engine_(engine), metrics_(metrics), auth_(auth), cache_(cache) {}
 
   /// Calls done exactly once, maybe later and from another thread.
   void handle(const ApiRequest& r, Reply done);
@@ -35,6 +35,7 @@ class Router {
   Engine& engine_;
   Metrics& metrics_;
   TokenAuth& auth_;
+  JobCache& cache_;
 };
 
 /// Percent-decodes a path segment or query value; nothing if malformed.

@@ -24,6 +24,7 @@ struct Server::Impl {
   asio::io_context io{2};
   Metrics metrics;
   EventHub hub;
+  JobCache cache;
   std::unique_ptr<Engine> engine;
   std::unique_ptr<TokenAuth> auth;
   std::unique_ptr<Router> router;
@@ -63,9 +64,9 @@ Server::Server(ServerOptions options, PlannerFactory planner) : impl_(std::make_
   eo.plan_time_limit_s = m.opt.plan_time_limit_s;
   eo.park_max_wait = m.opt.park_max_wait;
   eo.dispatch_at_plan_time = m.opt.dispatch_at_plan_time;
-  m.engine = std::make_unique<Engine>(m.io, *m.store, m.garage, *m.planner, m.hub, m.metrics, eo);
+  m.engine = std::make_unique<Engine>(m.io, *m.store, m.garage, *m.planner, m.hub, m.metrics, m.cache, eo);
   m.auth = std::make_unique<TokenAuth>(*m.store);
-  m.router = std::make_unique<Router>(*m.store, m.garage, *m.engine, m.metrics, *m.auth);
+  m.router = std::make_unique<Router>(*m.store, m.garage, *m.engine, m.metrics, *m.auth, m.cache);
 }
 
 Server::~Server() {
