@@ -73,7 +73,7 @@ struct Planner::Impl {
     if (!(opt.safety_margin >= 0) || !(opt.validation_step > 0) || !(opt.lattice_resolution > 0) ||
         opt.lattice_headings < 4 || !(opt.dt > 0) || !(opt.wait_step > 0) || !(opt.max_wait >= 0))
       throw std::invalid_argument("PlannerOptions: margins >= 0, steps > 0 and at least 4 headings are required");
-    if (opt.method != Method::RrtConnectDefault) {
+    if (opt.method == Method::Lattice || opt.method == Method::Reference) {
       const double res = opt.method == Method::Reference ? 0.25 : opt.lattice_resolution;
       const int K = opt.method == Method::Reference ? 32 : opt.lattice_headings;
       const double w = opt.method == Method::Reference ? 1.0 : 1.5;  // greedy A*: shortcutting straightens it
@@ -159,6 +159,13 @@ struct Planner::Impl {
       auto p = rrt_connect(a, b, chk, RrtSettings{true, 0, 0}, deadline);
       if (!p) return done(Clock::now() >= deadline ? Segment::Outcome::Timeout : Segment::Outcome::NoPath);
       seg.path = *p;
+      return done(Segment::Outcome::Ok);
+    }
+    if (opt.method == Method::RrtConnect) {
+      seg.method = "rrtconnect";
+      auto p = rrt_connect(a, b, chk, RrtSettings{false, 2.0, opt.validation_step}, deadline);
+      if (!p) return done(Clock::now() >= deadline ? Segment::Outcome::Timeout : Segment::Outcome::NoPath);
+      seg.path = shortcut(*p, chk, deadline);
       return done(Segment::Outcome::Ok);
     }
     seg.method = "lattice";

@@ -266,3 +266,19 @@ TEST(PlanJob, TwoJobsThroughTheOneAisle) {
   for (const auto& s : pb2.segments) waited2 += s.wait_s;
   EXPECT_LT(waited2, waited);
 }
+
+TEST(PlanJob, OmplRrtConnectPlansAreValidToo) {
+  // The OMPL fallback on its own (what runs when the lattice finds nothing): RRTConnect on
+  // SE(2) with range 2 m and 0.05 m checks, shortcut, validated the same way.
+  planner::PlannerOptions o;
+  o.method = planner::Method::RrtConnect;
+  planner::Planner P(demo(), o);
+  std::vector<std::string> parked{"A04", "A06", "B05"};
+  for (const auto& s : parked) P.park_car(s, demo().max_car);
+  auto req = job(demo(), "j", planner::JobKind::Park, "A05", "IN1", demo().pairs[0]);
+  req.deadline = Clock::now() + 20s;
+  planner::ReservationTable table;
+  const auto plan = P.plan_job(req, table);
+  expect_valid(P, req, plan, parked);
+  for (const auto& s : plan.segments) EXPECT_EQ(s.method, "rrtconnect");
+}

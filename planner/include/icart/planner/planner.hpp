@@ -101,6 +101,7 @@ struct JobPlan {
 enum class Method {
   Lattice,            ///< roadmap (SE(2) lattice, A*), shortcut; OMPL RRTConnect as fallback
   RrtConnectDefault,  ///< plain OMPL RRTConnect with its default range and resolution
+  RrtConnect,         ///< OMPL RRTConnect with range 2 m and 0.05 m checks, shortcut (the fallback alone)
   Reference,          ///< exhaustive fine lattice (0.25 m, 32 headings) + shortcut: the length reference
 };
 
