@@ -1,0 +1,105 @@
+#pragma once
+/// @file The simulated garage: every robot of a layout (a caster-driven
+/// base with a lifter and a force sensor), every car (resting on its tyres
+/// when parked, and carried as one assembly with rolling friction when both
+/// robots of a pair have lifted it), odometry with drift and noise options,
+/// and an independent collision monitor (FCL, not the planner's checks)
+/// that records any contact between robots, cars, walls and pillars.
+///
+/// A robot's lifter engages a car when it is raised with the robot at one
+/// of the car's two docked poses (within a tolerance); its force sensor
+/// then reads the coupling between base and lifter. A car with both lifters
+/// engaged moves as the assembly under the two couplings; with one or none
+/// it rests where it is. No I/O here; step() allocates only when it records
+/// a new contact.
+#include "icart/control/caster.hpp"
+#include "icart/layout/layout.hpp"
+#include "icart/sim/hw_protocol.hpp"
+#include "icart/sim/rig.hpp"
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace icart::sim {
+
+/// A car in the garage at start.
+struct CarPlacement {
+  std::string id;
+  Vec3 pose = Vec3::Zero();
+};
+
+/// Odometry error of one robot's wheel encoders (drift = bias).
+struct OdometryNoise {
+  double wheel_rate = 0.0;  ///< relative noise per reading
+  double wheel_bias = 0.0;  ///< relative bias (drift)
+  double steer = 0.0;       ///< [rad]
+};
+
+struct GarageWorldOptions {
+  layout::Layout layout;
+  std::vector<CarPlacement> cars;
+  control::CasterGeometry geometry;
+  CasterLimits limits;
+  CouplingParams coupling;
+  AssemblyParams assembly;  ///< per carried car (mass of car + 2 lifters, friction)
+  double force_noise = 0.0;  ///< [N] per axis
+  double moment_noise = 0.0;
+  std::vector<OdometryNoise> odometry;  ///< per robot (missing: exact)
+  double dock_tolerance_m = 0.05;
+  double dock_tolerance_rad = 0.05;
+  int substeps = 2;
+  int monitor_every = 10;  ///< collision checks every this many steps
+  std::uint64_t seed = 1;
+};
+
+/// A contact the monitor saw (one per episode: recorded when two objects
+/// start touching).
+struct WorldContact {
+  double t = 0.0;
+  std::string a, b;  ///< "robot R1", "car C3", "pillar 4", "wall north", ...
+};
+
+class GarageWorld {
+ public:
+  /// Robots start at their homes. Throws std::invalid_argument on bad options.
+  explicit GarageWorld(const GarageWorldOptions& options);
+  ~GarageWorld();
+  GarageWorld(const GarageWorld&) = delete;
+  GarageWorld& operator=(const GarageWorld&) = delete;
+
+  int robotCount() const noexcept;
+  /// Index of a robot id, or -1.
+  int robotIndex(const std::string& id) const noexcept;
+  const std::string& robotId(int i) const;
+  int carCount() const noexcept;
+  const std::string& carId(int c) const;
+
+  void command(int robot, const control::CasterState& target, hw::Lift lift) noexcept;
+  /// Places a robot (scenario setup; at rest).
+  void setRobotPose(int robot, const Vec3& pose);
+  /// Stops a robot whose agent is gone (wheels decelerate, lifter stays).
+  void halt(int robot) noexcept;
+  void step(double dt);
+
+  double time() const noexcept;
+  const Vec3& basePose(int robot) const noexcept;
+  const control::CasterState& encoders(int robot) const noexcept;
+  const Vec3& sensorWrench(int robot) const noexcept;
+  bool lifted(int robot) const noexcept;      ///< its lifter holds a car
+  int liftedCar(int robot) const noexcept;    ///< that car, or -1
+  Vec3 carPose(int car) const noexcept;
+  bool carCarried(int car) const noexcept;
+  const std::vector<WorldContact>& contacts() const noexcept;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+/// Parses "ID@SLOT", "ID@BAY" or "ID@x,y,theta_deg" against a layout;
+/// throws std::invalid_argument naming what is wrong.
+CarPlacement parseCarPlacement(const std::string& text, const layout::Layout& layout);
+
+}  // namespace icart::sim

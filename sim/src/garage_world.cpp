@@ -1,0 +1,290 @@
+#include "icart/sim/garage_world.hpp"
+
+#include <fcl/broadphase/broadphase_dynamic_AABB_tree.h>
+#include <fcl/geometry/shape/box.h>
+#include <fcl/narrowphase/collision.h>
+
+#include <algorithm>
+#include <cmath>
+#include <random>
+#include <set>
+#include <stdexcept>
+
+namespace icart::sim {
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kHeight = 2.0;
+
+Vec3 v3(const layout::Pose2& p) { return {p.x, p.y, p.theta}; }
+layout::Pose2 p2(const Vec3& v) { return {v.x(), v.y(), v.z()}; }
+
+fcl::Transform3d tf(const Vec3& p) {
+  fcl::Transform3d t = fcl::Transform3d::Identity();
+  t.translation() = fcl::Vector3d(p.x(), p.y(), kHeight / 2);
+  t.linear() = Eigen::AngleAxisd(p.z(), Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  return t;
+}
+
+struct Object {
+  std::string name;
+  int kind = 0;  // 0 static, 1 robot, 2 car
+  int index = -1;
+  std::unique_ptr<fcl::CollisionObjectd> obj;
+};
+
+}  // namespace
+
+struct GarageWorld::Impl {
+  GarageWorldOptions opt;
+  double t = 0.0;
+  std::uint64_t steps = 0;
+  std::vector<std::string> robot_ids;
+  std::vector<SimBase> bases;
+  std::vector<hw::Lift> lift_cmd;
+  std::vector<int> engaged;     // car per robot, -1
+  std::vector<Vec3> anchor;     // lifter anchor of each robot in its car's frame
+  std::vector<Vec3> true_wrench, sensed;
+  std::vector<control::CasterState> enc;
+  std::vector<CarPlacement> cars;
+  std::vector<std::unique_ptr<Assembly>> carried;  // per car, while carried
+  std::mt19937_64 rng;
+  std::normal_distribution<double> normal{0.0, 1.0};
+  std::vector<WorldContact> contacts;
+  std::vector<Object> objects;
+  fcl::DynamicAABBTreeCollisionManagerd manager;
+  std::set<std::pair<int, int>> touching;
+
+  Vec3 carTwist(int c) const { return carried[static_cast<std::size_t>(c)] ? carried[static_cast<std::size_t>(c)]->twist() : Vec3::Zero(); }
+  Vec3 carPose(int c) const {
+    return carried[static_cast<std::size_t>(c)] ? carried[static_cast<std::size_t>(c)]->pose() : cars[static_cast<std::size_t>(c)].pose;
+  }
+
+  // Engages robot i's lifter with a car at one of its docked poses.
+  void tryEngage(std::size_t i) {
+    const Vec3& bp = bases[i].pose();
+    for (std::size_t c = 0; c < cars.size(); ++c) {
+      const Vec3 cp = carPose(static_cast<int>(c));
+      for (int side : {1, -1}) {
+        const Vec3 dock = v3(layout::docked_pose(opt.layout.robot, opt.layout.max_car, p2(cp), side));
+        const Vec3 d = control::poseDiff(bp, dock);
+        if (d.head<2>().norm() <= opt.dock_tolerance_m && std::abs(d.z()) <= opt.dock_tolerance_rad) {
+          engaged[i] = static_cast<int>(c);
+          anchor[i] = control::compose(control::inverse(cp), dock);
+          return;
+        }
+      }
+    }
+  }
+
+  void updateCarriage(std::size_t c) {
+    int n = 0;
+    for (std::size_t i = 0; i < bases.size(); ++i) n += engaged[i] == static_cast<int>(c) ? 1 : 0;
+    auto& a = carried[c];
+    if (n >= 2 && !a) a = std::make_unique<Assembly>(opt.assembly, cars[c].pose);
+    if (n < 2 && a) {  // set down: it rests on its tyres where it is
+      cars[c].pose = a->pose();
+      a.reset();
+    }
+  }
+
+  void monitor() {
+    for (auto& o : objects) {
+      if (o.kind == 0) continue;
+      o.obj->setTransform(tf(o.kind == 1 ? bases[static_cast<std::size_t>(o.index)].pose() : carPose(o.index)));
+      o.obj->computeAABB();  // fcl#40
+    }
+    manager.update();
+    std::set<std::pair<int, int>> now;
+    struct Data {
+      std::set<std::pair<int, int>>* now;
+    } data{&now};
+    manager.collide(&data, [](fcl::CollisionObjectd* a, fcl::CollisionObjectd* b, void* d) {
+      const auto ia = static_cast<int>(reinterpret_cast<std::intptr_t>(a->getUserData()));
+      const auto ib = static_cast<int>(reinterpret_cast<std::intptr_t>(b->getUserData()));
+      fcl::CollisionRequestd req;
+      fcl::CollisionResultd res;
+      fcl::collide(a, b, req, res);
+      if (res.isCollision()) static_cast<Data*>(d)->now->insert({std::min(ia, ib), std::max(ia, ib)});
+      return false;
+    });
+    for (const auto& p : now) {
+      const Object& a = objects[static_cast<std::size_t>(p.first)];
+      const Object& b = objects[static_cast<std::size_t>(p.second)];
+      if (a.kind == 0 && b.kind == 0) continue;  // the building itself
+      if (!touching.count(p)) contacts.push_back({t, a.name, b.name});
+    }
+    touching = std::move(now);
+  }
+};
+
+GarageWorld::GarageWorld(const GarageWorldOptions& o) : impl_(std::make_unique<Impl>()) {
+  Impl& m = *impl_;
+  m.opt = o;
+  m.rng.seed(o.seed);
+  if (o.substeps < 1 || o.monitor_every < 1) throw std::invalid_argument("substeps and monitor_every must be >= 1");
+  for (const auto& r : o.layout.robots) {
+    m.robot_ids.push_back(r.id);
+    m.bases.emplace_back(o.geometry, o.limits, v3(o.layout.home_of(r.id)), kPi / 2);
+  }
+  const std::size_t n = m.bases.size();
+  m.lift_cmd.assign(n, hw::Lift::kDown);
+  m.engaged.assign(n, -1);
+  m.anchor.assign(n, Vec3::Zero());
+  m.true_wrench.assign(n, Vec3::Zero());
+  m.sensed.assign(n, Vec3::Zero());
+  m.enc.resize(n);
+  for (std::size_t i = 0; i < n; ++i) m.enc[i] = m.bases[i].casters();
+  std::set<std::string> ids;
+  for (const auto& c : o.cars)
+    if (!ids.insert(c.id).second) throw std::invalid_argument("car '" + c.id + "' placed twice");
+  m.cars = o.cars;
+  m.carried.resize(m.cars.size());
+  // The collision world: outer walls, interior walls, pillars, robots, cars.
+  auto add = [&](std::string name, int kind, int index, double len, double wid, const Vec3& pose) {
+    Object ob;
+    ob.name = std::move(name);
+    ob.kind = kind;
+    ob.index = index;
+    ob.obj = std::make_unique<fcl::CollisionObjectd>(std::make_shared<fcl::Boxd>(len, wid, kHeight), tf(pose));
+    ob.obj->computeAABB();
+    ob.obj->setUserData(reinterpret_cast<void*>(static_cast<std::intptr_t>(m.objects.size())));
+    m.objects.push_back(std::move(ob));
+  };
+  const auto& L = o.layout;
+  const double w = L.wall_thickness, cx = 0.5 * (L.outline_min.x + L.outline_max.x), cy = 0.5 * (L.outline_min.y + L.outline_max.y);
+  const double lx = L.outline_max.x - L.outline_min.x + 2 * w, ly = L.outline_max.y - L.outline_min.y;
+  add("wall south", 0, -1, lx, w, Vec3(cx, L.outline_min.y - w / 2, 0));
+  add("wall north", 0, -1, lx, w, Vec3(cx, L.outline_max.y + w / 2, 0));
+  add("wall west", 0, -1, w, ly, Vec3(L.outline_min.x - w / 2, cy, 0));
+  add("wall east", 0, -1, w, ly, Vec3(L.outline_max.x + w / 2, cy, 0));
+  for (std::size_t i = 0; i < L.walls.size(); ++i)
+    add("wall " + std::to_string(i), 0, -1, L.walls[i].length, L.walls[i].width, v3(L.walls[i].pose));
+  for (std::size_t i = 0; i < L.pillars.size(); ++i)
+    add("pillar " + std::to_string(i), 0, -1, L.pillars[i].length, L.pillars[i].width, v3(L.pillars[i].pose));
+  for (std::size_t i = 0; i < n; ++i)
+    add("robot " + m.robot_ids[i], 1, static_cast<int>(i), L.robot.length, L.robot.width, m.bases[i].pose());
+  for (std::size_t c = 0; c < m.cars.size(); ++c)
+    add("car " + m.cars[c].id, 2, static_cast<int>(c), L.max_car.length, L.max_car.width, m.cars[c].pose);
+  for (auto& ob : m.objects) m.manager.registerObject(ob.obj.get());
+  m.manager.setup();
+  m.monitor();  // contacts present at start are recorded too
+}
+
+GarageWorld::~GarageWorld() = default;
+
+int GarageWorld::robotCount() const noexcept { return static_cast<int>(impl_->bases.size()); }
+int GarageWorld::robotIndex(const std::string& id) const noexcept {
+  const auto it = std::find(impl_->robot_ids.begin(), impl_->robot_ids.end(), id);
+  return it == impl_->robot_ids.end() ? -1 : static_cast<int>(it - impl_->robot_ids.begin());
+}
+const std::string& GarageWorld::robotId(int i) const { return impl_->robot_ids.at(static_cast<std::size_t>(i)); }
+int GarageWorld::carCount() const noexcept { return static_cast<int>(impl_->cars.size()); }
+const std::string& GarageWorld::carId(int c) const { return impl_->cars.at(static_cast<std::size_t>(c)).id; }
+
+void GarageWorld::command(int robot, const control::CasterState& target, hw::Lift lift) noexcept {
+  const auto i = static_cast<std::size_t>(robot);
+  if (i >= impl_->bases.size()) return;
+  impl_->bases[i].command(target);
+  if (lift != hw::Lift::kKeep) impl_->lift_cmd[i] = lift;
+}
+
+void GarageWorld::setRobotPose(int robot, const Vec3& pose) {
+  impl_->bases.at(static_cast<std::size_t>(robot)).setPose(pose);
+}
+
+void GarageWorld::halt(int robot) noexcept {
+  const auto i = static_cast<std::size_t>(robot);
+  if (i < impl_->bases.size()) impl_->bases[i].stop();
+}
+
+void GarageWorld::step(double dt) {
+  Impl& m = *impl_;
+  const std::size_t n = m.bases.size();
+  // Lifters.
+  for (std::size_t i = 0; i < n; ++i) {
+    const int before = m.engaged[i];
+    if (m.lift_cmd[i] == hw::Lift::kUp && m.engaged[i] < 0) m.tryEngage(i);
+    if (m.lift_cmd[i] == hw::Lift::kDown) m.engaged[i] = -1;
+    if (before != m.engaged[i]) {
+      if (before >= 0) m.updateCarriage(static_cast<std::size_t>(before));
+      if (m.engaged[i] >= 0) m.updateCarriage(static_cast<std::size_t>(m.engaged[i]));
+    }
+  }
+  const double h = dt / m.opt.substeps;
+  std::vector<Vec3> on_car(m.cars.size(), Vec3::Zero());
+  for (int k = 0; k < m.opt.substeps; ++k) {
+    std::fill(on_car.begin(), on_car.end(), Vec3::Zero());
+    for (std::size_t i = 0; i < n; ++i) {
+      const int c = m.engaged[i];
+      if (c < 0) continue;
+      const CouplingWrench cw = couplingWrench(m.opt.coupling, m.anchor[i], m.bases[i].pose(), m.bases[i].worldTwist(),
+                                               m.carPose(c), m.carTwist(c));
+      on_car[static_cast<std::size_t>(c)] += cw.on_assembly_world;
+    }
+    for (std::size_t c = 0; c < m.cars.size(); ++c)
+      if (m.carried[c]) m.carried[c]->step(h, on_car[c]);
+    for (auto& b : m.bases) b.step(h);
+  }
+  m.t += dt;
+  ++m.steps;
+  // Sensors.
+  for (std::size_t i = 0; i < n; ++i) {
+    const int c = m.engaged[i];
+    m.true_wrench[i] = c < 0 ? Vec3::Zero()
+                             : couplingWrench(m.opt.coupling, m.anchor[i], m.bases[i].pose(), m.bases[i].worldTwist(),
+                                              m.carPose(c), m.carTwist(c))
+                                   .on_robot_body;
+    Vec3 w = m.true_wrench[i];
+    if (m.opt.force_noise > 0) {
+      w.x() += m.opt.force_noise * m.normal(m.rng);
+      w.y() += m.opt.force_noise * m.normal(m.rng);
+    }
+    if (m.opt.moment_noise > 0) w.z() += m.opt.moment_noise * m.normal(m.rng);
+    m.sensed[i] = w;
+    control::CasterState e = m.bases[i].casters();
+    if (i < m.opt.odometry.size()) {
+      const OdometryNoise& on = m.opt.odometry[i];
+      for (std::size_t j = 0; j < 2; ++j) {
+        if (on.steer > 0) e.steer[j] += on.steer * m.normal(m.rng);
+        double scale = 1.0 + on.wheel_bias;
+        if (on.wheel_rate > 0) scale += on.wheel_rate * m.normal(m.rng);
+        e.wheel_rate[j] *= scale;
+      }
+    }
+    m.enc[i] = e;
+  }
+  if (m.steps % static_cast<std::uint64_t>(m.opt.monitor_every) == 0) m.monitor();
+}
+
+double GarageWorld::time() const noexcept { return impl_->t; }
+const Vec3& GarageWorld::basePose(int r) const noexcept { return impl_->bases[static_cast<std::size_t>(r)].pose(); }
+const control::CasterState& GarageWorld::encoders(int r) const noexcept { return impl_->enc[static_cast<std::size_t>(r)]; }
+const Vec3& GarageWorld::sensorWrench(int r) const noexcept { return impl_->sensed[static_cast<std::size_t>(r)]; }
+bool GarageWorld::lifted(int r) const noexcept { return impl_->engaged[static_cast<std::size_t>(r)] >= 0; }
+int GarageWorld::liftedCar(int r) const noexcept { return impl_->engaged[static_cast<std::size_t>(r)]; }
+Vec3 GarageWorld::carPose(int c) const noexcept { return impl_->carPose(c); }
+bool GarageWorld::carCarried(int c) const noexcept { return impl_->carried[static_cast<std::size_t>(c)] != nullptr; }
+const std::vector<WorldContact>& GarageWorld::contacts() const noexcept { return impl_->contacts; }
+
+CarPlacement parseCarPlacement(const std::string& text, const layout::Layout& L) {
+  const auto at = text.find('@');
+  if (at == std::string::npos || at == 0 || at + 1 == text.size())
+    throw std::invalid_argument("car placement '" + text + "': expected ID@SLOT, ID@BAY or ID@x,y,heading_deg");
+  CarPlacement c;
+  c.id = text.substr(0, at);
+  const std::string where = text.substr(at + 1);
+  if (const auto* s = L.find_slot(where)) c.pose = v3(s->pose);
+  else if (const auto* b = L.find_bay(where)) c.pose = v3(b->pose);
+  else {
+    double x = 0, y = 0, h = 0;
+    char tail = 0;
+    if (std::sscanf(where.c_str(), "%lf,%lf,%lf%c", &x, &y, &h, &tail) != 3)
+      throw std::invalid_argument("car placement '" + text + "': no slot or bay '" + where + "' and not x,y,heading_deg");
+    c.pose = Vec3(x, y, h * kPi / 180.0);
+  }
+  return c;
+}
+
+}  // namespace icart::sim

@@ -1,0 +1,132 @@
+// The garage simulator's world: parked cars rest, two lifters carry a car as
+// the assembly, one lifter alone cannot, and the FCL monitor records contacts.
+#include "icart/sim/garage_world.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <string>
+
+using namespace icart::sim;
+using icart::control::Vec3;
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+std::string source() {
+  const char* s = std::getenv("ICART_SOURCE_DIR");
+  return s ? s : ".";
+}
+
+GarageWorldOptions demo(std::vector<std::string> cars) {
+  GarageWorldOptions o;
+  o.layout = icart::layout::load_layout(source() + "/garages/demo.json");
+  for (const auto& c : cars) o.cars.push_back(parseCarPlacement(c, o.layout));
+  return o;
+}
+
+void drive(GarageWorld& w, int robot, const Vec3& body_twist, icart::sim::hw::Lift lift = icart::sim::hw::Lift::kKeep) {
+  icart::control::CasterKinematics kin{icart::control::CasterGeometry{}};
+  w.command(robot, kin.inverse(body_twist, w.encoders(robot).steer), lift);
+}
+
+Vec3 docked(const GarageWorld& w, const GarageWorldOptions& o, int car, int side) {
+  const Vec3 c = w.carPose(car);
+  const auto p = icart::layout::docked_pose(o.layout.robot, o.layout.max_car, {c.x(), c.y(), c.z()}, side);
+  return {p.x, p.y, p.theta};
+}
+
+}  // namespace
+
+TEST(GarageWorld, ParkedCarsRestAndNothingTouchesAtStart) {
+  auto o = demo({"C1@A01", "C2@A02", "C3@IN1"});
+  GarageWorld w(o);
+  EXPECT_EQ(w.robotCount(), 4);
+  EXPECT_EQ(w.carCount(), 3);
+  const Vec3 c0 = w.carPose(0);
+  for (int k = 0; k < 500; ++k) w.step(1e-3);
+  EXPECT_EQ(w.carPose(0), c0);
+  EXPECT_TRUE(w.contacts().empty()) << w.contacts().front().a << " / " << w.contacts().front().b;
+  EXPECT_THROW(parseCarPlacement("C9@nowhere", o.layout), std::invalid_argument);
+  EXPECT_THROW(parseCarPlacement("noat", o.layout), std::invalid_argument);
+}
+
+TEST(GarageWorld, MonitorRecordsARobotDrivenIntoTheWall) {
+  GarageWorld w(demo({}));
+  // R1 at home faces +y; its body y axis points to world -x, towards the west wall.
+  for (int k = 0; k < 4000; ++k) {
+    drive(w, 0, Vec3(0.0, 0.5, 0.0));
+    w.step(1e-3);
+  }
+  ASSERT_FALSE(w.contacts().empty());
+  EXPECT_EQ(w.contacts().front().a + "|" + w.contacts().front().b, "wall west|robot R1");
+}
+
+TEST(GarageWorld, TwoLiftersCarryTheCarAndItRestsWhenLowered) {
+  auto o = demo({"C1@20,8.9,0"});
+  GarageWorld w(o);
+  w.setRobotPose(0, docked(w, o, 0, 1));
+  w.setRobotPose(1, docked(w, o, 0, -1));
+  for (int r : {0, 1}) drive(w, r, Vec3::Zero(), icart::sim::hw::Lift::kUp);
+  w.step(1e-3);
+  ASSERT_TRUE(w.lifted(0));
+  ASSERT_TRUE(w.lifted(1));
+  EXPECT_TRUE(w.carCarried(0));
+  // Casters start at 90 deg; drive both along the car's heading (+x).
+  for (int k = 0; k < 4000; ++k) {
+    for (int r : {0, 1}) drive(w, r, Vec3(0.3, 0.0, 0.0));
+    w.step(1e-3);
+  }
+  const Vec3 moved = w.carPose(0);
+  EXPECT_GT(moved.x(), 20.5);
+  // It moves with the pair (open-loop casters turning from 90 deg drift it a little sideways).
+  EXPECT_NEAR(moved.y(), 0.5 * (w.basePose(0).y() + w.basePose(1).y()), 0.01);
+  EXPECT_NEAR(moved.x(), 0.5 * (w.basePose(0).x() + w.basePose(1).x()), 0.01);
+  // The couplings carry the rolling friction between them (86 N by default).
+  EXPECT_NEAR(w.sensorWrench(0).x() + w.sensorWrench(1).x(), -86.0, 15.0);
+  for (int k = 0; k < 2000; ++k) {  // stop, then lower
+    for (int r : {0, 1}) drive(w, r, Vec3::Zero(), k > 1500 ? icart::sim::hw::Lift::kDown : icart::sim::hw::Lift::kKeep);
+    w.step(1e-3);
+  }
+  EXPECT_FALSE(w.carCarried(0));
+  EXPECT_FALSE(w.lifted(0));
+  const Vec3 rest = w.carPose(0);
+  for (int k = 0; k < 1000; ++k) {
+    for (int r : {0, 1}) drive(w, r, Vec3(0.0, r == 0 ? 0.3 : -0.3, 0.0));  // robots drive away sideways
+    w.step(1e-3);
+  }
+  EXPECT_EQ(w.carPose(0), rest);  // resting on its tyres
+  EXPECT_TRUE(w.contacts().empty()) << w.contacts().front().a << " / " << w.contacts().front().b;
+}
+
+TEST(GarageWorld, OneLifterAloneCannotMoveTheCar) {
+  auto o = demo({"C1@20,8.9,0"});
+  GarageWorld w(o);
+  w.setRobotPose(0, docked(w, o, 0, 1));
+  drive(w, 0, Vec3::Zero(), icart::sim::hw::Lift::kUp);
+  w.step(1e-3);
+  ASSERT_TRUE(w.lifted(0));
+  EXPECT_FALSE(w.carCarried(0));
+  const Vec3 c0 = w.carPose(0);
+  for (int k = 0; k < 1500; ++k) {
+    drive(w, 0, Vec3(0.05, 0.0, 0.0));
+    w.step(1e-3);
+  }
+  EXPECT_EQ(w.carPose(0), c0);
+  EXPECT_LT(w.sensorWrench(0).x(), -200.0);  // its coupling strains against the resting car
+}
+
+TEST(GarageWorld, OdometryDriftScalesTheWheelEncoders) {
+  auto o = demo({});
+  o.odometry = {OdometryNoise{0.0, 0.02, 0.0}};
+  GarageWorld w(o);
+  for (int k = 0; k < 1000; ++k) {
+    drive(w, 0, Vec3(0.2, 0.0, 0.0));
+    drive(w, 1, Vec3(0.2, 0.0, 0.0));
+    w.step(1e-3);
+  }
+  EXPECT_NEAR(w.encoders(0).wheel_rate[0], 1.02 * w.encoders(1).wheel_rate[0], 1e-9);
+  (void)kPi;
+}
