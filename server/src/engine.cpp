@@ -454,8 +454,10 @@ void Engine::on_planned(std::int64_t id, PlanOutput out) {
   planning_busy_ = false;
   auto it = active_.find(id);
   if (it == active_.end() || it->second.view.state != JobState::planning) {
+    // Cancelled, failed or re-queued while planning: free what the plan reserved.
+    if (out.status == PlanOutput::Status::ok) planner_release(id);
     schedule();
-    return;  // cancelled or failed while planning
+    return;
   }
   JobRt& j = it->second;
   if (out.status != PlanOutput::Status::ok) {
@@ -477,6 +479,7 @@ void Engine::on_planned(std::int64_t id, PlanOutput out) {
     fa = robots_.at(j.view.follower).link_address;
   }
   if (!ll || !fl) {
+    planner_release(id);
     requeue(j, "a robot of the pair went away during planning; re-planning");
     schedule();
     return;
