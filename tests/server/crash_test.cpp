@@ -11,7 +11,10 @@
 using namespace icart::test;
 using nlohmann::json;
 
-TEST(Crash, EveryAcknowledgedJobSurvivesSigkill) {
+namespace {
+/// Bursts submissions from 8 connections, stops the server with `sig` after
+/// 600 ms, restarts it, and checks that every job that got a 201 is there.
+void burst_then_signal(int sig) {
   TempDir dir;
   const std::string tok = make_token(dir.path / "garage.db", "operator");
   std::map<int64_t, std::string> acked;  // id -> plate
@@ -41,7 +44,11 @@ TEST(Crash, EveryAcknowledgedJobSurvivesSigkill) {
       });
     }
     std::this_thread::sleep_for(600ms);
-    srv.kill9();
+    if (sig == SIGKILL) {
+      srv.kill9();
+    } else {
+      EXPECT_EQ(srv.terminate(), 0) << "SIGTERM must end the server cleanly";
+    }
     go = false;
     for (auto& t : clients) t.join();
   }
@@ -67,3 +74,8 @@ TEST(Crash, EveryAcknowledgedJobSurvivesSigkill) {
   }
   EXPECT_EQ(found, acked.size());
 }
+}  // namespace
+
+TEST(Crash, EveryAcknowledgedJobSurvivesSigkill) { burst_then_signal(SIGKILL); }
+
+TEST(Crash, SigtermDuringABurstExitsCleanlyAndKeepsEveryAcknowledgedJob) { burst_then_signal(SIGTERM); }
