@@ -1,0 +1,111 @@
+// icart-sim --garage as a real process on 127.0.0.1: a client speaking the
+// hardware protocol as robot R1 drives it into the west wall in lockstep,
+// and the final report records the contact; an unknown robot is refused.
+#include "icart/control/caster.hpp"
+#include "icart/sim/hw_protocol.hpp"
+#include "icart/sim/net.hpp"
+#include "icart/sim/process.hpp"
+
+#include <gtest/gtest.h>
+#include <sys/socket.h>
+
+#include <cstdlib>
+#include <cstring>
+#include <nlohmann/json.hpp>
+
+namespace hw = icart::sim::hw;
+using icart::sim::ChildProcess;
+using nlohmann::json;
+
+namespace {
+
+std::string bin() {
+  const char* b = std::getenv("ICART_BIN_DIR");
+  return std::string(b ? b : "build/bin") + "/icart-sim";
+}
+std::string garage() {
+  const char* s = std::getenv("ICART_SOURCE_DIR");
+  return std::string(s ? s : ".") + "/garages/demo.json";
+}
+
+int listeningPort(ChildProcess& p) {
+  std::string line;
+  while (p.readLine(line, 10000)) {
+    const auto j = json::parse(line, nullptr, false);
+    if (j.is_object() && j.value("event", "") == "listening") return j["port"];
+  }
+  return 0;
+}
+
+bool next(int fd, hw::FrameReader& r, hw::Frame& f) {
+  for (;;) {
+    const auto st = r.next(f);
+    if (st == hw::FrameReader::Status::kFrame) return true;
+    if (st != hw::FrameReader::Status::kNeedMore) return false;
+    const ssize_t n = ::recv(fd, r.space(), r.spaceSize(), 0);
+    if (n <= 0) return false;
+    r.commit(static_cast<std::size_t>(n));
+  }
+}
+
+icart::sim::net::Fd hello(int port, const char* id, hw::FrameReader& r, hw::Frame& f) {
+  auto fd = icart::sim::net::connectTcp("127.0.0.1", port, 5000);
+  icart::sim::net::setRecvTimeout(fd.get(), 10000);
+  hw::Hello h;
+  std::strncpy(h.robot_id.data(), id, h.robot_id.size() - 1);
+  hw::Buffer b;
+  EXPECT_TRUE(icart::sim::net::sendAll(fd.get(), b.data(), hw::encode(h, b)));
+  EXPECT_TRUE(next(fd.get(), r, f));
+  return fd;
+}
+
+}  // namespace
+
+TEST(GarageServer, LockstepClientDrivesIntoTheWallAndTheMonitorRecordsIt) {
+  ChildProcess sim({bin(), "--garage", garage(), "--car", "C1@A01", "--agents", "1", "--ticks", "4000"});
+  const int port = listeningPort(sim);
+  ASSERT_GT(port, 0);
+  hw::FrameReader r;
+  hw::Frame f;
+  auto fd = hello(port, "R1", r, f);
+  ASSERT_EQ(f.type, hw::MsgType::kWelcome);
+  EXPECT_EQ(f.welcome.robot, 0u);
+  EXPECT_EQ(f.welcome.base_pose[0], 0.9);  // its home, H1
+  icart::control::CasterKinematics kin{icart::control::CasterGeometry{}};
+  int ticks = 0;
+  while (next(fd.get(), r, f) && f.type == hw::MsgType::kSensor) {
+    const auto cmd = kin.inverse(icart::control::Vec3(0.0, 0.5, 0.0), f.sensor.steer);  // towards world -x
+    hw::Command c;
+    c.tick = f.sensor.tick;
+    c.steer = cmd.steer;
+    c.wheel_rate = cmd.wheel_rate;
+    hw::Buffer b;
+    ASSERT_TRUE(icart::sim::net::sendAll(fd.get(), b.data(), hw::encode(c, b)));
+    ++ticks;
+  }
+  EXPECT_EQ(f.type, hw::MsgType::kEnd);
+  EXPECT_EQ(ticks, 4000);
+  std::string line, last;
+  while (sim.readLine(line, 10000)) last = line;
+  const json rep = json::parse(last);
+  ASSERT_GE(rep["collisions"].get<int>(), 1) << last;
+  EXPECT_EQ(rep["contacts"][0]["a"], "wall west");
+  EXPECT_EQ(rep["contacts"][0]["b"], "robot R1");
+  EXPECT_EQ(rep["cars"][0]["pose"][0], 11.7);  // the parked car did not move
+  EXPECT_EQ(sim.wait(10000), 0);
+}
+
+TEST(GarageServer, RefusesAnUnknownRobot) {
+  ChildProcess sim({bin(), "--garage", garage()}, "/dev/null");  // open-ended: waits for agents
+  const int port = listeningPort(sim);
+  ASSERT_GT(port, 0);
+  hw::FrameReader r;
+  hw::Frame f;
+  auto fd = icart::sim::net::connectTcp("127.0.0.1", port, 5000);
+  icart::sim::net::setRecvTimeout(fd.get(), 5000);
+  hw::Hello h;
+  std::strncpy(h.robot_id.data(), "R99", h.robot_id.size() - 1);
+  hw::Buffer b;
+  ASSERT_TRUE(icart::sim::net::sendAll(fd.get(), b.data(), hw::encode(h, b)));
+  EXPECT_FALSE(next(fd.get(), r, f));  // closed without a Welcome
+}
