@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
+#include <limits>
 
 #include "icart/planner/planner.hpp"
 #include "sweep.hpp"
@@ -281,4 +282,38 @@ TEST(PlanJob, OmplRrtConnectPlansAreValidToo) {
   const auto plan = P.plan_job(req, table);
   expect_valid(P, req, plan, parked);
   for (const auto& s : plan.segments) EXPECT_EQ(s.method, "rrtconnect");
+}
+
+TEST(PlanJob, DetoursAroundAPlaceReservedForGood) {
+  planner::Planner P(demo());
+  const auto& L = demo();
+  for (const char* sl : {"A06", "A07", "B06", "B07"}) P.park_car(sl, L.max_car);
+  auto req = job(L, "B", planner::JobKind::Park, "A10", "IN1", L.pairs[0]);
+  // Where R1's return crosses x = 30 when nothing is reserved.
+  planner::ReservationTable empty;
+  const auto free_plan = P.plan_job(req, empty);
+  ASSERT_TRUE(free_plan.found());
+  auto y_at_30 = [](const layout::Trajectory& tr) {
+    for (const auto& smp : tr.samples)
+      if (std::abs(smp.x - 30) < 0.1) return smp.y;
+    return std::numeric_limits<double>::quiet_NaN();
+  };
+  const double y0 = y_at_30(free_plan.robots[0].ret);
+  ASSERT_FALSE(std::isnan(y0));
+  // Another job's robot will stand right there for good (until its job is released):
+  // waiting cannot help, the return must go around it.
+  planner::ReservationTable table;
+  planner::Reservation hold{"X", "R9 parked in the aisle", {}, {Box{{0, 0, 0}, L.robot.length, L.robot.width}}, 0,
+                            std::numeric_limits<double>::infinity()};
+  layout::TrajectorySample s;
+  s.x = 30;
+  s.y = y0;
+  hold.trajectory.samples.push_back(s);
+  ASSERT_FALSE(table.commit({hold}).has_value());
+  const auto plan = P.plan_job(req, table);
+  ASSERT_TRUE(plan.found()) << plan.message;
+  EXPECT_FALSE(table.commit(plan.reservations).has_value());
+  const double y1 = y_at_30(plan.robots[0].ret);
+  ASSERT_FALSE(std::isnan(y1));
+  EXPECT_GT(std::abs(y1 - y0), L.robot.width + 0.2) << y0 << " -> " << y1;
 }
