@@ -2,7 +2,7 @@
 # (state machine, controllers, safety), the hardware interface and its
 # simulator implementation, the partner link and the real-time helpers.
 icart_add_library(robot_agent
-  SOURCES src/agent.cpp src/link.cpp src/rt.cpp src/server_link.cpp src/sim_hardware.cpp
+  SOURCES src/agent.cpp src/garage.cpp src/link.cpp src/rt.cpp src/server_link.cpp src/sim_hardware.cpp
   PUBLIC_DEPS icart::control icart::sim_protocol
   PRIVATE_DEPS icart::api Threads::Threads)
 icart_add_executable(icart-agent SOURCES apps/icart_agent.cpp

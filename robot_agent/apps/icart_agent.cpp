@@ -6,6 +6,7 @@
 #include "icart/experiment/config.hpp"
 #include "icart/experiment/experiment.hpp"
 #include "icart/robot_agent/agent.hpp"
+#include "icart/robot_agent/garage.hpp"
 #include "icart/robot_agent/rt.hpp"
 #include "icart/robot_agent/server_link.hpp"
 #include "icart/sim/net.hpp"
@@ -90,6 +91,8 @@ int main(int argc, char** argv) {
 
   try {
     const auto cfg = config_path.empty() ? icart::experiment::defaultConfig() : icart::experiment::loadConfig(config_path);
+    // Garage mode: a server and no fixed role; the server assigns one per job.
+    const bool garage_mode = !server.empty() && app.count("--role") == 0;
     const bool leader = role == "leader";
     ra::AgentParams p;
     p.role = leader ? ra::Role::kLeader : ra::Role::kFollower;
@@ -145,7 +148,13 @@ int main(int argc, char** argv) {
     const icart::control::QuinticMove move(icart::control::Vec3::Zero(), cfg.move, cfg.move_time, cfg.start_time);
     const ra::QuinticReference reference(move);
     ra::AgentCore core(p, info.base_pose, leader ? &reference : nullptr);
-    emit({{"event", "configured"}, {"id", id}, {"robot", info.robot}, {"role", role}, {"lockstep", info.lockstep}});
+    std::unique_ptr<ra::GarageExecutor> exec;
+    if (garage_mode) {
+      exec = std::make_unique<ra::GarageExecutor>(p, info.base_pose);
+      server_link->setExecutor(exec.get());
+    }
+    emit({{"event", "configured"}, {"id", id}, {"robot", info.robot}, {"role", garage_mode ? "per job" : role},
+          {"lockstep", info.lockstep}});
 
     std::signal(SIGINT, onSignal);
     std::signal(SIGTERM, onSignal);
@@ -193,20 +202,33 @@ int main(int argc, char** argv) {
         if (server_link) {
           in.server_lost = server_link->serverLost();
           if (in.sensor.tick % 10 == 0) {
-            const auto& o = core.frontEnd().odometry();
+            const auto& o = exec ? exec->odometry() : core.frontEnd().odometry();
             ra::PublishedState ps;
             ps.tick = in.sensor.tick;
             ps.x = o.x();
             ps.y = o.y();
             ps.theta = o.z();
-            ps.state = core.state();
-            ps.cause = core.cause();
+            ps.state = exec ? exec->state() : core.state();
+            ps.cause = exec ? exec->cause() : core.cause();
+            ps.busy = exec && exec->busy();
             ps.lifted = in.sensor.lifted;
             server_link->publish(ps);
           }
         }
         in.cancel = g_cancel.load(std::memory_order_relaxed) || (server_link && server_link->cancelRequested()) ||
                     (cancel_tick >= 0 && static_cast<long>(in.sensor.tick) >= cancel_tick);
+        if (exec) {  // garage mode: the executor runs the assigned steps
+          const ra::HwStatus ws = hardware_if->write(exec->step(in, link));
+          ++ticks_run;
+          if (ws == ra::HwStatus::kLost || ws == ra::HwStatus::kError) {
+            Event e;
+            e.kind = Event::kHardwareLost;
+            e.tick = in.sensor.tick;
+            (void)events.push(e);
+            break;
+          }
+          continue;
+        }
         const ra::TickOutput out = core.step(in);
         const bool silenced = silence_tick >= 0 && static_cast<long>(in.sensor.tick) >= silence_tick;
         if (out.send_link && !silenced) (void)link.send(out.link);  // before the command: see docs/agent.md

@@ -33,6 +33,22 @@ AgentCore::AgentCore(const AgentParams& p, const Vec3& base_pose, const Referenc
   last_target_.pose = x0;
 }
 
+void AgentCore::restart(const Vec3& base_pose) noexcept {
+  io_.reset(base_pose);
+  const Vec3 x0 = io_.measure(Vec3::Zero()).control_point;
+  ls_ = leader_.initial(x0);
+  fs_ = follower_.initial(x0);
+  last_target_ = control::ControlTarget{};
+  last_target_.pose = x0;
+  state_ = AgentState::kRunning;
+  cause_ = peer_cause_ = StopCause::kNone;
+  first_ = true;
+  have_seq_ = false;
+  held_.setZero();
+  pending_n_ = 0;
+  link_flags_ = peer_flags_ = 0;
+}
+
 void AgentCore::trigger(StopCause c, std::uint64_t tick, const ControlTarget& from) noexcept {
   if (state_ != AgentState::kRunning) return;
   state_ = AgentState::kStopping;
@@ -50,6 +66,7 @@ void AgentCore::intake(const TickInput& in, std::uint64_t k) noexcept {
     have_seq_ = true;
     last_seq_ = m.seq;
     last_rx_tick_ = k;
+    peer_flags_ = m.flags;
     if (m.cause != StopCause::kNone && peer_cause_ == StopCause::kNone) peer_cause_ = m.cause;
     if (!leader) {
       if (pending_n_ == pending_.size()) {  // full: the oldest is superseded anyway
@@ -120,6 +137,7 @@ TickOutput AgentCore::step(const TickInput& in) noexcept {
     out.link.tick = k;
     out.link.dx_fr = leader ? ls_.dx_fr : Vec3::Zero();
     out.link.cause = cause_;
+    out.link.flags = link_flags_;
   }
 
   CommandSample& c = out.command;

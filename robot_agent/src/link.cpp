@@ -24,7 +24,7 @@ void encodeLink(const LinkMessage& m, std::uint8_t (&out)[kLinkDatagramSize]) no
   put(kLinkVersion);
   put(static_cast<std::uint16_t>(m.kind));
   put(m.seq);
-  put(static_cast<std::uint32_t>(m.cause));
+  put(static_cast<std::uint32_t>(static_cast<std::uint32_t>(m.cause) | (static_cast<std::uint32_t>(m.flags) << 8)));
   put(m.tick);
   put(m.dx_fr.x());
   put(m.dx_fr.y());
@@ -51,7 +51,10 @@ bool decodeLink(const std::uint8_t* data, std::size_t n, LinkMessage& out) noexc
   get(d[0]);
   get(d[1]);
   get(d[2]);
-  if (magic != kLinkMagic || version != kLinkVersion || (kind != 1 && kind != 2) || cause > 7) return false;
+  const std::uint32_t flags = cause >> 8;
+  cause &= 0xffu;
+  if (magic != kLinkMagic || version != kLinkVersion || (kind != 1 && kind != 2) || cause > 7 || flags > 0xffu) return false;
+  out.flags = static_cast<std::uint8_t>(flags);
   out.kind = static_cast<LinkKind>(kind);
   out.seq = seq;
   out.cause = static_cast<sim::hw::StopCause>(cause);

@@ -1,5 +1,7 @@
 #include "icart/robot_agent/server_link.hpp"
 
+#include "icart/robot_agent/garage.hpp"
+
 #include "icart/api/framing.hpp"
 #include "icart/api/robot_protocol.hpp"
 #include "icart/sim/net.hpp"
@@ -10,6 +12,7 @@
 #include <cerrno>
 #include <chrono>
 #include <cstdio>
+#include <cstring>
 #include <mutex>
 #include <stdexcept>
 #include <thread>
@@ -26,6 +29,7 @@ struct ServerLink::Impl {
   mutable std::mutex mu;  // guards stop_cause (I/O thread and reporting only, never the loop)
   std::string stop_cause;
   std::int64_t job_id = 0;
+  sim::net::UdpPeer partner;
 
   bool send(const rp::Message& m) {
     const std::string f = api::encode_frame(rp::encode(m));
@@ -112,6 +116,7 @@ void ServerLink::run() noexcept {
     bool have_state = false;
     bool reported_stop = false;
     sim::hw::AgentState last_mode = sim::hw::AgentState::kIdle;
+    bool last_busy = false;
     while (!quit_.load()) {
       PublishedState s;
       while (states_.pop(s)) {
@@ -123,19 +128,39 @@ void ServerLink::run() noexcept {
         if (!impl_->send(rp::Heartbeat{++seq})) throw std::runtime_error("cannot write to the server");
         next_hb = now + std::chrono::milliseconds(hb_interval_ms_);
       }
-      if (have_state && (now >= next_report || latest.state != last_mode)) {
+      if (have_state && (now >= next_report || latest.state != last_mode || latest.busy != last_busy)) {
+        last_busy = latest.busy;
         rp::StateReport r;
         r.pose = {latest.x, latest.y, latest.theta};
-        r.mode = latest.state == sim::hw::AgentState::kRunning || latest.state == sim::hw::AgentState::kIdle
-                     ? (latest.state == sim::hw::AgentState::kIdle ? rp::RobotMode::idle : rp::RobotMode::busy)
-                     : rp::RobotMode::stopped;
+        if (executor_)
+          r.mode = latest.busy ? rp::RobotMode::busy
+                               : (latest.state == sim::hw::AgentState::kHolding ? rp::RobotMode::stopped : rp::RobotMode::idle);
+        else
+          r.mode = latest.state == sim::hw::AgentState::kRunning || latest.state == sim::hw::AgentState::kIdle
+                       ? (latest.state == sim::hw::AgentState::kIdle ? rp::RobotMode::idle : rp::RobotMode::busy)
+                       : rp::RobotMode::stopped;
         r.lifted = latest.lifted;
         r.job_id = impl_->job_id;
         if (!impl_->send(r)) throw std::runtime_error("cannot write to the server");
         last_mode = latest.state;
         next_report = now + std::chrono::milliseconds(200);
       }
-      if (have_state && latest.cause != sim::hw::StopCause::kNone && !reported_stop) {
+      if (executor_) {
+        StepEvent ev;
+        while (executor_->popEvent(ev)) {
+          const std::string sid(ev.step_id.data(), ::strnlen(ev.step_id.data(), ev.step_id.size()));
+          bool ok = true;
+          if (ev.kind == StepEvent::kProgress) ok = impl_->send(rp::StepProgress{ev.job_id, sid, ev.fraction});
+          else if (ev.kind == StepEvent::kCompleted) ok = impl_->send(rp::StepCompleted{ev.job_id, sid});
+          else {
+            if (ev.cause != sim::hw::StopCause::kNone)
+              ok = impl_->send(rp::Stopped{ev.job_id, std::string(sim::hw::toString(ev.cause))});
+            ok = ok && impl_->send(rp::StepFailed{ev.job_id, sid, std::string(ev.reason.data(), ::strnlen(ev.reason.data(), ev.reason.size()))});
+          }
+          if (!ok) throw std::runtime_error("cannot write to the server");
+        }
+      }
+      if (have_state && latest.cause != sim::hw::StopCause::kNone && !reported_stop && !executor_) {
         rp::Stopped st;
         st.job_id = impl_->job_id;
         st.cause = std::string(sim::hw::toString(latest.cause));
@@ -152,13 +177,61 @@ void ServerLink::run() noexcept {
           cancel_.store(true, std::memory_order_release);
         } else if (auto* role = std::get_if<rp::RoleAssign>(&*m)) {
           impl_->job_id = role->job_id;
-        } else if (auto* step = std::get_if<rp::StepAssign>(&*m)) {
-          // This agent drives the paper's rig, which has no garage to drive
-          // through: say so instead of pretending (the garage simulator and
-          // the step executor are not built yet).
+          impl_->partner = {};
+          try {
+            const auto ep = sim::net::parseEndpoint(role->partner_link_address);
+            impl_->partner = sim::net::makePeer(ep.host, ep.port);
+          } catch (const std::exception& e) {
+            std::fprintf(stderr, "icart-agent: partner link address '%s': %s\n", role->partner_link_address.c_str(), e.what());
+          }
+        } else if (auto* step = std::get_if<rp::StepAssign>(&*m); step && executor_) {
+          std::string why;
+          if (StepPlan* plan = executor_->acquire()) {
+            plan->job_id = step->job_id;
+            plan->step_id = {};
+            std::strncpy(plan->step_id.data(), step->step_id.c_str(), plan->step_id.size() - 1);
+            switch (step->kind) {
+              case rp::StepKind::approach: plan->kind = StepKind::kApproach; break;
+              case rp::StepKind::dock: plan->kind = StepKind::kDock; break;
+              case rp::StepKind::lift: plan->kind = StepKind::kLift; break;
+              case rp::StepKind::transport: plan->kind = StepKind::kTransport; break;
+              case rp::StepKind::lower: plan->kind = StepKind::kLower; break;
+              case rp::StepKind::ret: plan->kind = StepKind::kReturn; break;
+            }
+            plan->role = step->role == rp::Role::leader ? Role::kLeader : Role::kFollower;
+            plan->traj.clear();
+            for (const auto& smp : step->trajectory)
+              plan->traj.push_back({smp.t, smp.x, smp.y, smp.theta, smp.vx, smp.vy, smp.omega});
+            plan->partner = impl_->partner;
+            try {
+              if (plan->kind == StepKind::kTransport) {
+                AgentParams p = executor_->params();
+                p.base_in_car = Vec3(step->dock_offset.x, step->dock_offset.y, step->dock_offset.theta);
+                executor_->prepare(*plan, p);
+              } else {
+                executor_->prepare(*plan, executor_->params());
+              }
+              executor_->submit(plan);
+            } catch (const std::exception& e) {
+              why = e.what();
+              executor_->release(plan);
+            }
+          } else {
+            why = "busy: too many steps queued";
+          }
+          if (!why.empty()) {
+            rp::StepFailed f;
+            f.job_id = step->job_id;
+            f.step_id = step->step_id;
+            f.reason = why;
+            (void)impl_->send(f);
+          }
+        } else if (auto* refused = std::get_if<rp::StepAssign>(&*m)) {
+          // An agent driving the paper's rig (no executor) has no garage to
+          // drive through: it says so instead of pretending.
           rp::StepFailed f;
-          f.job_id = step->job_id;
-          f.step_id = step->step_id;
+          f.job_id = refused->job_id;
+          f.step_id = refused->step_id;
           f.reason = "this robot's hardware (the two-robot rig) cannot run garage steps";
           (void)impl_->send(f);
         }

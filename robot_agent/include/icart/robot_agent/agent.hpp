@@ -102,6 +102,13 @@ class AgentCore {
   /// One control period. Real-time safe.
   TickOutput step(const TickInput& in) noexcept;
 
+  /// Starts over at rest at a base pose (a new transport). Real-time safe.
+  void restart(const Vec3& base_pose) noexcept;
+  /// Flags sent with every link datagram from now on (kLinkFlagDone).
+  void setLinkFlags(std::uint8_t f) noexcept { link_flags_ = f; }
+  /// Flags of the newest datagram from the partner.
+  std::uint8_t peerFlags() const noexcept { return peer_flags_; }
+
   AgentState state() const noexcept { return state_; }
   StopCause cause() const noexcept { return cause_; }
   StopCause peerCause() const noexcept { return peer_cause_; }
@@ -140,6 +147,7 @@ class AgentCore {
   std::uint32_t last_seq_ = 0;
   std::uint32_t seq_ = 0;
   Vec3 held_ = Vec3::Zero();
+  std::uint8_t link_flags_ = 0, peer_flags_ = 0;
   std::array<LinkMessage, 16> pending_{};
   std::size_t pending_head_ = 0, pending_n_ = 0;
 };

@@ -27,7 +27,9 @@ struct LinkMessage {
   std::uint64_t tick = 0;
   control::Vec3 dx_fr = control::Vec3::Zero();
   sim::hw::StopCause cause = sim::hw::StopCause::kNone;
+  std::uint8_t flags = 0;  ///< kLinkFlagDone: the leader finished the transport
 };
+inline constexpr std::uint8_t kLinkFlagDone = 1u << 0;
 
 inline constexpr std::size_t kLinkDatagramSize = 56;
 /// Wire form; false if the datagram is not a valid LinkMessage.
@@ -41,9 +43,12 @@ class PartnerLink {
   /// dropping each outgoing datagram (fault injection), drawn from a
   /// generator seeded with `seed` so that lockstep runs repeat exactly.
   PartnerLink(const std::string& host, int port, double drop = 0.0, std::uint64_t seed = 1);
+  PartnerLink(PartnerLink&&) noexcept = default;
 
   /// Where to send. Without one, the link answers whoever wrote to it last.
   void setPeer(const std::string& host, int port);
+  /// The same from an already resolved address (real-time safe).
+  void setPeer(const sim::net::UdpPeer& peer) noexcept { peer_ = peer; }
   int port() const;
 
   /// Sends one message (or drops it, see drop). False if the socket refused it.

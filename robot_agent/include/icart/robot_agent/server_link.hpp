@@ -19,6 +19,8 @@
 
 namespace icart::robot_agent {
 
+class GarageExecutor;
+
 struct ServerLinkOptions {
   std::string host = "127.0.0.1";
   int port = 0;
@@ -35,6 +37,7 @@ struct PublishedState {
   sim::hw::AgentState state = sim::hw::AgentState::kIdle;
   sim::hw::StopCause cause = sim::hw::StopCause::kNone;
   bool lifted = false;
+  bool busy = false;  ///< running a step
 };
 
 class ServerLink {
@@ -47,6 +50,9 @@ class ServerLink {
   /// Connects and authenticates (blocking). Throws std::runtime_error with
   /// the server's reason if it refuses.
   void connect();
+  /// Garage mode: the executor that runs the steps the server assigns (it
+  /// must outlive the link). Without one, steps are refused with StepFailed.
+  void setExecutor(GarageExecutor* executor) noexcept { executor_ = executor; }
   /// Starts the I/O thread (after connect()).
   void start();
   /// Stops the I/O thread and closes the connection.
@@ -70,6 +76,7 @@ class ServerLink {
   ServerLinkOptions opt_;
   SpscQueue<PublishedState, 64> states_;
   std::atomic<bool> cancel_{false}, lost_{false}, quit_{false};
+  GarageExecutor* executor_ = nullptr;
   int hb_interval_ms_ = 500, hb_timeout_ms_ = 2000;
 };
 

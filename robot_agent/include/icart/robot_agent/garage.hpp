@@ -1,0 +1,122 @@
+#pragma once
+/// @file The agent's garage work: the steps the server dispatches (approach,
+/// dock, lift, transport, lower, return) carried out by the 1 kHz loop.
+///
+/// The server link's I/O thread turns each StepAssign into a StepPlan from a
+/// preallocated pool (allocating, parsing and, for a transport, building the
+/// AgentCore with the job's dock offset and role there) and submits it
+/// through a lock-free queue; the loop runs it and hands back progress,
+/// completion or failure through another. step() is real-time safe.
+///
+///  * approach, dock, return: the robot follows its own timed path (pose and
+///    world velocity, linearly interpolated) with the base tracker on its
+///    odometry; complete at the path's end within 5 cm / 0.05 rad.
+///  * lift, lower: raise or lower the lifter and wait for the hardware to
+///    report the car held (or released).
+///  * transport: the paper's controller (AgentCore) with the car centre as
+///    control point; the leader follows the car trajectory, the follower only
+///    its forces and dx_fr. The leader completes 1 s after the trajectory's
+///    end and tells the follower on the link (a done flag), which completes
+///    on it. A stop fails the step with its cause.
+#include "icart/robot_agent/agent.hpp"
+#include "icart/robot_agent/rt.hpp"
+
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <vector>
+
+namespace icart::robot_agent {
+
+enum class StepKind : std::uint8_t { kApproach, kDock, kLift, kTransport, kLower, kReturn };
+
+struct TrajPoint {
+  double t = 0, x = 0, y = 0, theta = 0, vx = 0, vy = 0, omega = 0;
+};
+
+/// x_d(t) from a sampled trajectory, t measured from t0 (set when the step starts).
+class TrajectoryReference final : public Reference {
+ public:
+  explicit TrajectoryReference(const std::vector<TrajPoint>* traj) noexcept : traj_(traj) {}
+  void setStart(double t0) noexcept { t0_ = t0; }
+  void at(double t, Vec3& pos, Vec3& vel) const noexcept override;
+
+ private:
+  const std::vector<TrajPoint>* traj_;
+  double t0_ = 0.0;
+};
+
+/// One step, filled by the I/O thread and owned by the loop while it runs.
+struct StepPlan {
+  std::int64_t job_id = 0;
+  std::array<char, 64> step_id{};
+  StepKind kind = StepKind::kApproach;
+  Role role = Role::kLeader;
+  std::vector<TrajPoint> traj;
+  sim::net::UdpPeer partner;          ///< transport: where the partner's link listens
+  std::optional<AgentCore> core;      ///< transport only
+  std::unique_ptr<TrajectoryReference> ref;
+};
+
+/// What the loop reports.
+struct StepEvent {
+  enum Kind : std::uint8_t { kProgress, kCompleted, kFailed } kind = kProgress;
+  std::int64_t job_id = 0;
+  std::array<char, 64> step_id{};
+  double fraction = 0.0;
+  StopCause cause = StopCause::kNone;  ///< kFailed by a stop
+  std::array<char, 96> reason{};
+};
+
+class GarageExecutor {
+ public:
+  static constexpr std::size_t kPool = 4;
+  /// params: controller, tracker, geometry, coupling stiffness and safety
+  /// used for every job (role and dock offset come with each transport).
+  GarageExecutor(const AgentParams& params, const Vec3& base_pose);
+  GarageExecutor(const GarageExecutor&) = delete;
+  GarageExecutor& operator=(const GarageExecutor&) = delete;
+
+  // I/O thread.
+  StepPlan* acquire() noexcept;
+  /// Builds what a plan needs (the AgentCore of a transport, with params'
+  /// dock offset as base_in_car and the plan's role); may throw.
+  void prepare(StepPlan& plan, const AgentParams& params);
+  /// Gives back a plan that will not be submitted.
+  void release(StepPlan* plan) noexcept { (void)free_.push(plan); }
+  void submit(StepPlan* plan) noexcept;
+  bool popEvent(StepEvent& e) noexcept { return events_.pop(e); }
+  const AgentParams& params() const noexcept { return params_; }
+
+  // Control loop (real-time safe).
+  /// One period: runs the current step (or holds still) and sends on the
+  /// link if the transport asks for it.
+  CommandSample step(const TickInput& in, PartnerLink& link) noexcept;
+  const Vec3& odometry() const noexcept;
+  AgentState state() const noexcept;
+  StopCause cause() const noexcept;
+  bool busy() const noexcept { return active_ != nullptr; }
+
+ private:
+  void finish(StepEvent::Kind kind, StopCause cause, const char* reason) noexcept;
+  void progress(double fraction) noexcept;
+
+  AgentParams params_;
+  control::CasterKinematics kin_;
+  control::BaseTracker tracker_;
+  control::RobotFrontEnd solo_;
+  std::array<StepPlan, kPool> pool_;
+  SpscQueue<StepPlan*, 8> free_, ready_;
+  SpscQueue<StepEvent, 64> events_;
+  StepPlan* active_ = nullptr;
+  bool first_ = true;
+  double start_t_ = 0.0, next_progress_ = 0.0, end_t_ = 0.0;
+  long finishing_ticks_ = -1;
+  Vec3 hold_ = Vec3::Zero();
+  sim::hw::Lift lift_ = sim::hw::Lift::kKeep;
+  AgentState state_ = AgentState::kIdle;
+  StopCause cause_ = StopCause::kNone;
+};
+
+}  // namespace icart::robot_agent

@@ -1,0 +1,201 @@
+#include "icart/robot_agent/garage.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <stdexcept>
+
+namespace icart::robot_agent {
+
+void TrajectoryReference::at(double t, Vec3& pos, Vec3& vel) const noexcept {
+  const auto& v = *traj_;
+  if (v.empty()) {
+    pos.setZero();
+    vel.setZero();
+    return;
+  }
+  const double s = t - t0_;
+  if (s <= v.front().t) {
+    pos = Vec3(v.front().x, v.front().y, v.front().theta);
+    vel.setZero();
+    return;
+  }
+  if (s >= v.back().t) {
+    pos = Vec3(v.back().x, v.back().y, v.back().theta);
+    vel.setZero();
+    return;
+  }
+  const auto it = std::upper_bound(v.begin(), v.end(), s, [](double a, const TrajPoint& p) { return a < p.t; });
+  const TrajPoint& b = *it;
+  const TrajPoint& a = *(it - 1);
+  const double u = b.t > a.t ? (s - a.t) / (b.t - a.t) : 0.0;
+  pos = Vec3(a.x + u * (b.x - a.x), a.y + u * (b.y - a.y), control::wrapAngle(a.theta + u * (b.theta - a.theta)));
+  vel = Vec3(a.vx + u * (b.vx - a.vx), a.vy + u * (b.vy - a.vy), a.omega + u * (b.omega - a.omega));
+}
+
+GarageExecutor::GarageExecutor(const AgentParams& params, const Vec3& base_pose)
+    : params_(params), kin_(params.geometry), tracker_(params.tracker), solo_(kin_, tracker_, Vec3::Zero(), params.coupling_stiffness) {
+  solo_.reset(base_pose);
+  hold_ = base_pose;
+  for (auto& p : pool_) (void)free_.push(&p);
+}
+
+StepPlan* GarageExecutor::acquire() noexcept {
+  StepPlan* p = nullptr;
+  return free_.pop(p) ? p : nullptr;
+}
+
+void GarageExecutor::prepare(StepPlan& plan, const AgentParams& params) {
+  plan.core.reset();
+  plan.ref.reset();
+  if (plan.kind != StepKind::kTransport) return;
+  plan.ref = std::make_unique<TrajectoryReference>(&plan.traj);
+  AgentParams p = params;
+  p.role = plan.role;
+  if (plan.role == Role::kLeader && plan.traj.empty()) throw std::invalid_argument("a leader's transport needs a trajectory");
+  plan.core.emplace(p, Vec3::Zero(), plan.role == Role::kLeader ? plan.ref.get() : nullptr);
+}
+
+void GarageExecutor::submit(StepPlan* plan) noexcept { (void)ready_.push(plan); }
+
+const Vec3& GarageExecutor::odometry() const noexcept {
+  if (active_ && active_->core) return active_->core->frontEnd().odometry();
+  return solo_.odometry();
+}
+AgentState GarageExecutor::state() const noexcept {
+  if (active_ && active_->core) return active_->core->state();
+  return state_;
+}
+StopCause GarageExecutor::cause() const noexcept { return cause_; }
+
+void GarageExecutor::progress(double fraction) noexcept {
+  StepEvent e;
+  e.kind = StepEvent::kProgress;
+  e.job_id = active_->job_id;
+  e.step_id = active_->step_id;
+  e.fraction = std::clamp(fraction, 0.0, 1.0);
+  (void)events_.push(e);
+}
+
+void GarageExecutor::finish(StepEvent::Kind kind, StopCause cause, const char* reason) noexcept {
+  StepEvent e;
+  e.kind = kind;
+  e.job_id = active_->job_id;
+  e.step_id = active_->step_id;
+  e.fraction = 1.0;
+  e.cause = cause;
+  if (reason) std::strncpy(e.reason.data(), reason, e.reason.size() - 1);
+  (void)events_.push(e);
+  if (active_->core) {  // back to driving alone, from where the transport left the base
+    solo_.reset(active_->core->frontEnd().odometry());
+    if (active_->core->state() != AgentState::kRunning) {
+      state_ = AgentState::kHolding;
+      cause_ = active_->core->cause();
+    }
+  }
+  hold_ = solo_.odometry();
+  (void)free_.push(active_);
+  active_ = nullptr;
+}
+
+CommandSample GarageExecutor::step(const TickInput& in, PartnerLink& link) noexcept {
+  const double dt = params_.controller.dt;
+  const double t = in.sensor.t;
+  CommandSample c;
+  c.tick = in.sensor.tick;
+  if (!active_) {
+    StepPlan* p = nullptr;
+    if (ready_.pop(p)) {
+      active_ = p;
+      start_t_ = t;
+      next_progress_ = t + 1.0;
+      finishing_ticks_ = -1;
+      end_t_ = p->traj.empty() ? 0.0 : p->traj.back().t;
+      if (state_ == AgentState::kIdle || state_ == AgentState::kDone) state_ = AgentState::kRunning;
+      if (p->kind == StepKind::kTransport) {
+        p->ref->setStart(t);
+        p->core->restart(solo_.odometry());
+        if (p->partner.valid) link.setPeer(p->partner);
+      }
+      if (p->kind == StepKind::kLift) lift_ = sim::hw::Lift::kUp;
+      if (p->kind == StepKind::kLower) lift_ = sim::hw::Lift::kDown;
+    }
+  }
+  const double rel = t - start_t_;
+  const bool in_transport = active_ && active_->kind == StepKind::kTransport;
+  if (in_transport) {
+    StepPlan& p = *active_;
+    AgentCore& core = *p.core;
+    const TickOutput out = core.step(in);
+    if (out.send_link) (void)link.send(out.link);
+    c = out.command;
+    c.lift = lift_;
+    if (core.state() != AgentState::kRunning) {
+      if (out.stopped_now) finish(StepEvent::kFailed, core.cause(), sim::hw::toString(core.cause()).data());
+    } else if (p.role == Role::kLeader) {
+      if (finishing_ticks_ < 0 && rel > end_t_ + 1.0) {
+        core.setLinkFlags(kLinkFlagDone);
+        finishing_ticks_ = 0;
+      }
+      if (finishing_ticks_ >= 0 && ++finishing_ticks_ > 200) finish(StepEvent::kCompleted, StopCause::kNone, nullptr);
+    } else if (core.peerFlags() & kLinkFlagDone) {
+      finish(StepEvent::kCompleted, StopCause::kNone, nullptr);
+    }
+    if (active_ && t >= next_progress_) {
+      next_progress_ += 1.0;
+      if (p.role == Role::kLeader && end_t_ > 0) progress(rel / end_t_);
+    }
+    return c;
+  }
+  // Driving alone (or holding still).
+  (void)(first_ ? solo_.measure(in.sensor.wrench) : solo_.update(in.sensor.encoders, in.sensor.wrench, dt));
+  first_ = false;
+  control::ControlTarget target;
+  target.pose = hold_;
+  if (active_) {
+    StepPlan& p = *active_;
+    switch (p.kind) {
+      case StepKind::kApproach:
+      case StepKind::kDock:
+      case StepKind::kReturn: {
+        if (p.traj.empty()) {
+          finish(StepEvent::kCompleted, StopCause::kNone, nullptr);
+          break;
+        }
+        TrajectoryReference ref(&p.traj);
+        ref.setStart(start_t_);
+        ref.at(t, target.pose, target.rate);
+        const Vec3 err = control::poseDiff(target.pose, solo_.odometry());
+        if (t >= next_progress_) {
+          next_progress_ += 1.0;
+          progress(end_t_ > 0 ? rel / end_t_ : 1.0);
+        }
+        if (rel >= end_t_ && err.head<2>().norm() < 0.05 && std::abs(err.z()) < 0.05) {
+          hold_ = target.pose;
+          finish(StepEvent::kCompleted, StopCause::kNone, nullptr);
+        } else if (rel > end_t_ + 15.0) {
+          hold_ = solo_.odometry();
+          finish(StepEvent::kFailed, StopCause::kNone, "did not reach the end of its path");
+        }
+        break;
+      }
+      case StepKind::kLift:
+        if (in.sensor.lifted) finish(StepEvent::kCompleted, StopCause::kNone, nullptr);
+        else if (rel > 5.0) finish(StepEvent::kFailed, StopCause::kNone, "the lifter did not take hold of the car");
+        break;
+      case StepKind::kLower:
+        if (!in.sensor.lifted) finish(StepEvent::kCompleted, StopCause::kNone, nullptr);
+        else if (rel > 5.0) finish(StepEvent::kFailed, StopCause::kNone, "the lifter did not release the car");
+        break;
+      case StepKind::kTransport:
+        break;
+    }
+  }
+  c.casters = solo_.command(target, in.sensor.encoders);
+  c.lift = lift_;
+  c.state = state();
+  c.cause = cause_;
+  return c;
+}
+
+}  // namespace icart::robot_agent
