@@ -301,6 +301,22 @@ Layout parse_layout(std::string_view json_text, std::string_view source) {
     std::string msg = e.what();
     if (auto p = msg.find("syntax error"); p != std::string::npos) msg = msg.substr(p);
     throw LayoutError(file, {{"", line, "invalid JSON: " + msg}});
+  } catch (const json::exception& e) {
+    // e.g. out_of_range 406 "number overflow parsing '1e999'": no byte position; find the
+    // literal it quotes to name the line.
+    std::string msg = e.what();
+    int line = 0;
+    const auto q0 = msg.find("parsing '");
+    if (q0 != std::string::npos) {
+      const auto q1 = msg.find('\'', q0 + 9);
+      const std::string lit = msg.substr(q0 + 9, q1 == std::string::npos ? std::string::npos : q1 - q0 - 9);
+      if (const auto p = json_text.find(lit); !lit.empty() && p != std::string_view::npos) {
+        line = 1;
+        for (std::size_t k = 0; k < p; ++k) line += json_text[k] == '\n';
+      }
+    }
+    if (auto p = msg.find("] "); p != std::string::npos) msg = msg.substr(p + 2);
+    throw LayoutError(file, {{"", line, "invalid JSON: " + msg}});
   }
   const detail::JsonLines lines(json_text);
   Layout L;

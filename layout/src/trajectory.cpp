@@ -71,7 +71,7 @@ Trajectory trajectory_from_json(std::string_view text) {
   nlohmann::json j;
   try {
     j = nlohmann::json::parse(text.begin(), text.end());
-  } catch (const nlohmann::json::parse_error& e) {
+  } catch (const nlohmann::json::exception& e) {  // parse_error, or out_of_range for 1e999
     throw std::invalid_argument(std::string("trajectory: invalid JSON: ") + e.what());
   }
   if (!j.is_object() || !j.contains("dt") || !j["dt"].is_number() || !j.contains("samples") || !j["samples"].is_array())

@@ -178,3 +178,31 @@ TEST(Layout, FootprintHelpers) {
   EXPECT_DOUBLE_EQ(a.width, 1.9 + 2 * 1.05);
   EXPECT_DOUBLE_EQ(a.pose.theta, 0.5);
 }
+
+TEST(Layout, MutatedFilesAreAcceptedOrRefusedCleanly) {
+  // Random single edits of the demo file: each is either a valid garage or a LayoutError
+  // with at least one issue; nothing else escapes (no crash, no other exception).
+  const std::string base = demo_text();
+  std::uint32_t seed = 12345;
+  auto rnd = [&](std::size_t n) {
+    seed = seed * 1664525u + 1013904223u;
+    return static_cast<std::size_t>(seed >> 8) % n;
+  };
+  const char* junk[] = {"", "0", "-1", "\"x\"", "{", "]", ",", "1e999", "null", "[1,2]", "{}", "3.5"};
+  int refused_count = 0;
+  for (int i = 0; i < 400; ++i) {
+    std::string t = base;
+    const std::size_t at = rnd(t.size());
+    t.replace(at, rnd(6), junk[rnd(sizeof junk / sizeof *junk)]);
+    try {
+      parse_layout(t, "mutant.json");
+    } catch (const LayoutError& e) {
+      ++refused_count;
+      EXPECT_FALSE(e.issues().empty());
+      EXPECT_NE(std::string(e.what()).find("mutant.json"), std::string::npos);
+    } catch (const std::exception& e) {
+      ADD_FAILURE() << "unexpected exception: " << e.what() << " for edit at " << at;
+    }
+  }
+  EXPECT_GT(refused_count, 300);
+}

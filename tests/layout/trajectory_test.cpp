@@ -42,6 +42,7 @@ TEST(Trajectory, JsonRoundTrip) {
 
 TEST(Trajectory, MalformedJsonIsRefused) {
   EXPECT_THROW(trajectory_from_json("{"), std::invalid_argument);
+  EXPECT_THROW(trajectory_from_json("{\"dt\": 1e999, \"samples\": []}"), std::invalid_argument);
   EXPECT_THROW(trajectory_from_json("{\"dt\": 0, \"samples\": []}"), std::invalid_argument);
   EXPECT_THROW(trajectory_from_json("{\"dt\": 0.1, \"samples\": [[1,2,3]]}"), std::invalid_argument);
   EXPECT_THROW(trajectory_from_json("{\"dt\": 0.1, \"samples\": [[0,0,0,0,0,0,0,0,0,0],[0.5,0,0,0,0,0,0,0,0,0]]}"),
