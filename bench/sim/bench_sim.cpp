@@ -128,9 +128,11 @@ int main(int argc, char** argv) {
       {"abs_deadline_mlockall", Wait::kAbsolute, true, false},
       {"abs_deadline_mlockall_fifo", Wait::kAbsolute, true, true},
       {"abs_deadline_spin_tail_150us_mlockall", Wait::kAbsoluteSpinTail, true, false},
+      {"abs_deadline_spin_tail_150us_mlockall_fifo", Wait::kAbsoluteSpinTail, true, true},
   };
   ordered_json rt;
-  double chosen = 0;
+  double chosen = 1e18;
+  std::string chosen_name;
   for (const auto& v : variants) {
     ra::RtSetupResult setup;
     const Stats s = stats(loop(v.w, v.lock, v.fifo, periods, setup));
@@ -139,10 +141,20 @@ int main(int argc, char** argv) {
     if (v.fifo) j["sched_fifo"] = setup.sched_fifo;
     if (!setup.detail.empty()) j["refused"] = setup.detail;
     rt[v.name] = j;
-    if (std::string(v.name) == "abs_deadline_spin_tail_150us_mlockall") chosen = s.p99;
+    // The headline is the best way of waiting this machine permits now.
+    if (v.w != Wait::kRelativeSleep && (!v.fifo || setup.sched_fifo) && s.p99 < chosen) {
+      chosen = s.p99;
+      chosen_name = v.name;
+    }
   }
   out["rt_period_p99_us"] = chosen;
-  out["rt_period_p99_us_is"] = "abs_deadline_spin_tail_150us_mlockall (icart-agent --rt-spin-tail-us 150 --rt-lock-memory)";
+  out["rt_period_p99_us_is"] = chosen_name;
+  {
+    std::FILE* f = std::fopen("/proc/loadavg", "r");
+    double l1 = 0;
+    if (f && std::fscanf(f, "%lf", &l1) == 1) out["loadavg_1min"] = l1;
+    if (f) std::fclose(f);
+  }
   out["rt_period"] = rt;
 
   // Real-time mode through the processes.
@@ -154,7 +166,8 @@ int main(int argc, char** argv) {
     l.work_dir = tmpl;
     l.lockstep = false;
     l.sim_args = {"--duration", std::to_string(rt_seconds)};
-    l.leader_args = {"--rt-spin-tail-us", "150", "--rt-lock-memory"};
+    l.leader_args = {"--rt-lock-memory", "--rt-fifo"};
+    l.sim_args.insert(l.sim_args.end(), {"--rt-lock-memory", "--rt-fifo"});
     l.follower_args = l.leader_args;
     const auto res = icart::sim::launchRig(l);
     ordered_json j;

@@ -11,7 +11,11 @@
 #include <atomic>
 #include <cmath>
 #include <csignal>
+#include <cstring>
 #include <iostream>
+#include <pthread.h>
+#include <sched.h>
+#include <sys/mman.h>
 
 namespace {
 std::atomic<icart::sim::GarageServer*> g_garage{nullptr};
@@ -48,7 +52,17 @@ int main(int argc, char** argv) {
   app.add_option("--agent-timeout-ms", agent_timeout_ms, "Lockstep: wall time an agent may take to answer");
   app.add_option("--connect-timeout-ms", connect_timeout_ms, "Wall time to wait for the agents");
   app.add_option("--spin-us", spin_us, "Rig, lockstep: poll this long (yielding) for commands before blocking");
+  bool rt_lock = false, rt_fifo = false;
+  app.add_flag("--rt-lock-memory", rt_lock, "Real time: mlockall before running");
+  app.add_flag("--rt-fifo", rt_fifo, "Real time: ask SCHED_FIFO (priority 80) for the simulation thread");
   CLI11_PARSE(app, argc, argv);
+  if (rt_lock && ::mlockall(MCL_CURRENT | MCL_FUTURE) != 0) std::perror("icart-sim: mlockall");
+  if (rt_fifo) {
+    sched_param sp{};
+    sp.sched_priority = 80;
+    if (const int e = ::pthread_setschedparam(::pthread_self(), SCHED_FIFO, &sp); e != 0)
+      std::cerr << "icart-sim: SCHED_FIFO refused: " << std::strerror(e) << "\n";
+  }
   try {
     const auto ep = icart::sim::net::parseEndpoint(listen);
     const auto clock = mode == "realtime" ? icart::sim::hw::ClockMode::kRealTime : icart::sim::hw::ClockMode::kLockstep;
