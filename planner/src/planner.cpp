@@ -392,6 +392,17 @@ JobPlan Planner::plan_job(const JobRequest& req, const ReservationTable& table) 
     return finish(Status::InvalidGoal, Part::Transport, "", "slot '" + req.slot_id + "' is occupied");
   if (!park && !I.cars[static_cast<std::size_t>(si)])
     return finish(Status::InvalidStart, Part::Transport, "", "no car in slot '" + req.slot_id + "'");
+  auto finite = [](const Pose2& p) { return std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.theta); };
+  for (const auto& r : req.robots) {
+    if (!finite(r.pose)) return finish(Status::InvalidStart, Part::Approach, r.id, "robot " + r.id + "'s pose is not finite");
+    if (!finite(r.home)) return finish(Status::InvalidGoal, Part::Return, r.id, "robot " + r.id + "'s home is not finite");
+  }
+  for (const auto& p : req.standing_robots)
+    if (!finite(p)) return finish(Status::InvalidStart, Part::Approach, "", "a standing robot's pose is not finite");
+  if (req.car_pose && !finite(*req.car_pose))
+    return finish(Status::InvalidStart, Part::Transport, "", "the car's pose is not finite");
+  if (!std::isfinite(req.start_time))
+    return finish(Status::InvalidStart, Part::Approach, "", "start_time is not finite");
   if (req.robots[0].id.empty() || req.robots[0].id == req.robots[1].id)
     return finish(Status::InvalidStart, Part::Approach, "", "the job needs two distinct robot ids");
   const layout::CarSpec car = park ? req.car : *I.cars[static_cast<std::size_t>(si)];

@@ -153,6 +153,13 @@ TEST(PlanJob, InvalidStartStatuses) {
   EXPECT_EQ(plan.failed_robot, "R1");
   req.robots[0].pose = {-3, 5, 0};  // outside the garage
   EXPECT_EQ(P.plan_job(req, table).status, planner::Status::InvalidStart);
+  // Not-a-number poses are refused, not planned with.
+  req.robots[0].pose = {std::nan(""), 5, 0};
+  EXPECT_EQ(P.plan_job(req, table).status, planner::Status::InvalidStart);
+  req.robots[0].pose = demo().home_of("R1");
+  req.standing_robots = {{1, std::numeric_limits<double>::infinity(), 0}};
+  EXPECT_EQ(P.plan_job(req, table).status, planner::Status::InvalidStart);
+  req.standing_robots.clear();
   // Retrieving from an empty slot.
   auto r2 = job(demo(), "j", planner::JobKind::Retrieve, "A07", "OUT1", demo().pairs[0]);
   plan = P.plan_job(r2, table);
