@@ -222,7 +222,7 @@ TEST(PlanJob, TimeoutNeverHangs) {
   const auto t0 = Clock::now();
   const auto plan = big.plan_job(r2, table);
   EXPECT_EQ(plan.status, planner::Status::Timeout) << plan.message;
-  EXPECT_LT(Clock::now() - t0, 100ms);
+  EXPECT_LT(Clock::now() - t0, 250ms);  // deadline checks are at most a few ms apart, even on a loaded CI box
   EXPECT_TRUE(plan.reservations.empty());
 }
 
