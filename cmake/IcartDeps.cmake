@@ -10,12 +10,16 @@ find_package(fcl REQUIRED)
 
 # OMPL 1.5.2 on Debian ships no imported target and a broken ompl.pc
 # (../shared/notes/ompl-fcl-on-debian12.md): wrap the config variables.
+# Its config also appends libboost_{serialization,filesystem,system}.so to
+# OMPL_LIBRARIES, whose unversioned links exist only with Boost's -dev
+# packages; libompl.so records its own Boost dependencies, so link just the
+# library find_library found (the cache entry).
 find_package(ompl REQUIRED)
 if(NOT TARGET icart::ompl)
   add_library(icart::ompl INTERFACE IMPORTED GLOBAL)
   set_target_properties(icart::ompl PROPERTIES
     INTERFACE_INCLUDE_DIRECTORIES "${OMPL_INCLUDE_DIRS}"
-    INTERFACE_LINK_LIBRARIES "${OMPL_LIBRARIES}")
+    INTERFACE_LINK_LIBRARIES "$CACHE{OMPL_LIBRARIES}")
 endif()
 
 # Boost.Asio/Beast are header-only here; one target carries the defines we want.
