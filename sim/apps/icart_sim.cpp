@@ -37,7 +37,9 @@ int main(int argc, char** argv) {
   std::uint64_t seed = 1;
   app.add_option("--config", config_path, "Rig: experiment configuration (rig, sensors, seed); defaults if not given");
   app.add_option("--garage", garage, "Simulate this garage layout instead of the paper's rig");
-  app.add_option("--car", cars, "Garage: a car at start, ID@SLOT, ID@BAY or ID@x,y,heading_deg (repeatable)");
+  app.add_option("--car", cars, "Garage: a car at start, ID@SLOT, ID@BAY or ID@x,y,heading_deg, optionally :LxW (repeatable)");
+  int control_port = 0;
+  app.add_option("--control-port", control_port, "Garage: port of the NDJSON control channel (0: any; printed)");
   app.add_option("--odometry-bias", odo_bias, "Garage: relative wheel-encoder bias (drift) of every robot");
   app.add_option("--odometry-noise", odo_noise, "Garage: relative wheel-encoder noise of every robot");
   app.add_option("--force-noise", force_noise, "Garage: force sensor noise [N]");
@@ -83,11 +85,13 @@ int main(int argc, char** argv) {
       o.connect_timeout_ms = connect_timeout_ms;
       o.agent_timeout_ms = agent_timeout_ms;
       o.status_every_s = status_every;
+      o.control_port = control_port;
       icart::sim::GarageServer server(o);
       g_garage.store(&server);
       std::signal(SIGINT, onSignal);
       std::signal(SIGTERM, onSignal);
-      std::cout << "{\"event\":\"listening\",\"host\":\"" << o.host << "\",\"port\":" << server.port() << "}" << std::endl;
+      std::cout << "{\"event\":\"listening\",\"host\":\"" << o.host << "\",\"port\":" << server.port()
+                << ",\"control_port\":" << server.controlPort() << "}" << std::endl;
       server.run([](const std::string& line) { std::cout << line << std::endl; });
       g_garage.store(nullptr);
       return 0;

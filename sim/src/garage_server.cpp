@@ -32,9 +32,16 @@ nlohmann::ordered_json pose(const Vec3& p) { return {p.x(), p.y(), p.z()}; }
 
 }  // namespace
 
+struct ControlConn {
+  net::Fd fd;
+  std::string in;
+};
+
 struct GarageServer::Impl {
   GarageServerOptions opt;
   net::Fd listener;
+  net::Fd control;
+  std::vector<std::unique_ptr<ControlConn>> controls;
   GarageWorld world;
   std::vector<std::unique_ptr<Agent>> agents;
   std::vector<Agent*> by_robot;
@@ -116,6 +123,76 @@ struct GarageServer::Impl {
     std::erase_if(agents, [](const auto& a) { return !a->fd; });
   }
 
+  std::string handle(const std::string& line) {
+    const auto j = nlohmann::json::parse(line, nullptr, false);
+    nlohmann::ordered_json out;
+    if (!j.is_object() || !j.contains("cmd") || !j["cmd"].is_string()) {
+      out["ok"] = false;
+      out["error"] = "expected a JSON object with a \"cmd\"";
+      return out.dump();
+    }
+    const std::string cmd = j["cmd"];
+    try {
+      if (cmd == "status") {
+        out = snapshot("status");
+        out["ok"] = true;
+      } else if (cmd == "place_car") {
+        const std::string id = j.value("id", ""), at = j.value("at", "");
+        if (id.empty() || at.empty()) throw std::invalid_argument("place_car needs \"id\" and \"at\"");
+        CarPlacement c = parseCarPlacement(id + "@" + at, opt.world.layout);
+        c.length = j.value("length_m", 0.0);
+        c.width = j.value("width_m", 0.0);
+        world.addCar(c);
+        out["ok"] = true;
+      } else if (cmd == "remove_car") {
+        world.removeCar(j.value("id", ""));
+        out["ok"] = true;
+      } else {
+        throw std::invalid_argument("unknown cmd '" + cmd + "' (status, place_car, remove_car)");
+      }
+    } catch (const std::exception& e) {
+      out = nlohmann::ordered_json{{"ok", false}, {"error", e.what()}};
+    }
+    return out.dump();
+  }
+
+  void serviceControl() {
+    for (;;) {
+      const int fd = ::accept4(control.get(), nullptr, nullptr, SOCK_CLOEXEC | SOCK_NONBLOCK);
+      if (fd < 0) break;
+      auto c = std::make_unique<ControlConn>();
+      c->fd = net::Fd(fd);
+      controls.push_back(std::move(c));
+    }
+    for (auto& c : controls) {
+      char buf[4096];
+      for (;;) {
+        const ssize_t n = ::recv(c->fd.get(), buf, sizeof buf, MSG_DONTWAIT);
+        if (n > 0) {
+          c->in.append(buf, static_cast<std::size_t>(n));
+          continue;
+        }
+        if (n == 0 || (errno != EAGAIN && errno != EWOULDBLOCK && errno != EINTR)) c->fd.reset();
+        break;
+      }
+      if (!c->fd) continue;
+      std::size_t nl;
+      while ((nl = c->in.find('\n')) != std::string::npos) {
+        const std::string reply = handle(c->in.substr(0, nl)) + "\n";
+        c->in.erase(0, nl + 1);
+        net::setNonBlocking(c->fd.get(), false);
+        const bool ok = net::sendAll(c->fd.get(), reply.data(), reply.size());
+        net::setNonBlocking(c->fd.get(), true);
+        if (!ok) {
+          c->fd.reset();
+          break;
+        }
+      }
+      if (c->fd && c->in.size() > 4096) c->fd.reset();
+    }
+    std::erase_if(controls, [](const auto& c) { return !c->fd; });
+  }
+
   int connected() const {
     int n = 0;
     for (const Agent* a : by_robot) n += a ? 1 : 0;
@@ -174,7 +251,8 @@ struct GarageServer::Impl {
     j["robots"] = robots;
     auto cars = nlohmann::ordered_json::array();
     for (int c = 0; c < world.carCount(); ++c)
-      cars.push_back({{"id", world.carId(c)}, {"pose", pose(world.carPose(c))}, {"carried", world.carCarried(c)}});
+      if (world.carPresent(c))
+        cars.push_back({{"id", world.carId(c)}, {"pose", pose(world.carPose(c))}, {"carried", world.carCarried(c)}});
     j["cars"] = cars;
     j["collisions"] = world.contacts().size();
     return j;
@@ -183,6 +261,7 @@ struct GarageServer::Impl {
   void run(const std::function<void(const std::string&)>& line) {
     const auto deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(opt.connect_timeout_ms);
     while (connected() < opt.wait_agents) {
+      serviceControl();
       if (std::chrono::steady_clock::now() > deadline)
         throw std::runtime_error("only " + std::to_string(connected()) + " of " + std::to_string(opt.wait_agents) +
                                  " agents connected in time");
@@ -204,11 +283,15 @@ struct GarageServer::Impl {
         while (::clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &next, nullptr) == EINTR) {
         }
       }
-      if (tick % 50 == 0) service(0);  // late joiners
+      if (tick % 50 == 0) {
+        service(0);  // late joiners
+        serviceControl();
+      }
       if (opt.ticks == 0 && connected() == 0) {
         if (ever_connected > 0) break;  // everyone has left
         if (!rt) {                      // open-ended lockstep: time stands still until an agent comes
           service(50);
+          serviceControl();
           --tick;
           continue;
         }
@@ -263,10 +346,13 @@ struct GarageServer::Impl {
 GarageServer::GarageServer(const GarageServerOptions& options) : impl_(std::make_unique<Impl>(options)) {
   if (!(options.dt > 0.0)) throw std::invalid_argument("dt must be positive");
   impl_->listener = net::listenTcp(options.host, options.port);
+  impl_->control = net::listenTcp(options.host, options.control_port);
+  net::setNonBlocking(impl_->control.get(), true);
 }
 
 GarageServer::~GarageServer() = default;
 int GarageServer::port() const noexcept { return net::localPort(impl_->listener.get()); }
+int GarageServer::controlPort() const noexcept { return net::localPort(impl_->control.get()); }
 void GarageServer::run(const std::function<void(const std::string&)>& line) { impl_->run(line); }
 void GarageServer::requestStop() noexcept { impl_->stop.store(true); }
 

@@ -55,6 +55,43 @@ struct GarageWorld::Impl {
   std::vector<Object> objects;
   fcl::DynamicAABBTreeCollisionManagerd manager;
   std::set<std::pair<int, int>> touching;
+  std::vector<char> present;
+  std::vector<layout::CarSpec> spec;
+  std::vector<int> car_object;  // index in objects
+
+  void addObject(std::string name, int kind, int index, double len, double wid, const Vec3& pose) {
+    Object ob;
+    ob.name = std::move(name);
+    ob.kind = kind;
+    ob.index = index;
+    ob.obj = std::make_unique<fcl::CollisionObjectd>(std::make_shared<fcl::Boxd>(len, wid, kHeight), tf(pose));
+    ob.obj->computeAABB();
+    ob.obj->setUserData(reinterpret_cast<void*>(static_cast<std::intptr_t>(objects.size())));
+    objects.push_back(std::move(ob));
+  }
+
+  void addCar(const CarPlacement& c0, bool register_now) {
+    CarPlacement c = c0;
+    if (c.length <= 0) c.length = opt.layout.max_car.length;
+    if (c.width <= 0) c.width = opt.layout.max_car.width;
+    if (!(c.length > 0 && c.width > 0 && c.length < 20 && c.width < 5) || !c.pose.allFinite())
+      throw std::invalid_argument("car '" + c.id + "': bad size or pose");
+    for (std::size_t i = 0; i < cars.size(); ++i)
+      if (present[i] && cars[i].id == c.id) throw std::invalid_argument("car '" + c.id + "' is already in the garage");
+    cars.push_back(c);
+    carried.emplace_back();
+    present.push_back(1);
+    layout::CarSpec sp = opt.layout.max_car;
+    sp.length = c.length;
+    sp.width = c.width;
+    spec.push_back(sp);
+    car_object.push_back(static_cast<int>(objects.size()));
+    addObject("car " + c.id, 2, static_cast<int>(cars.size() - 1), c.length, c.width, c.pose);
+    if (register_now) {
+      manager.registerObject(objects.back().obj.get());
+      manager.update();
+    }
+  }
 
   Vec3 carTwist(int c) const { return carried[static_cast<std::size_t>(c)] ? carried[static_cast<std::size_t>(c)]->twist() : Vec3::Zero(); }
   Vec3 carPose(int c) const {
@@ -65,9 +102,10 @@ struct GarageWorld::Impl {
   void tryEngage(std::size_t i) {
     const Vec3& bp = bases[i].pose();
     for (std::size_t c = 0; c < cars.size(); ++c) {
+      if (!present[c]) continue;
       const Vec3 cp = carPose(static_cast<int>(c));
       for (int side : {1, -1}) {
-        const Vec3 dock = v3(layout::docked_pose(opt.layout.robot, opt.layout.max_car, p2(cp), side));
+        const Vec3 dock = v3(layout::docked_pose(opt.layout.robot, spec[c], p2(cp), side));
         const Vec3 d = control::poseDiff(bp, dock);
         if (d.head<2>().norm() <= opt.dock_tolerance_m && std::abs(d.z()) <= opt.dock_tolerance_rad) {
           engaged[i] = static_cast<int>(c);
@@ -91,7 +129,7 @@ struct GarageWorld::Impl {
 
   void monitor() {
     for (auto& o : objects) {
-      if (o.kind == 0) continue;
+      if (o.kind == 0 || (o.kind == 2 && !present[static_cast<std::size_t>(o.index)])) continue;
       o.obj->setTransform(tf(o.kind == 1 ? bases[static_cast<std::size_t>(o.index)].pose() : carPose(o.index)));
       o.obj->computeAABB();  // fcl#40
     }
@@ -136,21 +174,9 @@ GarageWorld::GarageWorld(const GarageWorldOptions& o) : impl_(std::make_unique<I
   m.sensed.assign(n, Vec3::Zero());
   m.enc.resize(n);
   for (std::size_t i = 0; i < n; ++i) m.enc[i] = m.bases[i].casters();
-  std::set<std::string> ids;
-  for (const auto& c : o.cars)
-    if (!ids.insert(c.id).second) throw std::invalid_argument("car '" + c.id + "' placed twice");
-  m.cars = o.cars;
-  m.carried.resize(m.cars.size());
   // The collision world: outer walls, interior walls, pillars, robots, cars.
   auto add = [&](std::string name, int kind, int index, double len, double wid, const Vec3& pose) {
-    Object ob;
-    ob.name = std::move(name);
-    ob.kind = kind;
-    ob.index = index;
-    ob.obj = std::make_unique<fcl::CollisionObjectd>(std::make_shared<fcl::Boxd>(len, wid, kHeight), tf(pose));
-    ob.obj->computeAABB();
-    ob.obj->setUserData(reinterpret_cast<void*>(static_cast<std::intptr_t>(m.objects.size())));
-    m.objects.push_back(std::move(ob));
+    m.addObject(std::move(name), kind, index, len, wid, pose);
   };
   const auto& L = o.layout;
   const double w = L.wall_thickness, cx = 0.5 * (L.outline_min.x + L.outline_max.x), cy = 0.5 * (L.outline_min.y + L.outline_max.y);
@@ -165,8 +191,7 @@ GarageWorld::GarageWorld(const GarageWorldOptions& o) : impl_(std::make_unique<I
     add("pillar " + std::to_string(i), 0, -1, L.pillars[i].length, L.pillars[i].width, v3(L.pillars[i].pose));
   for (std::size_t i = 0; i < n; ++i)
     add("robot " + m.robot_ids[i], 1, static_cast<int>(i), L.robot.length, L.robot.width, m.bases[i].pose());
-  for (std::size_t c = 0; c < m.cars.size(); ++c)
-    add("car " + m.cars[c].id, 2, static_cast<int>(c), L.max_car.length, L.max_car.width, m.cars[c].pose);
+  for (const auto& c : o.cars) m.addCar(c, false);
   for (auto& ob : m.objects) m.manager.registerObject(ob.obj.get());
   m.manager.setup();
   m.monitor();  // contacts present at start are recorded too
@@ -189,6 +214,24 @@ void GarageWorld::command(int robot, const control::CasterState& target, hw::Lif
   impl_->bases[i].command(target);
   if (lift != hw::Lift::kKeep) impl_->lift_cmd[i] = lift;
 }
+
+void GarageWorld::addCar(const CarPlacement& car) { impl_->addCar(car, true); }
+
+void GarageWorld::removeCar(const std::string& id) {
+  Impl& m = *impl_;
+  for (std::size_t c = 0; c < m.cars.size(); ++c) {
+    if (!m.present[c] || m.cars[c].id != id) continue;
+    for (int e : m.engaged)
+      if (e == static_cast<int>(c)) throw std::invalid_argument("car '" + id + "' is held by a lifter");
+    m.present[c] = 0;
+    m.manager.unregisterObject(m.objects[static_cast<std::size_t>(m.car_object[c])].obj.get());
+    m.manager.update();
+    return;
+  }
+  throw std::invalid_argument("no car '" + id + "' in the garage");
+}
+
+bool GarageWorld::carPresent(int c) const noexcept { return impl_->present[static_cast<std::size_t>(c)] != 0; }
 
 void GarageWorld::setRobotPose(int robot, const Vec3& pose) {
   impl_->bases.at(static_cast<std::size_t>(robot)).setPose(pose);
@@ -271,10 +314,16 @@ const std::vector<WorldContact>& GarageWorld::contacts() const noexcept { return
 CarPlacement parseCarPlacement(const std::string& text, const layout::Layout& L) {
   const auto at = text.find('@');
   if (at == std::string::npos || at == 0 || at + 1 == text.size())
-    throw std::invalid_argument("car placement '" + text + "': expected ID@SLOT, ID@BAY or ID@x,y,heading_deg");
+    throw std::invalid_argument("car placement '" + text + "': expected ID@SLOT, ID@BAY or ID@x,y,heading_deg (optionally :LxW)");
   CarPlacement c;
   c.id = text.substr(0, at);
-  const std::string where = text.substr(at + 1);
+  std::string where = text.substr(at + 1);
+  if (const auto colon = where.find(':'); colon != std::string::npos) {  // ID@WHERE:LxW
+    char tail = 0;
+    if (std::sscanf(where.c_str() + colon + 1, "%lfx%lf%c", &c.length, &c.width, &tail) != 2)
+      throw std::invalid_argument("car placement '" + text + "': size must be LENGTHxWIDTH in metres");
+    where = where.substr(0, colon);
+  }
   if (const auto* s = L.find_slot(where)) c.pose = v3(s->pose);
   else if (const auto* b = L.find_bay(where)) c.pose = v3(b->pose);
   else {

@@ -109,3 +109,45 @@ TEST(GarageServer, RefusesAnUnknownRobot) {
   ASSERT_TRUE(icart::sim::net::sendAll(fd.get(), b.data(), hw::encode(h, b)));
   EXPECT_FALSE(next(fd.get(), r, f));  // closed without a Welcome
 }
+
+TEST(GarageServer, ControlChannelPlacesAndRemovesCars) {
+  ChildProcess sim({bin(), "--garage", garage()}, "/dev/null");
+  std::string line;
+  int control = 0;
+  while (sim.readLine(line, 10000)) {
+    const auto j = json::parse(line, nullptr, false);
+    if (j.is_object() && j.value("event", "") == "listening") {
+      control = j["control_port"];
+      break;
+    }
+  }
+  ASSERT_GT(control, 0);
+  auto fd = icart::sim::net::connectTcp("127.0.0.1", control, 5000);
+  icart::sim::net::setRecvTimeout(fd.get(), 5000);
+  std::string in;
+  auto ask = [&](const std::string& req) {
+    const std::string l = req + "\n";
+    EXPECT_TRUE(icart::sim::net::sendAll(fd.get(), l.data(), l.size()));
+    char buf[8192];
+    while (in.find('\n') == std::string::npos) {
+      const ssize_t n = ::recv(fd.get(), buf, sizeof buf, 0);
+      if (n <= 0) return json();
+      in.append(buf, static_cast<std::size_t>(n));
+    }
+    const json j = json::parse(in.substr(0, in.find('\n')), nullptr, false);
+    in.erase(0, in.find('\n') + 1);
+    return j;
+  };
+  EXPECT_EQ(ask(R"({"cmd":"place_car","id":"C7","at":"IN1","length_m":4.5,"width_m":1.8})")["ok"], true);
+  const json dup = ask(R"({"cmd":"place_car","id":"C7","at":"OUT1"})");
+  EXPECT_EQ(dup["ok"], false);
+  EXPECT_NE(dup["error"].get<std::string>().find("already"), std::string::npos);
+  const json st = ask(R"({"cmd":"status"})");
+  ASSERT_EQ(st["cars"].size(), 1u);
+  EXPECT_EQ(st["cars"][0]["id"], "C7");
+  EXPECT_EQ(st["cars"][0]["pose"][0], 5.0);
+  EXPECT_EQ(ask(R"({"cmd":"remove_car","id":"C7"})")["ok"], true);
+  EXPECT_EQ(ask(R"({"cmd":"status"})")["cars"].size(), 0u);
+  EXPECT_EQ(ask(R"({"cmd":"fly"})")["ok"], false);
+  EXPECT_EQ(ask("not json")["ok"], false);
+}

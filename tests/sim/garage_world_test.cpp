@@ -130,3 +130,29 @@ TEST(GarageWorld, OdometryDriftScalesTheWheelEncoders) {
   EXPECT_NEAR(w.encoders(0).wheel_rate[0], 1.02 * w.encoders(1).wheel_rate[0], 1e-9);
   (void)kPi;
 }
+
+TEST(GarageWorld, CarsArriveAndLeaveWithTheirOwnSize) {
+  auto o = demo({"C1@A01:4.5x1.8"});
+  GarageWorld w(o);
+  w.addCar(parseCarPlacement("C2@IN1", o.layout));
+  EXPECT_EQ(w.carCount(), 2);
+  EXPECT_THROW(w.addCar(parseCarPlacement("C2@OUT1", o.layout)), std::invalid_argument);  // already in
+  EXPECT_THROW(parseCarPlacement("C3@IN1:big", o.layout), std::invalid_argument);
+  // The docked poses follow the car's own width: a 1.8 m car docks 5 cm closer.
+  w.setRobotPose(0, [&] {
+    const Vec3 c = w.carPose(0);
+    icart::layout::CarSpec spec = o.layout.max_car;
+    spec.length = 4.5;
+    spec.width = 1.8;
+    const auto p = icart::layout::docked_pose(o.layout.robot, spec, {c.x(), c.y(), c.z()}, 1);
+    return Vec3(p.x, p.y, p.theta);
+  }());
+  drive(w, 0, Vec3::Zero(), icart::sim::hw::Lift::kUp);
+  w.step(1e-3);
+  EXPECT_TRUE(w.lifted(0));
+  EXPECT_THROW(w.removeCar("C1"), std::invalid_argument);  // held by a lifter
+  w.removeCar("C2");
+  EXPECT_FALSE(w.carPresent(1));
+  EXPECT_THROW(w.removeCar("C2"), std::invalid_argument);
+  for (int k = 0; k < 100; ++k) w.step(1e-3);
+}

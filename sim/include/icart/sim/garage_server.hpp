@@ -26,6 +26,7 @@ struct GarageServerOptions {
   int connect_timeout_ms = 20000;
   int agent_timeout_ms = 5000;
   double status_every_s = 0.0;  ///< simulated seconds between status lines (0: none)
+  int control_port = 0;          ///< control channel (NDJSON) on host:control_port; 0: any free port
 };
 
 class GarageServer {
@@ -36,6 +37,12 @@ class GarageServer {
   GarageServer& operator=(const GarageServer&) = delete;
 
   int port() const noexcept;
+  /// The control channel: one JSON object per line each way, answered
+  /// between ticks:
+  ///   {"cmd":"place_car","id":"C7","at":"IN1"|"SLOT"|"x,y,heading_deg","length_m":4.5,"width_m":1.8}
+  ///   {"cmd":"remove_car","id":"C7"}        {"cmd":"status"}
+  /// -> {"ok":true,...} or {"ok":false,"error":"..."}; lines over 4 KiB close the connection.
+  int controlPort() const noexcept;
   /// Runs; `line` receives JSON status lines and, at the end, the report
   /// (robots, cars and contacts). Throws std::runtime_error if the awaited
   /// agents do not connect in time.

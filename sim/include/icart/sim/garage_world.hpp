@@ -28,6 +28,8 @@ namespace icart::sim {
 struct CarPlacement {
   std::string id;
   Vec3 pose = Vec3::Zero();
+  double length = 0.0;  ///< [m]; 0: the layout's max_car
+  double width = 0.0;
 };
 
 /// Odometry error of one robot's wheel encoders (drift = bias).
@@ -75,6 +77,15 @@ class GarageWorld {
   const std::string& robotId(int i) const;
   int carCount() const noexcept;
   const std::string& carId(int c) const;
+
+  /// Adds a car resting at its pose (a car driven into a bay). Throws
+  /// std::invalid_argument for a duplicate id or bad dimensions.
+  void addCar(const CarPlacement& car);
+  /// Takes a resting car out (driven away from an exit bay). Throws
+  /// std::invalid_argument for an unknown, gone or lifted car.
+  void removeCar(const std::string& id);
+  /// False once a car has been removed (its index stays valid).
+  bool carPresent(int car) const noexcept;
 
   void command(int robot, const control::CasterState& target, hw::Lift lift) noexcept;
   /// Places a robot (scenario setup; at rest).
