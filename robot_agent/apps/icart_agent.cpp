@@ -215,7 +215,8 @@ int main(int argc, char** argv) {
             server_link->publish(ps);
           }
         }
-        in.cancel = g_cancel.load(std::memory_order_relaxed) || (server_link && server_link->cancelRequested()) ||
+        in.cancel = g_cancel.load(std::memory_order_relaxed) ||
+                    (server_link && (exec ? server_link->takeCancel() : server_link->cancelRequested())) ||
                     (cancel_tick >= 0 && static_cast<long>(in.sensor.tick) >= cancel_tick);
         if (exec) {  // garage mode: the executor runs the assigned steps
           const ra::HwStatus ws = hardware_if->write(exec->step(in, link));

@@ -121,12 +121,16 @@ CommandSample GarageExecutor::step(const TickInput& in, PartnerLink& link) noexc
       if (p->kind == StepKind::kLower) lift_ = sim::hw::Lift::kDown;
     }
   }
+  if (!active_) cancel_ = false;  // a cancel between steps cancels nothing
+  else if (in.cancel) cancel_ = true;
   const double rel = t - start_t_;
   const bool in_transport = active_ && active_->kind == StepKind::kTransport;
   if (in_transport) {
     StepPlan& p = *active_;
     AgentCore& core = *p.core;
-    const TickOutput out = core.step(in);
+    TickInput tin = in;
+    tin.cancel = cancel_;
+    const TickOutput out = core.step(tin);
     if (out.send_link) (void)link.send(out.link);
     c = out.command;
     c.lift = lift_;
@@ -152,6 +156,11 @@ CommandSample GarageExecutor::step(const TickInput& in, PartnerLink& link) noexc
   first_ = false;
   control::ControlTarget target;
   target.pose = hold_;
+  if (active_ && (cancel_ || in.server_lost)) {  // hold where it is and give the step up
+    hold_ = solo_.odometry();
+    const StopCause why = cancel_ ? StopCause::kCancel : StopCause::kServerLost;
+    finish(StepEvent::kFailed, why, sim::hw::toString(why).data());
+  }
   if (active_) {
     StepPlan& p = *active_;
     switch (p.kind) {

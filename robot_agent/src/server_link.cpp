@@ -175,6 +175,7 @@ void ServerLink::run() noexcept {
             impl_->stop_cause = stop->cause;
           }
           cancel_.store(true, std::memory_order_release);
+          cancel_pending_.store(true, std::memory_order_release);
         } else if (auto* role = std::get_if<rp::RoleAssign>(&*m)) {
           impl_->job_id = role->job_id;
           impl_->partner = {};

@@ -67,9 +67,32 @@ std::string waitJob(int port, const std::string& token, long id) {
 
 }  // namespace
 
-TEST(GarageJob, ParkThenRetrieveThroughServerSimulatorAndAgents) {
+void runParkRetrieve(bool cancel_in_transport);
+
+TEST(GarageJob, ParkThenRetrieveThroughServerSimulatorAndAgents) { runParkRetrieve(false); }
+TEST(GarageJob, CancelInTheMiddleOfATransportKeepsTheCarLiftedAndStill) { runParkRetrieve(true); }
+
+namespace {
+json status(int control) {
+  auto fd = icart::sim::net::connectTcp("127.0.0.1", control, 5000);
+  icart::sim::net::setRecvTimeout(fd.get(), 5000);
+  const std::string l = "{\"cmd\":\"status\"}\n";
+  if (!icart::sim::net::sendAll(fd.get(), l.data(), l.size())) return {};
+  std::string in;
+  char buf[8192];
+  while (in.find('\n') == std::string::npos) {
+    const ssize_t n = ::recv(fd.get(), buf, sizeof buf, 0);
+    if (n <= 0) return {};
+    in.append(buf, static_cast<std::size_t>(n));
+  }
+  return json::parse(in.substr(0, in.find('\n')), nullptr, false);
+}
+}  // namespace
+
+void runParkRetrieve(bool cancel_in_transport) {
   if (!fs::exists(bin("icart-server"))) GTEST_SKIP() << "icart-server is not built";
-  const fs::path dir = fs::temp_directory_path() / ("icart-garage-job-" + std::to_string(::getpid()));
+  const fs::path dir = fs::temp_directory_path() /
+                       ("icart-garage-job-" + std::to_string(::getpid()) + (cancel_in_transport ? "-cancel" : ""));
   fs::remove_all(dir);
   fs::create_directories(dir);
   const std::string db = (dir / "db.sqlite").string();
@@ -117,13 +140,14 @@ TEST(GarageJob, ParkThenRetrieveThroughServerSimulatorAndAgents) {
   ChildProcess sim({bin("icart-sim"), "--garage", src("garages/demo.json"), "--car", "C1@IN1", "--status-every",
                     std::getenv("ICART_TEST_STATUS") ? std::getenv("ICART_TEST_STATUS") : "0"},
                    (dir / "sim.err").string());
-  int port = 0;
+  int port = 0, control = 0;
   {
     std::string line;
     while (sim.readLine(line, 10000)) {
       const auto j = json::parse(line, nullptr, false);
       if (j.is_object() && j.value("event", "") == "listening") {
         port = j["port"];
+        control = j["control_port"];
         break;
       }
     }
@@ -147,6 +171,34 @@ TEST(GarageJob, ParkThenRetrieveThroughServerSimulatorAndAgents) {
   const json park = request(tcp, {{"id", 1}, {"token", token}, {"method", "POST"}, {"path", "/api/v1/jobs"},
                                   {"body", {{"kind", "park"}, {"plate", "AB-123"}, {"car", {{"length_m", 5.0}, {"width_m", 1.9}}}, {"entry_bay", "IN1"}}}});
   ASSERT_EQ(park.value("status", 0), 201) << park.dump();
+  if (cancel_in_transport) {
+    const long id = park["body"]["id"];
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+    std::string state;
+    while (state != "transporting" && std::chrono::steady_clock::now() < deadline) {
+      const json r = request(tcp, {{"id", 1}, {"token", token}, {"method", "GET"}, {"path", "/api/v1/jobs/" + std::to_string(id)}});
+      const json& b = r["body"].contains("job") ? r["body"]["job"] : r["body"];
+      state = b.value("state", "");
+      if (state != "transporting") std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+    ASSERT_EQ(state, "transporting");
+    const json c = request(tcp, {{"id", 2}, {"token", token}, {"method", "POST"}, {"path", "/api/v1/jobs/" + std::to_string(id) + "/cancel"}, {"body", json::object()}});
+    EXPECT_LT(c.value("status", 0), 300) << c.dump();
+    const std::string end = waitJob(tcp, token, id);
+    EXPECT_TRUE(end.rfind("cancelled", 0) == 0 || end.rfind("failed", 0) == 0) << end;
+    // Both robots stop under control; the car stays up and comes to rest.
+    std::this_thread::sleep_for(std::chrono::milliseconds(500));
+    const json a = status(control);
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    const json b = status(control);
+    ASSERT_TRUE(a.contains("cars") && b.contains("cars"));
+    EXPECT_TRUE(b["cars"][0]["carried"].get<bool>()) << b.dump();
+    EXPECT_NEAR(a["cars"][0]["pose"][0].get<double>(), b["cars"][0]["pose"][0].get<double>(), 1e-3);
+    EXPECT_NEAR(a["cars"][0]["pose"][1].get<double>(), b["cars"][0]["pose"][1].get<double>(), 1e-3);
+    EXPECT_GT(b["tick"].get<long>(), a["tick"].get<long>());  // time went on
+    EXPECT_EQ(b["collisions"], 0);
+    return;
+  }
   EXPECT_EQ(waitJob(tcp, token, park["body"]["id"]), "done");
   const json job = request(tcp, {{"id", 2}, {"token", token}, {"method", "GET"}, {"path", "/api/v1/jobs/" + std::to_string(park["body"]["id"].get<long>())}});
   const json& jb = job["body"].contains("job") ? job["body"]["job"] : job["body"];

@@ -117,6 +117,7 @@ class GarageExecutor {
   sim::hw::Lift lift_ = sim::hw::Lift::kKeep;
   AgentState state_ = AgentState::kIdle;
   StopCause cause_ = StopCause::kNone;
+  bool cancel_ = false;  ///< latched for the current step
 };
 
 }  // namespace icart::robot_agent

@@ -61,6 +61,8 @@ class ServerLink {
   /// Control loop side (real-time safe).
   void publish(const PublishedState& s) noexcept { (void)states_.push(s); }
   bool cancelRequested() const noexcept { return cancel_.load(std::memory_order_acquire); }
+  /// Garage mode: true once per server Stop (the current step is cancelled, later jobs are not).
+  bool takeCancel() noexcept { return cancel_pending_.exchange(false, std::memory_order_acq_rel); }
   bool serverLost() const noexcept { return lost_.load(std::memory_order_acquire); }
 
   /// What happened, for the agent's report (not real-time).
@@ -75,7 +77,7 @@ class ServerLink {
   std::unique_ptr<Impl> impl_;
   ServerLinkOptions opt_;
   SpscQueue<PublishedState, 64> states_;
-  std::atomic<bool> cancel_{false}, lost_{false}, quit_{false};
+  std::atomic<bool> cancel_{false}, cancel_pending_{false}, lost_{false}, quit_{false};
   GarageExecutor* executor_ = nullptr;
   int hb_interval_ms_ = 500, hb_timeout_ms_ = 2000;
 };
