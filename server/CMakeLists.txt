@@ -14,9 +14,12 @@ icart_add_library(server
   PUBLIC_DEPS icart::api icart::db icart::layout
   PRIVATE_DEPS icart::asio spdlog::spdlog nlohmann_json::nlohmann_json)
 
-# GCC 12 at -O3 reports -Wnull-dereference inside Asio's inlined scheduler
-# (boost/asio/detail/impl/scheduler.ipp), not in our code.
-target_compile_options(icart_server PRIVATE -Wno-null-dereference)
+# GCC 12 reports -Wnull-dereference inside Asio's inlined scheduler
+# (boost/asio/detail/impl/scheduler.ipp) at -O3, and -Wmaybe-uninitialized
+# inside Beast's basic_parser (boost::optional) in sanitizer builds: both in
+# Boost's code once inlined into ours.
+set(ICART_BEAST_WARNING_FIXUPS -Wno-null-dereference -Wno-maybe-uninitialized)
+target_compile_options(icart_server PRIVATE ${ICART_BEAST_WARNING_FIXUPS})
 
 # The adapter to the real planner (the only JobPlanner the executable uses).
 option(ICART_SERVER_PLANNER "Link icart-server's planner adapter to icart::planner" ON)
@@ -36,4 +39,4 @@ icart_add_executable(icart-server
 icart_add_executable(icartctl
   SOURCES apps/icartctl_main.cpp
   DEPS icart::api icart::asio CLI11::CLI11)
-target_compile_options(icartctl PRIVATE -Wno-null-dereference)
+target_compile_options(icartctl PRIVATE -Wno-null-dereference -Wno-maybe-uninitialized)

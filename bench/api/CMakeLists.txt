@@ -3,7 +3,8 @@
 icart_add_executable(icart-bench-api-load
   SOURCES load_main.cpp
   DEPS icart::asio CLI11::CLI11)
-target_compile_options(icart-bench-api-load PRIVATE -Wno-null-dereference)
+# Same Boost-header warnings as in server/CMakeLists.txt.
+target_compile_options(icart-bench-api-load PRIVATE -Wno-null-dereference -Wno-maybe-uninitialized)
 
 icart_add_executable(icart-bench-api
   SOURCES bench_main.cpp

@@ -21,7 +21,6 @@
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
-#include <regex>
 #include <string>
 #include <thread>
 #include <vector>
@@ -119,9 +118,9 @@ int main(int argc, char** argv) {
       if (n <= 0) throw std::runtime_error("server exited; see " + (dir / "server.log").string());
       line.append(buf, static_cast<std::size_t>(n));
     }
-    std::smatch m;
-    if (!std::regex_search(line, m, std::regex("http=(\\d+)"))) throw std::runtime_error("bad line " + line);
-    const std::string port = m[1];
+    const auto at = line.find("http=");
+    if (at == std::string::npos) throw std::runtime_error("bad line " + line);
+    const std::string port = std::to_string(std::stoi(line.substr(at + 5)));
     const std::string run_id = std::to_string(getpid());
     const std::string conns = std::to_string(connections), dur = std::to_string(duration);
 

@@ -17,7 +17,6 @@
 #include <filesystem>
 #include <map>
 #include <optional>
-#include <regex>
 #include <stdexcept>
 #include <string>
 #include <thread>
@@ -135,13 +134,15 @@ class ServerProc {
         line.append(buf, static_cast<std::size_t>(n));
       }
     }
-    std::smatch m;
-    if (!std::regex_search(line, m, std::regex("http=(\\d+) tcp=(\\d+) robots=(\\d+)"))) {
-      throw std::runtime_error("bad start line: " + line);
-    }
-    http_ = static_cast<unsigned short>(std::stoi(m[1]));
-    tcp_ = static_cast<unsigned short>(std::stoi(m[2]));
-    robots_ = static_cast<unsigned short>(std::stoi(m[3]));
+    http_ = port_after(line, "http=");
+    tcp_ = port_after(line, "tcp=");
+    robots_ = port_after(line, "robots=");
+  }
+
+  static unsigned short port_after(const std::string& line, const std::string& key) {
+    const auto p = line.find(key);
+    if (p == std::string::npos) throw std::runtime_error("bad start line: " + line);
+    return static_cast<unsigned short>(std::stoi(line.substr(p + key.size())));
   }
 
   /// SIGTERM and wait; returns the exit code (-1 if it had to be killed).
