@@ -3,7 +3,9 @@
 #include <sqlite3.h>
 
 #include <chrono>
+#include <condition_variable>
 #include <mutex>
+#include <thread>
 #include <unordered_map>
 
 namespace icart::db {
@@ -230,6 +232,21 @@ struct Store::Impl {
   Conn writer;
   Conn reader;
   int version = 0;
+  // Background checkpointer.
+  Conn checkpointer;
+  std::thread ckpt_thread;
+  std::mutex ckpt_mu;
+  std::condition_variable ckpt_cv;
+  bool ckpt_stop = false;
+
+  ~Impl() {
+    {
+      std::lock_guard lk(ckpt_mu);
+      ckpt_stop = true;
+    }
+    ckpt_cv.notify_all();
+    if (ckpt_thread.joinable()) ckpt_thread.join();
+  }
 };
 
 Store::Store(const std::string& path) : Store(path, Options{}) {}
@@ -260,6 +277,19 @@ Store::Store(const std::string& path, Options o) : impl_(std::make_unique<Impl>(
   }
   impl_->version = w.user_version();
   open_conn(impl_->reader, path, o.busy_timeout_ms, false);
+  if (o.checkpoint_interval_ms > 0) {
+    w.exec("PRAGMA wal_autocheckpoint=0");
+    open_conn(impl_->checkpointer, path, o.busy_timeout_ms, false);
+    Impl* m = impl_.get();
+    const auto period = std::chrono::milliseconds(o.checkpoint_interval_ms);
+    m->ckpt_thread = std::thread([m, period] {
+      std::unique_lock lk(m->ckpt_mu);
+      while (!m->ckpt_cv.wait_for(lk, period, [m] { return m->ckpt_stop; })) {
+        // PASSIVE: copies what it can without blocking writers or readers.
+        sqlite3_wal_checkpoint_v2(m->checkpointer.db, nullptr, SQLITE_CHECKPOINT_PASSIVE, nullptr, nullptr);
+      }
+    });
+  }
 }
 
 Store::~Store() = default;

@@ -8,7 +8,8 @@
 // - Every write is one transaction (Store::write); a job's state change and
 //   its job_events row are written together (Tx::set_job_state).
 // - Thread-safe: one write connection and one read connection, each behind
-//   its own mutex; WAL lets reads proceed while a write commits.
+//   its own mutex; WAL lets reads proceed while a write commits. WAL
+//   checkpoints run on a background thread so no commit pays for them.
 // SQLite types never appear here.
 #include <cstdint>
 #include <functional>
@@ -114,6 +115,10 @@ class Store {
   struct Options {
     int target_version = kSchemaVersion;  ///< lower only in migration tests
     int busy_timeout_ms = 5000;
+    /// WAL checkpoints run on a background thread at this period (PASSIVE,
+    /// own connection), not inside commits; 0 leaves SQLite's automatic
+    /// checkpoint in the committing transaction.
+    int checkpoint_interval_ms = 1000;
   };
 
   /// Opens (creating if needed) and migrates. Throws StoreError.
