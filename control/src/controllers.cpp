@@ -13,6 +13,7 @@ LeaderController::State LeaderController::initial(const Vec3& x0) const noexcept
   State s;
   s.href = ReferenceModel::initial(x0);
   s.reference = x0;
+  s.still_time = params_.rest_settle_time;  // at rest until the reference moves
   return s;
 }
 
@@ -27,12 +28,15 @@ ControlTarget LeaderController::step(State& s, const Vec3& x_d, const Vec3& xd_r
     r.z() = wrapAngle(r.z());
   }
   s.reference = r;
+  s.still_time = xd_rate.norm() > 1e-9 ? 0.0 : s.still_time + params_.dt;
+  s.reference_at_rest = s.still_time >= params_.rest_settle_time;
   s.dx_fr = ReferenceModel::frictionDisplacement(s.href, x, r);
   href_.step(s.href, r);
   if (improved) {
-    // Moving: follow each robot's friction compliance. At rest: release it,
-    // so the pair stops pre-loading a car that stiction now holds.
-    const Vec3 goal = xd_rate.head<2>().norm() > params_.improved_min_speed ? Vec3(0.5 * s.dx_fr) : Vec3(Vec3::Zero());
+    // Moving: follow each robot's friction compliance. Stopping or still:
+    // release it, so the pair does not pre-load a car stiction now holds.
+    const bool moving = xd_rate.head<2>().norm() > params_.improved_min_speed;
+    const Vec3 goal = moving ? Vec3(0.5 * s.dx_fr) : Vec3(Vec3::Zero());
     shift_rate = (goal - s.shift) / params_.improved_tau;
     s.shift += params_.dt * shift_rate;
     r_rate -= shift_rate;
@@ -54,11 +58,22 @@ FollowerController::State FollowerController::initial(const Vec3& x0) const noex
   return s;
 }
 
-ControlTarget FollowerController::step(State& s, const Vec3& dx_fr, const Vec3& f) const noexcept {
+ControlTarget FollowerController::step(State& s, const Vec3& dx_fr, const Vec3& f,
+                                       bool reference_at_rest) const noexcept {
   imp_.step(s.imp, deadband(f, params_.force_deadband));
   s.u = trajectoryError(params_.mode, s.imp.dx, dx_fr);
-  const Vec3 est_rate = est_.rate(s.est, s.u);
-  est_.step(s.est, s.u);
+  Vec3 est_rate = Vec3::Zero();
+  if (reference_at_rest) {
+    s.est.w.setZero();  // the reference's rate is zero: so is the estimate's
+    if (params_.mode == Compensation::kImproved) {
+      // Unload: the estimate moves onto the follower's own motion error.
+      est_rate = s.imp.dx / params_.rest_unload_tau;
+      s.est.x_ef += params_.dt * est_rate;
+    }
+  } else {
+    est_rate = est_.rate(s.est, s.u);
+    est_.step(s.est, s.u);
+  }
   ControlTarget out;
   out.pose = s.est.x_ef + s.imp.dx;
   out.pose.z() = wrapAngle(out.pose.z());

@@ -72,6 +72,8 @@ json toJsonValue(const ExperimentConfig& c) {
         {"b", c.controller.estimator.b},
         {"improved_tau_s", c.controller.improved_tau},
         {"improved_min_speed_mps", c.controller.improved_min_speed},
+        {"rest_settle_s", c.controller.rest_settle_time},
+        {"rest_unload_tau_s", c.controller.rest_unload_tau},
         {"force_deadband", vec(c.controller.force_deadband)},
         {"base_kp", vec(c.tracker.kp)},
         {"max_speed_mps", c.tracker.max_speed},
@@ -216,6 +218,8 @@ ExperimentConfig fromJsonValue(const json& j, const std::string& source) {
   c.controller.dt = 1.0 / c.control_rate;
   c.controller.force_deadband = toVec(ctl["force_deadband"]);
   c.controller.improved_min_speed = nonneg(ctl["improved_min_speed_mps"], "controller.improved_min_speed_mps");
+  c.controller.rest_settle_time = nonneg(ctl["rest_settle_s"], "controller.rest_settle_s");
+  c.controller.rest_unload_tau = positive(ctl["rest_unload_tau_s"], "controller.rest_unload_tau_s");
   if (c.controller.force_deadband.minCoeff() < 0.0) fail("controller.force_deadband", "must not be negative");
   c.tracker.kp = toVec(ctl["base_kp"]);
   if (c.tracker.kp.minCoeff() < 0.0) fail("controller.base_kp", "must not be negative");

@@ -76,8 +76,14 @@ Result run(const ExperimentConfig& cfg, control::Compensation mode, bool keep_lo
   const long n_ticks = std::lround(cfg.duration / dt);
   const long link_period = std::max(1L, std::lround(cfg.control_rate / cfg.link_rate));
   const long log_period = std::max(1L, std::lround(cfg.control_rate / cfg.log_rate));
-  std::deque<std::pair<long, Vec3>> in_flight;  // (delivery tick, dx_fr)
+  struct Message {
+    long due;  // delivery tick
+    Vec3 dx_fr;
+    bool at_rest;
+  };
+  std::deque<Message> in_flight;
   Vec3 held = Vec3::Zero();
+  bool held_rest = true;
 
   Result res;
   Summary& s = res.summary;
@@ -105,12 +111,13 @@ Result run(const ExperimentConfig& cfg, control::Compensation mode, bool keep_lo
     const auto mf = k > 0 ? io[1].update(enc_f, rig.sensorWrench(1), dt) : io[1].measure(rig.sensorWrench(1));
 
     const control::ControlTarget tl = leader.step(ls, ref.pos, ref.vel, ml.control_point, ml.wrench);
-    if (k % link_period == 0) in_flight.emplace_back(k + cfg.link_latency_ticks, ls.dx_fr);
-    while (!in_flight.empty() && in_flight.front().first <= k) {
-      held = in_flight.front().second;
+    if (k % link_period == 0) in_flight.push_back({k + cfg.link_latency_ticks, ls.dx_fr, ls.reference_at_rest});
+    while (!in_flight.empty() && in_flight.front().due <= k) {
+      held = in_flight.front().dx_fr;
+      held_rest = in_flight.front().at_rest;
       in_flight.pop_front();
     }
-    const control::ControlTarget tf = follower.step(fs, held, mf.wrench);
+    const control::ControlTarget tf = follower.step(fs, held, mf.wrench, held_rest);
 
     rig.command(0, io[0].command(tl, enc_l));
     rig.command(1, io[1].command(tf, enc_f));

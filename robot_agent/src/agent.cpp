@@ -45,6 +45,7 @@ void AgentCore::restart(const Vec3& base_pose) noexcept {
   first_ = true;
   have_seq_ = false;
   held_.setZero();
+  held_rest_ = true;
   pending_n_ = 0;
   link_flags_ = peer_flags_ = 0;
 }
@@ -80,6 +81,7 @@ void AgentCore::intake(const TickInput& in, std::uint64_t k) noexcept {
   // The follower holds the newest dx_fr that is due.
   while (pending_n_ > 0 && pending_[pending_head_].tick + static_cast<std::uint64_t>(p_.link_latency_ticks) <= k) {
     held_ = pending_[pending_head_].dx_fr;
+    held_rest_ = (pending_[pending_head_].flags & kLinkFlagReferenceAtRest) != 0;
     pending_head_ = (pending_head_ + 1) % pending_.size();
     --pending_n_;
   }
@@ -110,7 +112,7 @@ TickOutput AgentCore::step(const TickInput& in) noexcept {
       ref_->at(in.sensor.t, pos, vel);
       target = leader_.step(ls_, pos, vel, m.control_point, m.wrench);
     } else {
-      target = follower_.step(fs_, held_, m.wrench);
+      target = follower_.step(fs_, held_, m.wrench, held_rest_);
     }
     last_target_ = target;
     if (m.wrench.head<2>().norm() > p_.safety.max_force) trigger(StopCause::kForceLimit, k, target);
@@ -138,6 +140,7 @@ TickOutput AgentCore::step(const TickInput& in) noexcept {
     out.link.dx_fr = leader ? ls_.dx_fr : Vec3::Zero();
     out.link.cause = cause_;
     out.link.flags = link_flags_;
+    if (leader && ls_.reference_at_rest) out.link.flags |= kLinkFlagReferenceAtRest;
   }
 
   CommandSample& c = out.command;

@@ -117,3 +117,34 @@ TEST(LeaderFollower, DeadbandRemovesSmallForcesOnly) {
   EXPECT_DOUBLE_EQ(out.y(), -1.5);
   EXPECT_NEAR(out.z(), 0.4, 1e-15);
 }
+
+TEST(LeaderFollower, FollowerEstimateHoldsWhileTheReferenceIsAtRest) {
+  ControllerParams p;
+  p.impedance.M = Vec3(40, 40, 10).asDiagonal();
+  p.impedance.D = Vec3(566, 566, 200).asDiagonal();
+  p.impedance.K = Vec3(2000, 2000, 1000).asDiagonal();
+  const FollowerController f(p);
+  auto s = f.initial(Vec3::Zero());
+  // A constant push would walk the estimate away through G...
+  auto moving = s;
+  for (int k = 0; k < 2000; ++k) f.step(moving, Vec3::Zero(), Vec3(0, 20, 0), false);
+  EXPECT_GT(moving.est.x_ef.norm(), 0.01);
+  // ...but with the reference at rest the estimate holds.
+  for (int k = 0; k < 2000; ++k) f.step(s, Vec3::Zero(), Vec3(0, 20, 0), true);
+  EXPECT_EQ(s.est.x_ef, Vec3::Zero());
+  EXPECT_EQ(s.est.w, Vec3::Zero());
+}
+
+TEST(LeaderFollower, LeaderReportsRestOnlyAfterTheSettleTime) {
+  ControllerParams p;
+  p.rest_settle_time = 0.5;
+  const LeaderController l(p);
+  auto s = l.initial(Vec3::Zero());
+  EXPECT_TRUE(s.reference_at_rest);  // before any motion
+  l.step(s, Vec3::Zero(), Vec3(0, 0.1, 0), Vec3::Zero(), Vec3::Zero());
+  EXPECT_FALSE(s.reference_at_rest);
+  for (int k = 0; k < 499; ++k) l.step(s, Vec3::Zero(), Vec3::Zero(), Vec3::Zero(), Vec3::Zero());
+  EXPECT_FALSE(s.reference_at_rest);
+  l.step(s, Vec3::Zero(), Vec3::Zero(), Vec3::Zero(), Vec3::Zero());
+  EXPECT_TRUE(s.reference_at_rest);
+}

@@ -125,3 +125,18 @@ TEST(Experiment, OutcomesHoldAcrossNoiseSeeds) {
     EXPECT_NEAR(imp.follower_force_N, -F() / 2, 0.1 * F()) << seed;
   }
 }
+
+TEST(Experiment, EveryModeStaysStableThroughALongRest) {
+  // 40 s of rest after the move: the car is held by stiction, and the
+  // follower's estimator must not wander (it holds once the leader reports
+  // its reference at rest).
+  ExperimentConfig c = cfg();
+  c.duration = 60.0;
+  for (Compensation m : {Compensation::kOff, Compensation::kOn, Compensation::kImproved}) {
+    const Summary s = run(c, m, false).summary;
+    ASSERT_TRUE(s.converged) << s.mode << ": " << s.abort_reason;
+    EXPECT_LT(s.max_internal_force_N, F()) << s.mode;
+    EXPECT_LT(s.final_estimation_error_mm, 1.15 * FoverK_mm()) << s.mode;
+  }
+  EXPECT_LT(run(c, Compensation::kImproved, false).summary.final_error_mm, 1.0);
+}

@@ -22,8 +22,15 @@ struct ControllerParams {
   double improved_tau = 1.0;
   /// kImproved only: the shift follows dx_fr/2 only while the reference
   /// moves faster than this [m/s] (rolling friction is what dx_fr measures
-  /// then) and decays to zero otherwise (at rest stiction holds the car).
+  /// then) and is held otherwise.
   double improved_min_speed = 0.002;
+  /// How long [s] the leader's reference must have been still before the
+  /// leader reports it at rest (the follower's estimate settles meanwhile).
+  double rest_settle_time = 3.0;
+  /// kImproved only: time constant [s] with which, at rest, the follower
+  /// moves its estimate onto its own motion error (x_ef' = dx_f / tau),
+  /// unloading its spring.
+  double rest_unload_tau = 2.0;
   /// Force deadband applied to the measured wrench before the impedance
   /// model (per axis: N, N, N m): f' = sign(f) max(0, |f| - band). It keeps
   /// sensor noise from walking a robot at rest; zero disables it.
@@ -60,10 +67,10 @@ struct ControlTarget {
 /// In steady motion dx_fr / 2 = K^-1 f_fr / 2 (each robot's friction share),
 /// so the shifted reference puts the pair's compliance offset back on x_d:
 /// the car ends on x_d while each robot still carries half the friction.
-/// c adapts only while the reference moves (see improved_min_speed); at rest,
-/// where stiction rather than rolling friction sets the force, it decays to
-/// zero with the same time constant, releasing the pair's preload on a car
-/// that stiction now holds. The follower never sees x_d or c; it gets
+/// c adapts only while the reference moves faster than improved_min_speed;
+/// below it (stopping, or still) it is released, c' = -c / tau: at rest
+/// stiction, not rolling friction, sets the force, and holding c would
+/// pre-load a car that stiction holds on x_d. The follower never sees x_d or c; it gets
 /// dx_fr only (computed against r). Derivation: docs/control.md.
 /// step() is real-time safe.
 class LeaderController {
@@ -73,6 +80,8 @@ class LeaderController {
     ReferenceModel::State href;     ///< the leader's copy of H
     Vec3 shift = Vec3::Zero();      ///< c (kImproved only)
     Vec3 dx_fr = Vec3::Zero();      ///< last friction displacement, to send
+    bool reference_at_rest = true;  ///< r has been still for rest_settle_time; sent with dx_fr
+    double still_time = 0.0;        ///< how long r has been still [s]
     Vec3 reference = Vec3::Zero();  ///< r, the reference actually used
   };
 
@@ -115,7 +124,15 @@ class FollowerController {
   State initial(const Vec3& x0) const noexcept;
 
   /// One control period with the held dx_fr and the measured wrench f.
-  ControlTarget step(State& s, const Vec3& dx_fr, const Vec3& f) const noexcept;
+  /// While the leader reports its reference at rest (`reference_at_rest`,
+  /// carried with dx_fr; it is not x_d), G is switched off: its integrator
+  /// w is zeroed and the estimate holds (kImproved: it only unloads the
+  /// follower's spring, x_ef' = dx_f / rest_unload_tau). At rest the car is held by stiction,
+  /// the forces no longer carry the reference's motion, and integrating
+  /// them through the type-2 G against the stuck car (with the caster
+  /// base's deadband for small lateral motions) grows into a lateral limit
+  /// cycle; a first-order unload cannot. docs/control.md.
+  ControlTarget step(State& s, const Vec3& dx_fr, const Vec3& f, bool reference_at_rest = false) const noexcept;
 
   const ControllerParams& params() const noexcept { return params_; }
 

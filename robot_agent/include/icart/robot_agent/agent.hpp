@@ -147,6 +147,7 @@ class AgentCore {
   std::uint32_t last_seq_ = 0;
   std::uint32_t seq_ = 0;
   Vec3 held_ = Vec3::Zero();
+  bool held_rest_ = true;  ///< the leader's reference-at-rest bit, held with dx_fr
   std::uint8_t link_flags_ = 0, peer_flags_ = 0;
   std::array<LinkMessage, 16> pending_{};
   std::size_t pending_head_ = 0, pending_n_ = 0;

@@ -30,6 +30,10 @@ struct LinkMessage {
   std::uint8_t flags = 0;  ///< kLinkFlagDone: the leader finished the transport
 };
 inline constexpr std::uint8_t kLinkFlagDone = 1u << 0;
+/// The leader's reference has been still for its settle time (the follower
+/// then holds its estimate; see control::FollowerController::step). A bit,
+/// not the reference: the follower still never receives x_d.
+inline constexpr std::uint8_t kLinkFlagReferenceAtRest = 1u << 1;
 
 inline constexpr std::size_t kLinkDatagramSize = 56;
 /// Wire form; false if the datagram is not a valid LinkMessage.
