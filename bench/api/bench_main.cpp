@@ -18,6 +18,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <cstring>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
@@ -60,6 +61,29 @@ std::string read_all(int fd) {
   while ((n = read(fd, buf, sizeof buf)) > 0) out.append(buf, static_cast<std::size_t>(n));
   close(fd);
   return out;
+}
+
+/// CPU seconds (user + system) a process has used so far.
+double cpu_seconds(pid_t pid) {
+  std::FILE* f = std::fopen(("/proc/" + std::to_string(pid) + "/stat").c_str(), "r");
+  if (!f) return 0;
+  char buf[2048];
+  const std::size_t n = std::fread(buf, 1, sizeof buf - 1, f);
+  std::fclose(f);
+  buf[n] = 0;
+  // Fields after the parenthesised command name; utime and stime are 14 and 15.
+  const char* p = std::strrchr(buf, ')');
+  if (!p) return 0;
+  unsigned long long utime = 0, stime = 0;
+  int field = 2;
+  for (const char* q = p + 1; *q && field < 15; ++q) {
+    if (*q == ' ') {
+      ++field;
+      if (field == 14) utime = std::strtoull(q + 1, nullptr, 10);
+      if (field == 15) stime = std::strtoull(q + 1, nullptr, 10);
+    }
+  }
+  return static_cast<double>(utime + stime) / static_cast<double>(sysconf(_SC_CLK_TCK));
 }
 
 std::string run(const std::vector<std::string>& args, const std::string& err = "") {
@@ -131,7 +155,13 @@ int main(int argc, char** argv) {
       if (mode == "read") {
         args.insert(args.end(), {"--id-min", std::to_string(lo), "--id-max", std::to_string(hi)});
       }
-      return json::parse(run(args));
+      const double cpu0 = cpu_seconds(srv);
+      json r = json::parse(run(args));
+      // Server CPU per answered request: a figure the other load on this
+      // shared machine does not change much.
+      const double ok = std::max(1.0, r["ok"].get<double>());
+      r["server_cpu_us_per_request"] = (cpu_seconds(srv) - cpu0) * 1e6 / ok;
+      return r;
     };
     json sub = phase("submit", 0, "S", 0, 0);
     const long long id_min = sub["id_min"], id_max = sub["id_max"];
@@ -153,6 +183,16 @@ int main(int argc, char** argv) {
               {"submit_sat_p99_ms", sub["p99_ms"]},
               {"read_sat_p50_ms", rd["p50_ms"]},
               {"read_sat_p99_ms", rd["p99_ms"]},
+              {"server_cpu_us_per_submit", sub["server_cpu_us_per_request"]},
+              {"server_cpu_us_per_read", rd["server_cpu_us_per_request"]},
+              {"load_average_1m", [] {
+                 double l = 0;
+                 if (std::FILE* f = std::fopen("/proc/loadavg", "r")) {
+                   if (std::fscanf(f, "%lf", &l) != 1) l = 0;
+                   std::fclose(f);
+                 }
+                 return l;
+               }()},
               {"errors", sub["errors"].get<long long>() + rd["errors"].get<long long>() +
                              sub_paced["errors"].get<long long>() + rd_paced["errors"].get<long long>()},
               {"jobs_acknowledged", sub["ok"].get<long long>() + sub_paced["ok"].get<long long>()},
