@@ -69,10 +69,6 @@ Result run(const ExperimentConfig& cfg, control::Compensation mode, bool keep_lo
   auto ls = leader.initial(io[0].measure(Vec3::Zero()).control_point);
   auto fs = follower.initial(io[1].measure(Vec3::Zero()).control_point);
 
-  const Vec3 dir3 = cfg.move.norm() > 0 ? Vec3(cfg.move / cfg.move.norm()) : Vec3(0, 1, 0);
-  const Vec2 dir = dir3.head<2>().norm() > 0 ? Vec2(dir3.head<2>().normalized()) : Vec2(0, 1);
-  auto along = [&](const Vec3& v) { return v.head<2>().dot(dir); };
-
   const long n_ticks = std::lround(cfg.duration / dt);
   const long link_period = std::max(1L, std::lround(cfg.control_rate / cfg.link_rate));
   const long log_period = std::max(1L, std::lround(cfg.control_rate / cfg.log_rate));
@@ -86,19 +82,8 @@ Result run(const ExperimentConfig& cfg, control::Compensation mode, bool keep_lo
   bool held_rest = true;
 
   Result res;
-  Summary& s = res.summary;
-  s.mode = modeName(mode);
-  s.friction_N = cfg.rig.assembly.friction_force;
-  {
-    const Eigen::Matrix2d kxy = cfg.controller.impedance.K.block<2, 2>(0, 0);
-    const Vec2 k = kxy.inverse() * (cfg.rig.assembly.friction_force * dir);
-    s.compliance_shortfall_mm = 1000.0 * k.dot(dir);
-  }
+  SummaryBuilder figures(cfg, mode);
   if (keep_log) res.log.reserve(static_cast<std::size_t>(n_ticks / log_period + 2));
-  const double t_mid0 = cfg.start_time + cfg.middle_begin * cfg.move_time;
-  const double t_mid1 = cfg.start_time + cfg.middle_end * cfg.move_time;
-  double sum_fl = 0.0, sum_ff = 0.0, sum_shift = 0.0;
-  long n_mid = 0;
 
   const auto wall0 = std::chrono::steady_clock::now();
   long k = 0;
@@ -124,41 +109,73 @@ Result run(const ExperimentConfig& cfg, control::Compensation mode, bool keep_lo
 
     // Figures, from the truth.
     const Vec3 wl = trueWrenchAtCar(rig, 0), wf = trueWrenchAtCar(rig, 1);
-    const double est_err = std::abs(along(ls.reference - fs.est.x_ef));
-    const double internal = 0.5 * (wl.head<2>() - wf.head<2>()).norm();
-    s.max_estimation_error_mm = std::max(s.max_estimation_error_mm, 1000.0 * est_err);
-    s.max_internal_force_N = std::max(s.max_internal_force_N, internal);
-    if (t >= t_mid0 && t <= t_mid1) {
-      sum_fl += along(wl);
-      sum_ff += along(wf);
-      sum_shift += std::abs(along(ls.shift));
-      ++n_mid;
-    }
     if (keep_log && k % log_period == 0)
       res.log.push_back({t, ls.reference, fs.est.x_ef, rig.assembly().pose(), wl, wf, held});
-    if (s.converged && (internal > cfg.abort_internal_force || est_err > cfg.abort_estimation_error ||
-                        !rig.assembly().pose().allFinite())) {
-      s.converged = false;
-      s.abort_reason = internal > cfg.abort_internal_force ? "internal force limit" : "estimation error limit";
-      s.abort_time = t;
-      break;
-    }
+    if (!figures.add({t, ls.reference, fs.est.x_ef, rig.assembly().pose(), wl, wf, ls.shift})) break;
     rig.step(dt);
   }
   const auto wall1 = std::chrono::steady_clock::now();
 
-  const Vec3 x = rig.assembly().pose();
-  s.final_pose = x;
-  s.shortfall_mm = 1000.0 * (cfg.move.head<2>().norm() - along(x - start));
-  s.final_error_mm = 1000.0 * std::abs(along(goal - x));
-  s.final_estimation_error_mm = 1000.0 * std::abs(along(ls.reference - fs.est.x_ef));
-  s.reference_shift_mm = n_mid ? 1000.0 * sum_shift / static_cast<double>(n_mid) : 0.0;
-  s.leader_force_N = n_mid ? sum_fl / static_cast<double>(n_mid) : 0.0;
-  s.follower_force_N = n_mid ? sum_ff / static_cast<double>(n_mid) : 0.0;
-  s.sim_time_s = static_cast<double>(std::min(k, n_ticks)) * dt;
+  res.summary = figures.finish(rig.assembly().pose(), k);
+  Summary& s = res.summary;
   s.wall_time_s = std::chrono::duration<double>(wall1 - wall0).count();
   s.real_time_factor = s.wall_time_s > 0 ? s.sim_time_s / s.wall_time_s : 0.0;
   return res;
+}
+
+SummaryBuilder::SummaryBuilder(const ExperimentConfig& cfg, control::Compensation mode)
+    : cfg_(cfg),
+      t_mid0_(cfg.start_time + cfg.middle_begin * cfg.move_time),
+      t_mid1_(cfg.start_time + cfg.middle_end * cfg.move_time) {
+  const Vec3 dir3 = cfg.move.norm() > 0 ? Vec3(cfg.move / cfg.move.norm()) : Vec3(0, 1, 0);
+  dir_ = dir3.head<2>().norm() > 0 ? Vec2(dir3.head<2>().normalized()) : Vec2(0, 1);
+  s_.mode = modeName(mode);
+  s_.friction_N = cfg.rig.assembly.friction_force;
+  const Eigen::Matrix2d kxy = cfg.controller.impedance.K.block<2, 2>(0, 0);
+  const Vec2 k = kxy.inverse() * (cfg.rig.assembly.friction_force * dir_);
+  s_.compliance_shortfall_mm = 1000.0 * k.dot(dir_);
+}
+
+bool SummaryBuilder::add(const Tick& k) {
+  if (!s_.converged) return false;
+  last_ = k;
+  const double est_err = std::abs(along(k.reference - k.x_ef));
+  const double internal = 0.5 * (k.f_l.head<2>() - k.f_f.head<2>()).norm();
+  s_.max_estimation_error_mm = std::max(s_.max_estimation_error_mm, 1000.0 * est_err);
+  s_.max_internal_force_N = std::max(s_.max_internal_force_N, internal);
+  if (k.t >= t_mid0_ && k.t <= t_mid1_) {
+    sum_fl_ += along(k.f_l);
+    sum_ff_ += along(k.f_f);
+    sum_shift_ += std::abs(along(k.shift));
+    ++n_mid_;
+  }
+  if (internal > cfg_.abort_internal_force || est_err > cfg_.abort_estimation_error || !k.car.allFinite()) {
+    abort(k.t, internal > cfg_.abort_internal_force ? "internal force limit" : "estimation error limit");
+    return false;
+  }
+  return true;
+}
+
+void SummaryBuilder::abort(double t, const std::string& reason) {
+  if (!s_.converged) return;
+  s_.converged = false;
+  s_.abort_reason = reason;
+  s_.abort_time = t;
+}
+
+Summary SummaryBuilder::finish(const Vec3& x, long ticks_run) const {
+  Summary s = s_;
+  const double dt = 1.0 / cfg_.control_rate;
+  const long n_ticks = std::lround(cfg_.duration / dt);
+  s.final_pose = x;
+  s.shortfall_mm = 1000.0 * (cfg_.move.head<2>().norm() - along(x));
+  s.final_error_mm = 1000.0 * std::abs(along(cfg_.move - x));
+  s.final_estimation_error_mm = 1000.0 * std::abs(along(last_.reference - last_.x_ef));
+  s.reference_shift_mm = n_mid_ ? 1000.0 * sum_shift_ / static_cast<double>(n_mid_) : 0.0;
+  s.leader_force_N = n_mid_ ? sum_fl_ / static_cast<double>(n_mid_) : 0.0;
+  s.follower_force_N = n_mid_ ? sum_ff_ / static_cast<double>(n_mid_) : 0.0;
+  s.sim_time_s = static_cast<double>(std::min(ticks_run, n_ticks)) * dt;
+  return s;
 }
 
 std::string summaryJson(const Summary& s) {

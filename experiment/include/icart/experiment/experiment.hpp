@@ -49,6 +49,43 @@ struct Result {
   std::vector<LogRow> log;  ///< at config.log_rate (empty if not asked for)
 };
 
+/// Accumulates the Summary's figures tick by tick. The in-process run and
+/// `icart-experiment --processes` both feed it, so the two are judged by the
+/// same formulas.
+class SummaryBuilder {
+ public:
+  /// What one control period contributes (world frame, the truth).
+  struct Tick {
+    double t = 0.0;
+    control::Vec3 reference;  ///< the leader's reference r
+    control::Vec3 x_ef;       ///< the follower's estimate
+    control::Vec3 car;        ///< actual car-centre pose
+    control::Vec3 f_l, f_f;   ///< wrench on each robot at the car centre
+    control::Vec3 shift;      ///< the leader's reference shift c (improved)
+  };
+
+  SummaryBuilder(const ExperimentConfig& config, control::Compensation mode);
+
+  /// Adds one period. Returns false once a safety limit (internal force,
+  /// estimation error, a non-finite pose) has been passed; the run stops.
+  bool add(const Tick& tick);
+  /// Records an abort for another reason (e.g. an agent stopped or died).
+  void abort(double t, const std::string& reason);
+  /// The figures, with the car's final pose and the number of periods run.
+  Summary finish(const control::Vec3& final_car, long ticks_run) const;
+
+ private:
+  double along(const control::Vec3& v) const { return v.head<2>().dot(dir_); }
+
+  ExperimentConfig cfg_;
+  Summary s_;
+  control::Vec2 dir_;
+  double t_mid0_, t_mid1_;
+  double sum_fl_ = 0.0, sum_ff_ = 0.0, sum_shift_ = 0.0;
+  long n_mid_ = 0;
+  Tick last_{};
+};
+
 /// Runs the experiment. Throws std::invalid_argument on an inconsistent config.
 Result run(const ExperimentConfig& config, control::Compensation mode, bool keep_log = true);
 
