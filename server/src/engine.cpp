@@ -753,13 +753,14 @@ void Engine::robot_online(const std::string& id, const std::string& link_address
   });
 }
 
-void Engine::robot_offline(const std::string& id, const std::string& reason, bool dead) {
-  asio::post(strand_, [this, id, reason, dead] {
+void Engine::robot_offline(const std::string& id, const std::string& reason, bool dead,
+                           const RobotLink* link) {
+  asio::post(strand_, [this, id, reason, dead, link] {
     std::int64_t job = 0;
     {
       std::lock_guard lk(rmu_);
       auto it = robots_.find(id);
-      if (it == robots_.end() || !it->second.link) return;
+      if (it == robots_.end() || !it->second.link || it->second.link.get() != link) return;
       it->second.link.reset();
       it->second.view.status = dead ? api::RobotStatus::dead : api::RobotStatus::offline;
       job = it->second.view.job_id;

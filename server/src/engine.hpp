@@ -84,7 +84,10 @@ class Engine {
   void robot_online(const std::string& id, const std::string& link_address,
                     std::shared_ptr<RobotLink> link);
   void robot_message(const std::string& id, api::robot::Message m);
-  void robot_offline(const std::string& id, const std::string& reason, bool dead);
+  /// `link` is the session that ended: a stale session (replaced by a newer
+  /// one for the same robot) changes nothing.
+  void robot_offline(const std::string& id, const std::string& reason, bool dead,
+                     const RobotLink* link);
 
   /// Snapshot for GET /api/v1/robots (thread-safe).
   std::vector<api::RobotView> robots() const;

@@ -430,7 +430,7 @@ class RobotSession : public RobotLink, public std::enable_shared_from_this<Robot
     if (closed_socket_) return;
     closed_socket_ = true;
     phase_ = Phase::closed;
-    if (online_) ctx_->engine.robot_offline(id_, reason, dead);
+    if (online_) ctx_->engine.robot_offline(id_, reason, dead, this);
     online_ = false;
     beast::error_code ec;
     stream_.socket().shutdown(tcp::socket::shutdown_both, ec);

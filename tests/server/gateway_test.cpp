@@ -134,4 +134,18 @@ TEST_F(Gateway, ProtocolErrorsCloseTheSession) {
   }
   EXPECT_EQ(http(srv->http(), "GET", "/healthz").status, 200);
 }
+TEST_F(Gateway, ANewSessionReplacesTheOldOneForTheSameRobot) {
+  auto first = std::make_unique<RobotClient>(srv->robots());
+  ASSERT_TRUE(first->authenticate("R1", kSecret)->ok);
+  RobotClient second(srv->robots());
+  ASSERT_TRUE(second.authenticate("R1", kSecret)->ok);
+  EXPECT_TRUE(first->wait_closed(2s));  // the server drops the old session
+  second.send(rp::StateReport{{2, 2, 0}, rp::RobotMode::idle, false, 0, ""});
+  ASSERT_TRUE(wait_status("R1", "idle"));
+  first.reset();
+  std::this_thread::sleep_for(200ms);
+  second.send(rp::Heartbeat{1});
+  ASSERT_TRUE(second.expect<rp::HeartbeatAck>());
+  EXPECT_EQ(robot("R1")["status"], "idle");  // the old session's end changed nothing
+}
 }  // namespace
