@@ -101,14 +101,20 @@ std::string encode(const Message& m) {
                         {"heartbeat_interval_ms", a.heartbeat_interval_ms},
                         {"heartbeat_timeout_ms", a.heartbeat_timeout_ms}};
           },
-          [](const Heartbeat& h) { return json{{"seq", h.seq}}; },
+          [](const Heartbeat& h) {
+            json hb{{"seq", h.seq}};
+            if (h.clock_s >= 0) hb["clock_s"] = h.clock_s;
+            return hb;
+          },
           [](const HeartbeatAck& h) { return json{{"seq", h.seq}}; },
           [](const StateReport& s) {
-            return json{{"pose", pose_json(s.pose)},
-                        {"mode", to_string(s.mode)},
-                        {"lifted", s.lifted},
-                        {"job_id", s.job_id},
-                        {"step_id", s.step_id}};
+            json st{{"pose", pose_json(s.pose)},
+                    {"mode", to_string(s.mode)},
+                    {"lifted", s.lifted},
+                    {"job_id", s.job_id},
+                    {"step_id", s.step_id}};
+            if (s.clock_s >= 0) st["clock_s"] = s.clock_s;
+            return st;
           },
           [](const RoleAssign& r) {
             return json{{"job_id", r.job_id},
@@ -182,13 +188,17 @@ Parsed<Message> decode(std::string_view payload) {
     a.heartbeat_interval_ms = static_cast<int>(r.integer("heartbeat_interval_ms", false).value_or(500));
     a.heartbeat_timeout_ms = static_cast<int>(r.integer("heartbeat_timeout_ms", false).value_or(2000));
     out = a;
-  } else if (type == "heartbeat" || type == "heartbeat_ack") {
-    if (!r.object({"type", "seq"})) return failed<Message>(r.error());
+  } else if (type == "heartbeat") {
+    if (!r.object({"type", "seq", "clock_s"})) return failed<Message>(r.error());
     const auto seq = r.integer("seq").value_or(0);
-    if (type == "heartbeat") out = Heartbeat{seq};
-    else out = HeartbeatAck{seq};
+    out = Heartbeat{seq, r.num("clock_s", false).value_or(-1)};
+  } else if (type == "heartbeat_ack") {
+    if (!r.object({"type", "seq"})) return failed<Message>(r.error());
+    out = HeartbeatAck{r.integer("seq").value_or(0)};
   } else if (type == "state") {
-    if (!r.object({"type", "pose", "mode", "lifted", "job_id", "step_id"})) return failed<Message>(r.error());
+    if (!r.object({"type", "pose", "mode", "lifted", "job_id", "step_id", "clock_s"})) {
+      return failed<Message>(r.error());
+    }
     StateReport s;
     if (const json* p = r.obj("pose")) {
       Reader pr(*p, "pose");
@@ -206,6 +216,7 @@ Parsed<Message> decode(std::string_view payload) {
     s.lifted = r.boolean("lifted", false).value_or(false);
     s.job_id = r.integer("job_id", false).value_or(0);
     s.step_id = r.str("step_id", false).value_or("");
+    s.clock_s = r.num("clock_s", false).value_or(-1);
     out = s;
   } else if (type == "role_assign") {
     if (!r.object({"type", "job_id", "role", "partner_id", "partner_link_address"})) {

@@ -39,6 +39,12 @@ int main(int argc, char** argv) {
   app.add_flag("--dispatch-early", dispatch_early,
                "send each step when the previous one completes instead of at its planned time "
                "(single pair or test robots; other pairs' reservations assume planned times)");
+  std::string plan_clock = "wall";
+  app.add_option("--plan-clock", plan_clock,
+                 "wall: the server's clock; robots: the largest clock_s robots report (simulated "
+                 "time in lockstep), so steps go out at their planned simulated time")
+      ->check(CLI::IsMember({"wall", "robots"}))
+      ->capture_default_str();
   app.add_option("--log-level", log_level, "trace, debug, info, warn, error")->capture_default_str();
 
   auto* token = app.add_subcommand("token", "manage API tokens");
@@ -88,6 +94,7 @@ int main(int argc, char** argv) {
     o.heartbeat_timeout = std::chrono::milliseconds(hb_timeout);
     o.park_max_wait = std::chrono::milliseconds(park_wait_s * 1000);
     o.dispatch_at_plan_time = !dispatch_early;
+    o.robot_clock = plan_clock == "robots";
     server::Server srv(o, server::make_planner_adapter);
     const auto p = srv.start();
     std::cout << "icart-server listening http=" << p.http << " tcp=" << p.tcp << " robots=" << p.robots

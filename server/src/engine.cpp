@@ -511,7 +511,9 @@ void Engine::dispatch_step(JobRt& j) {
     default: break;
   }
   const double delay = std::isfinite(t0) && opt_.dispatch_at_plan_time ? t0 - plan_now() : 0.0;
-  if (delay > 0.002) {
+  if (delay > 0.002 && opt_.robot_clock) {
+    pending_steps_.push_back(PendingStep{j.view.id, j.step_id, t0});
+  } else if (delay > 0.002) {
     j.step_timer = std::make_shared<asio::steady_timer>(strand_);
     j.step_timer->expires_after(std::chrono::microseconds(static_cast<std::int64_t>(delay * 1e6)));
     j.step_timer->async_wait([this, id = j.view.id, step = j.step_id](const boost::system::error_code& ec) {
@@ -556,7 +558,23 @@ void Engine::send_step(std::int64_t id, const std::string& step_id) {
 }
 
 double Engine::plan_now() const {
+  if (opt_.robot_clock) return robot_clock_s_;
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - epoch_).count();
+}
+
+void Engine::advance_robot_clock(double t) {
+  if (!opt_.robot_clock || !(t > robot_clock_s_)) return;
+  robot_clock_s_ = t;
+  std::vector<PendingStep> due;
+  for (auto it = pending_steps_.begin(); it != pending_steps_.end();) {
+    if (it->t0 <= t) {
+      due.push_back(*it);
+      it = pending_steps_.erase(it);
+    } else {
+      ++it;
+    }
+  }
+  for (const auto& p : due) send_step(p.job_id, p.step_id);
 }
 
 void Engine::planner_release(std::int64_t id) {
@@ -791,7 +809,11 @@ void Engine::robot_message(const std::string& id, rp::Message m) {
       if (it == robots_.end()) return;
       it->second.view.last_seen_ms = db::now_ms();
     }
-    if (auto* s = std::get_if<rp::StateReport>(&m)) on_state(id, *s);
+    if (auto* hb = std::get_if<rp::Heartbeat>(&m)) advance_robot_clock(hb->clock_s);
+    if (auto* s = std::get_if<rp::StateReport>(&m)) {
+      advance_robot_clock(s->clock_s);
+      on_state(id, *s);
+    }
     else if (auto* c = std::get_if<rp::StepCompleted>(&m)) on_step_completed(id, *c);
     else if (auto* p = std::get_if<rp::StepProgress>(&m)) on_step_progress(id, *p);
     else if (auto* f = std::get_if<rp::StepFailed>(&m)) {

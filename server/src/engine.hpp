@@ -60,6 +60,9 @@ struct EngineOptions {
   /// previous step completed (single pair, or test robots that finish steps
   /// instantly).
   bool dispatch_at_plan_time = true;
+  /// The plan clock follows the largest clock_s the robots report (e.g. the
+  /// simulator's time in lockstep) instead of the server's wall clock.
+  bool robot_clock = false;
 };
 
 class Engine {
@@ -156,6 +159,14 @@ class Engine {
   JobCache& cache_;
   EngineOptions opt_;
   std::chrono::steady_clock::time_point epoch_ = std::chrono::steady_clock::now();
+  double robot_clock_s_ = 0;  ///< strand-only; robot_clock mode
+  struct PendingStep {
+    std::int64_t job_id;
+    std::string step_id;
+    double t0;
+  };
+  std::vector<PendingStep> pending_steps_;  ///< robot_clock mode: waiting for the clock
+  void advance_robot_clock(double t);
 
   // submissions
   mutable std::mutex qmu_;

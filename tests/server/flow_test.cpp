@@ -20,8 +20,9 @@ namespace {
 /// it stops sending anything (to be declared dead).
 class TestRobot {
  public:
-  TestRobot(unsigned short port, std::string id, std::string secret, json home)
-      : id_(std::move(id)), secret_(std::move(secret)), home_(std::move(home)), rc_(port) {
+  TestRobot(unsigned short port, std::string id, std::string secret, json home, bool report_clock = false)
+      : id_(std::move(id)), secret_(std::move(secret)), home_(std::move(home)), rc_(port),
+        report_clock_(report_clock) {
     auto res = rc_.authenticate(id_, secret_);
     if (!res || !res->ok) throw std::runtime_error("robot auth failed");
     x_ = home_["x"];
@@ -52,7 +53,7 @@ class TestRobot {
 
  private:
   void report(rp::RobotMode mode, std::int64_t job = 0) {
-    rc_.send(rp::StateReport{{x_, y_, th_}, mode, false, job, ""});
+    rc_.send(rp::StateReport{{x_, y_, th_}, mode, false, job, "", report_clock_ ? clock_ : -1.0});
   }
   void loop() {
     auto last_hb = std::chrono::steady_clock::now();
@@ -60,7 +61,8 @@ class TestRobot {
     while (!stop_) {
       auto m = rc_.recv(30ms);
       if (!silent && std::chrono::steady_clock::now() - last_hb > 100ms) {
-        rc_.send(rp::Heartbeat{++seq_});
+        clock_ += 0.1;  // simulated time also passes while idle
+        rc_.send(rp::Heartbeat{++seq_, report_clock_ ? clock_ : -1.0});
         last_hb = std::chrono::steady_clock::now();
       }
       if (!m) continue;
@@ -76,6 +78,7 @@ class TestRobot {
           x_ = s->trajectory.back().x;
           y_ = s->trajectory.back().y;
           th_ = s->trajectory.back().theta;
+          clock_ += s->trajectory.back().t;  // the step took its planned (simulated) time
         }
         report(rp::RobotMode::busy, s->job_id);
         rc_.send(rp::StepProgress{s->job_id, s->step_id, 0.5});
@@ -94,6 +97,8 @@ class TestRobot {
   json home_;
   RobotClient rc_;
   double x_ = 0, y_ = 0, th_ = 0;
+  bool report_clock_ = false;
+  double clock_ = 0;
   std::int64_t seq_ = 0;
   std::atomic<bool> stop_{false};
   std::mutex mu_;
@@ -111,9 +116,11 @@ class Flow : public ::testing::Test {
     op = make_token(db, "operator");
     start_server();
   }
-  void start_server() {
-    srv = std::make_unique<ServerProc>(dir.path, std::vector<std::string>{
-                                                     "--heartbeat-interval-ms", "100", "--heartbeat-timeout-ms", "500", "--dispatch-early"});
+  void start_server(std::vector<std::string> mode = {"--dispatch-early"}) {
+    std::vector<std::string> args = {"--heartbeat-interval-ms", "100", "--heartbeat-timeout-ms", "500"};
+    args.insert(args.end(), mode.begin(), mode.end());
+    srv.reset();
+    srv = std::make_unique<ServerProc>(dir.path, args);
   }
   static std::string secret(const std::string& id) { return id + "-secret-0123456789"; }
   json homes() {
@@ -335,6 +342,21 @@ TEST_F(Flow, WaitingRetrieveGoesBeforeAWaitingPark) {
   EXPECT_LT(planned_at(r), planned_at(p));
   EXPECT_EQ(job(r)["state"], "done");
   EXPECT_EQ(job(p)["state"], "done");
+}
+
+TEST_F(Flow, RobotClock_StepsGoOutAtTheirPlannedSimulatedTime) {
+  start_server({"--plan-clock", "robots"});
+  const json h = homes();
+  auto r1 = std::make_unique<TestRobot>(srv->robots(), "R1", secret("R1"), h["R1"], true);
+  auto r2 = std::make_unique<TestRobot>(srv->robots(), "R2", secret("R2"), h["R2"], true);
+  const auto t0 = std::chrono::steady_clock::now();
+  const int64_t id = submit(park("CLOCK-1", "A05"));
+  json j = wait_state(id, {"done", "failed"}, 20s);
+  ASSERT_EQ(j["state"], "done") << j.dump();
+  // The job's planned duration is well over a minute of simulated time; on
+  // the robots' clock it completes in wall-clock seconds.
+  EXPECT_LT(std::chrono::steady_clock::now() - t0, 20s);
+  EXPECT_EQ(states_of(j).size(), 9u);
 }
 
 }  // namespace

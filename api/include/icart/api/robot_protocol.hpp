@@ -67,8 +67,12 @@ struct AuthResult {
   int heartbeat_interval_ms = 500;
   int heartbeat_timeout_ms = 2000;
 };
+/// clock_s (optional, < 0 = absent): the robot's time on the garage's shared
+/// clock, e.g. simulated time; used when the server runs with
+/// --plan-clock robots.
 struct Heartbeat {
   std::int64_t seq = 0;
+  double clock_s = -1;
 };
 struct HeartbeatAck {
   std::int64_t seq = 0;
@@ -80,6 +84,7 @@ struct StateReport {
   bool lifted = false;
   std::int64_t job_id = 0;
   std::string step_id;
+  double clock_s = -1;          ///< as in Heartbeat
 };
 /// Sets the robot's role for a job before its first step.
 struct RoleAssign {

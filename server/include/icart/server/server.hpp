@@ -27,6 +27,7 @@ struct ServerOptions {
   double plan_time_limit_s = 10.0;
   std::chrono::milliseconds park_max_wait{120000};
   bool dispatch_at_plan_time = true;   ///< see EngineOptions in docs/server.md
+  bool robot_clock = false;            ///< plan clock = robots' reported clock_s
 };
 
 struct BoundPorts {
