@@ -50,7 +50,8 @@ json request(int port, const json& req) {
 }
 
 std::string waitJob(int port, const std::string& token, long id) {
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(90);
+  // A hang guard, not a speed target: under load a job takes 40-110 s of wall time.
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(300);
   std::string state;
   while (std::chrono::steady_clock::now() < deadline) {
     const json r = request(port, {{"id", 1}, {"token", token}, {"method", "GET"}, {"path", "/api/v1/jobs/" + std::to_string(id)}});
