@@ -21,16 +21,9 @@ icart_add_library(server
 set(ICART_BEAST_WARNING_FIXUPS -Wno-null-dereference -Wno-maybe-uninitialized)
 target_compile_options(icart_server PRIVATE ${ICART_BEAST_WARNING_FIXUPS})
 
-# The adapter to the real planner (the only JobPlanner the executable uses).
-option(ICART_SERVER_PLANNER "Link icart-server's planner adapter to icart::planner" ON)
-if(TARGET icart_planner AND ICART_SERVER_PLANNER)
-  target_sources(icart_server PRIVATE src/planner_adapter.cpp)
-  target_link_libraries(icart_server PRIVATE icart::planner)
-else()
-  message(WARNING "icart::planner is not used: icart-server is built with a planner "
-                  "adapter that fails every job with 'planner module not built'")
-  target_sources(icart_server PRIVATE src/planner_missing.cpp)
-endif()
+# The adapter to the real planner: the only JobPlanner the server has.
+target_sources(icart_server PRIVATE src/planner_adapter.cpp)
+target_link_libraries(icart_server PRIVATE icart::planner)
 
 icart_add_executable(icart-server
   SOURCES apps/icart_server_main.cpp
