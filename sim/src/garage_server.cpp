@@ -70,11 +70,10 @@ struct GarageServer::Impl {
       if (a->fd && !a->welcomed) pf.push_back({a->fd.get(), POLLIN, 0});
     if (::poll(pf.data(), pf.size(), wait_ms) <= 0) return;
     if (pf[0].revents & POLLIN) {
-      const int fd = ::accept4(listener.get(), nullptr, nullptr, SOCK_CLOEXEC);
-      if (fd >= 0) {
-        net::setNoDelay(fd);
+      net::Fd fd = net::acceptTcp(listener.get());
+      if (fd) {
         auto a = std::make_unique<Agent>();
-        a->fd = net::Fd(fd);
+        a->fd = std::move(fd);
         agents.push_back(std::move(a));
       }
     }

@@ -203,11 +203,10 @@ struct RigServer::Impl {
         if (c->fd && c->robot < 0) pf.push_back({c->fd.get(), POLLIN, 0});
       if (::poll(pf.data(), pf.size(), 50) < 0 && errno != EINTR) throw std::runtime_error("poll failed");
       if (pf[0].revents & POLLIN) {
-        const int fd = ::accept4(listener.get(), nullptr, nullptr, SOCK_CLOEXEC);
-        if (fd >= 0) {
-          net::setNoDelay(fd);
+        net::Fd fd = net::acceptTcp(listener.get());
+        if (fd) {
           auto c = std::make_unique<Conn>();
-          c->fd = net::Fd(fd);
+          c->fd = std::move(fd);
           conns.push_back(std::move(c));
         }
       }

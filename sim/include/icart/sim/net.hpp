@@ -48,6 +48,9 @@ Fd bindUdp(const std::string& host, int port);
 int localPort(int fd);
 /// TCP_NODELAY on an accepted socket.
 void setNoDelay(int fd);
+/// Accepts one pending connection (close-on-exec, TCP_NODELAY); an invalid
+/// Fd if there was none or accept failed.
+Fd acceptTcp(int listen_fd);
 /// SO_RCVTIMEO (0: none).
 void setRecvTimeout(int fd, int timeout_ms);
 void setNonBlocking(int fd, bool on);
