@@ -39,12 +39,14 @@ Lattice::Lattice(const FastWorld& world, Shape shape, double resolution, int hea
   closed_.assign(N, 0);
   target_.assign(N, 0);
   target_cost_.assign(N, 0);
+  static_clearance_.resize(static_cast<std::size_t>(nx_ * ny_));
   clearance_.resize(static_cast<std::size_t>(nx_ * ny_));
   roomy_clearance_.resize(static_cast<std::size_t>(nx_ * ny_));
   for (int j = 0; j < ny_; ++j)
     for (int i = 0; i < nx_; ++i) {
       const layout::Vec2 p{x0_ + i * res_, y0_ + j * res_};
       const auto k = static_cast<std::size_t>(j * nx_ + i);
+      static_clearance_[k] = static_cast<float>(world.clearance_static(p));
       clearance_[k] = static_cast<float>(world.clearance_all_slots(p));
       roomy_clearance_[k] = std::min(clearance_[k], static_cast<float>(world.clearance_all_slots_and_homes(p)));
     }
@@ -145,7 +147,42 @@ bool Lattice::edge_free(int s, int move, const Context& ctx, std::uint64_t& chec
 }
 
 std::vector<float> Lattice::distance_map(const std::vector<Seed>& seeds) const {
-  return dijkstra(seeds, static_cast<float>(inscribed_ + margin_), clearance_);
+  const auto need = static_cast<float>(inscribed_ + margin_);
+  auto d = dijkstra(seeds, need, clearance_);
+  // Without this, a state in a free slot has no map value and the search falls back to the
+  // straight-line distance, far below its neighbours' values in the aisle: A* then expands
+  // every heading of every free-slot cell before going on (demo garage at occupancy 0:
+  // 4400 of 5000 expansions in the empty slot row, and the search gave up).
+  extend(d, need, static_clearance_);
+  return d;
+}
+
+void Lattice::extend(std::vector<float>& d, float need, const std::vector<float>& clearance) const {
+  std::vector<char> fixed(d.size(), 0);
+  using Item = std::pair<float, int>;
+  std::priority_queue<Item, std::vector<Item>, std::greater<>> q;
+  for (std::size_t c = 0; c < d.size(); ++c)
+    if (d[c] < kInf) {
+      fixed[c] = 1;
+      q.push({d[c], static_cast<int>(c)});
+    }
+  while (!q.empty()) {
+    const auto [dc, c] = q.top();
+    q.pop();
+    if (dc > d[static_cast<std::size_t>(c)]) continue;
+    const int i = c % nx_, j = c / nx_;
+    for (int m = 0; m < 8; ++m) {
+      const int ii = i + kDx[m], jj = j + kDy[m];
+      if (ii < 0 || jj < 0 || ii >= nx_ || jj >= ny_) continue;
+      const auto cc = static_cast<std::size_t>(jj * nx_ + ii);
+      if (fixed[cc] || clearance[cc] < need) continue;
+      const float nd = dc + static_cast<float>(res_ * ((m & 1) ? std::numbers::sqrt2 : 1.0));
+      if (nd < d[cc]) {
+        d[cc] = nd;
+        q.push({nd, static_cast<int>(cc)});
+      }
+    }
+  }
 }
 
 std::vector<float> Lattice::roomy_map(const std::vector<Seed>& seeds) const {

@@ -37,8 +37,13 @@ class Lattice {
   /// State valid against static obstacles and the context.
   bool state_free(int s, const Context& ctx, std::uint64_t& checks);
 
-  /// Distance-to-seeds map over cells (m; +inf where the footprint's inscribed disc
-  /// cannot be): the A* heuristic for searches towards these seeds.
+  /// Distance-to-seeds map over cells: the A* heuristic for searches towards these seeds.
+  /// First the 2D shortest distance (m) for the footprint's inscribed disc with a largest
+  /// car in every slot; then the cells that leaves out but where the disc is clear of the
+  /// static obstacles (free slots, the far side of a slot's car) get the distance from the
+  /// nearest valued cell through them plus that cell's value, so that entering a free slot
+  /// never lowers the estimate (a search must not flood free slots). +inf only where the
+  /// disc meets a static obstacle, i.e. where no state of the footprint is valid.
   std::vector<float> distance_map(const std::vector<Seed>& seeds) const;
   /// The same over cells where the footprint's circumscribed disc fits (any heading is
   /// clear of static obstacles and of a largest car in every slot): paths descending it
@@ -68,6 +73,8 @@ class Lattice {
  private:
   int cell_of(int s) const { return s / K_; }
   std::vector<float> dijkstra(const std::vector<Seed>& seeds, float need, const std::vector<float>& clearance) const;
+  /// Relaxes `d` from all its finite cells into its +inf cells where clearance >= need.
+  void extend(std::vector<float>& d, float need, const std::vector<float>& clearance) const;
   bool edge_free(int s, int move, const Context& ctx, std::uint64_t& checks);
   bool check_move(int s, int move, bool dynamic, const Context& ctx, std::uint64_t& checks) const;
   double heading(int k) const;
@@ -82,6 +89,7 @@ class Lattice {
   int nx_, ny_;
   double inscribed_;
   std::vector<std::uint32_t> cache_;  // per state: 2 bits per check (known, free)
+  std::vector<float> static_clearance_;  // per cell, static obstacles and outline only
   std::vector<float> clearance_;      // per cell, static + every slot's largest car
   std::vector<float> roomy_clearance_;  // the same + a robot on every home
   // A* scratch, reused across queries (generation stamps avoid clearing).

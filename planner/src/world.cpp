@@ -188,18 +188,16 @@ double FastWorld::clearance_all_slots_and_homes(const layout::Vec2& p) const {
   return d;
 }
 
-double FastWorld::clearance_all_slots(const layout::Vec2& p) const {
-  auto dist = [&](const Box& b) {
-    const double c = std::cos(b.pose.theta), s = std::sin(b.pose.theta);
-    const double dx = p.x - b.pose.x, dy = p.y - b.pose.y;
-    const double u = std::abs(c * dx + s * dy) - b.length / 2, v = std::abs(-s * dx + c * dy) - b.width / 2;
-    if (u <= 0 && v <= 0) return 0.0;
-    return std::hypot(std::max(u, 0.0), std::max(v, 0.0));
-  };
+double FastWorld::clearance_static(const layout::Vec2& p) const {
   double d = std::min({p.x - L_.outline_min.x, p.y - L_.outline_min.y, L_.outline_max.x - p.x, L_.outline_max.y - p.y});
-  for (const auto& b : static_) d = std::min(d, dist(b));
-  for (const auto& b : max_cars_) d = std::min(d, dist(b));
+  for (const auto& b : static_) d = std::min(d, point_box(p, b));
   return std::max(d, 0.0);
+}
+
+double FastWorld::clearance_all_slots(const layout::Vec2& p) const {
+  double d = clearance_static(p);
+  for (const auto& b : max_cars_) d = std::min(d, point_box(p, b));
+  return d;
 }
 
 // ---------------------------------------------------------------- FclWorld

@@ -62,6 +62,8 @@ class FastWorld {
   /// Box free of parked cars and the context's extras.
   bool dynamic_free(const Obb& b, const Context& ctx) const;
   bool free(const Obb& b, const Context& ctx) const { return static_free(b) && dynamic_free(b, ctx); }
+  /// Distance from p to the outline or the nearest static obstacle (for heuristics).
+  double clearance_static(const layout::Vec2& p) const;
   /// Distance from p to the nearest static obstacle or slot's largest car (for heuristics).
   double clearance_all_slots(const layout::Vec2& p) const;
   /// The same, also counting a robot standing on every home spot.

@@ -1,5 +1,5 @@
 icart_add_gtest(test_planner
-  SOURCES world_test.cpp planner_test.cpp reservations_test.cpp cli_test.cpp timing_test.cpp
+  SOURCES world_test.cpp planner_test.cpp reservations_test.cpp cli_test.cpp timing_test.cpp sweep_test.cpp
   DEPS icart::planner icart::layout fcl Eigen3::Eigen
   LABELS planner unit
   TIMEOUT 120)
