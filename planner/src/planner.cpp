@@ -44,6 +44,9 @@ const char* to_string(Part p) {
 
 namespace {
 
+// Lattice expansions per search in plan_job's quick pass.
+constexpr std::uint64_t kQuickExpansions = 5000;
+
 double ms_since(Clock::time_point t) { return std::chrono::duration<double, std::milli>(Clock::now() - t).count(); }
 
 std::vector<Box> footprint_of(const Shape& s) { return std::vector<Box>(s.parts.begin(), s.parts.begin() + s.n); }
@@ -143,7 +146,7 @@ struct Planner::Impl {
   // lattice's shape). `anchor_is_a`: which end is a fixed place (home, bay) whose
   // heuristic map is cached.
   Segment plan_segment(const Pose2& a, const Pose2& b, const Shape& shape, Lattice* lat, bool anchor_is_a,
-                       const Context& ctx, Clock::time_point deadline, bool fallback = true) {
+                       const Context& ctx, Clock::time_point deadline, bool thorough = true) {
     Segment seg;
     Checker chk{&fast, &shape, &ctx, opt.safety_margin, opt.validation_step, 0};
     auto done = [&](Segment::Outcome o) {
@@ -238,8 +241,9 @@ struct Planner::Impl {
         }
       }
       SearchStats st;
-      // A first try that may be retried another way (the other robot first) gives up early.
-      if (!fallback) st.max_expansions = 5000;
+      // The quick pass of plan_job gives up early (another order or side assignment of the
+      // robots is tried next; the thorough pass comes back here without a limit).
+      if (!thorough) st.max_expansions = kQuickExpansions;
       auto states = anchor_is_a ? lat->search(seeds_b, seeds_a, h, ctx, deadline, st)
                                 : lat->search(seeds_a, seeds_b, h, ctx, deadline, st);
       seg.checks += st.checks;
@@ -268,7 +272,7 @@ struct Planner::Impl {
       exhausted = true;
     }
     (void)exhausted;
-    if (!fallback) return done(Segment::Outcome::NoPath);
+    if (!thorough) return done(Segment::Outcome::NoPath);
     // Fallback: OMPL RRTConnect with a garage-sized range and checking resolution.
     seg.method = "rrtconnect";
     const auto budget = std::min(deadline, Clock::now() + std::chrono::duration_cast<Clock::duration>(
@@ -461,12 +465,21 @@ JobPlan Planner::plan_job(const JobRequest& req, const ReservationTable& table) 
     if (!pose_ok(rshape, ctx_ret, predock(car_to, side)) || !seg_ok(rshape, ins_ret, dock(car_to, side), predock(car_to, side)))
       return finish(Status::InvalidGoal, Part::Return, "", std::string("undocking on the car's ") + sn + " side at the drop-off is blocked");
   }
-  // Side assignment: the cheaper pairing by straight-line distance.
+  // The pair in a canonical order (by robot id), so that nothing below depends on the order
+  // the caller lists the two robots in; the plan is written back in the request's order.
+  const std::array<std::size_t, 2> rix = req.robots[0].id < req.robots[1].id ? std::array<std::size_t, 2>{0, 1}
+                                                                             : std::array<std::size_t, 2>{1, 0};
+  const RobotStart* R[2] = {&req.robots[rix[0]], &req.robots[rix[1]]};
+  // Side assignment (which robot docks on which side of the car): both are tried, the
+  // cheaper first by straight-line distance (starts to pre-dock poses at the pick-up, and
+  // pre-dock poses at the drop-off to homes); ties go to the first robot by id on the left.
   auto dist = [](const Pose2& a, const Pose2& b) { return std::hypot(a.x - b.x, a.y - b.y); };
-  const double keep = dist(req.robots[0].pose, predock(car_from, +1)) + dist(req.robots[1].pose, predock(car_from, -1));
-  const double swap = dist(req.robots[0].pose, predock(car_from, -1)) + dist(req.robots[1].pose, predock(car_from, +1));
-  const int side0 = keep <= swap ? +1 : -1;
-  const int sides[2] = {side0, -side0};
+  auto assignment_cost = [&](int s0) {
+    return dist(R[0]->pose, predock(car_from, s0)) + dist(R[1]->pose, predock(car_from, -s0)) +
+           dist(predock(car_to, s0), R[0]->home) + dist(predock(car_to, -s0), R[1]->home);
+  };
+  const int best_side0 = assignment_cost(+1) <= assignment_cost(-1) ? +1 : -1;
+  int sides[2] = {best_side0, -best_side0};  // per canonical robot
 
   ReservationTable own(table.check_dt(), table.margin());
   const Limits rlim{I.L.robot.max_speed, I.L.robot.max_accel, I.L.robot.max_yaw_rate, I.L.robot.max_yaw_accel};
@@ -485,7 +498,7 @@ JobPlan Planner::plan_job(const JobRequest& req, const ReservationTable& table) 
                  bool anchor_a, Context ctx, const std::vector<Pose2>& prefix, const std::vector<Pose2>& suffix,
                  const Context& ins_ctx, const Limits& lim, double t_ready, double hold_after,
                  const ReservationTable& own_tbl, std::optional<Timed>& res, Status& st, std::string& why,
-                 bool fallback) {
+                 bool thorough) {
     const auto t0 = Clock::now();
     SegmentReport rep;
     rep.part = part;
@@ -493,15 +506,18 @@ JobPlan Planner::plan_job(const JobRequest& req, const ReservationTable& table) 
     const std::string what = part == Part::Transport ? std::string("the transport")
                                                      : "robot " + robot + "'s " + to_string(part);
     for (int attempt = 0; attempt < 2; ++attempt) {
-      Segment seg = I.plan_segment(a, b, shape, lat, anchor_a, ctx, req.deadline, fallback);
+      Segment seg = I.plan_segment(a, b, shape, lat, anchor_a, ctx, req.deadline, thorough);
       rep.collision_checks += seg.checks;
       rep.method = seg.method;
       if (seg.outcome != Segment::Outcome::Ok) {
-        st = seg.outcome == Segment::Outcome::Timeout     ? Status::Timeout
-             : seg.outcome == Segment::Outcome::StartBlocked ? Status::InvalidStart
-             : seg.outcome == Segment::Outcome::GoalBlocked  ? Status::InvalidGoal
-                                                             : Status::NoPath;
-        why = what + (st == Status::Timeout ? ": deadline reached while planning" : ": no collision-free path");
+        // The job's starts and goals were checked up front; a segment's end that is blocked
+        // here is blocked by the partner (standing at its start) or by a place reserved for
+        // good, which another order of the robots may avoid: NoPath, not an invalid job.
+        st = seg.outcome == Segment::Outcome::Timeout ? Status::Timeout : Status::NoPath;
+        why = what + (st == Status::Timeout                             ? ": deadline reached while planning"
+                      : seg.outcome == Segment::Outcome::StartBlocked ? ": its start is blocked by its partner or a place reserved for good"
+                      : seg.outcome == Segment::Outcome::GoalBlocked  ? ": its goal is blocked by its partner or a place reserved for good"
+                                                                      : ": no collision-free path");
         break;
       }
       std::vector<Pose2> path = prefix;
@@ -596,89 +612,133 @@ JobPlan Planner::plan_job(const JobRequest& req, const ReservationTable& table) 
     out.segments.push_back(rep);
   };
 
-  // 1. Approaches, one after the other: the first keeps clear of its partner standing at
-  // its start (grown by the reservation margin), the second keeps clear of the first
-  // through its reservation. If that order fails, the other order is tried.
-  Status st = Status::Found;
-  std::string why;
-  std::optional<Timed> app[2];
+  // One attempt at the job with the current `sides`: approaches, transport, returns.
+  // `quick`: lattice searches give up after a bounded number of expansions and the OMPL
+  // fallback is not run (another order or assignment usually works at once); the thorough
+  // pass searches each lattice completely and then runs the fallback.
+  struct Failure {
+    Status status = Status::NoPath;
+    Part part = Part::None;
+    std::string robot, why;
+    std::vector<SegmentReport> segments;
+  };
   const double inf = std::numeric_limits<double>::infinity();
-  for (int order = 0; order < 2; ++order) {
-    const std::size_t seg_mark = out.segments.size();
-    own = ReservationTable(table.check_dt(), table.margin());
-    app[0].reset();
-    app[1].reset();
-    bool ok = true;
+  std::optional<Timed> app[2], tr, ret[2];  // per canonical robot
+  double T2 = 0;
+  auto attempt = [&](bool quick) -> std::optional<Failure> {
+    out.segments.clear();
+    Status st = Status::Found;
+    std::string why;
+    auto fail = [&](Part part, const std::string& robot) {
+      return Failure{st == Status::Found ? Status::NoPath : st, part, robot, why, out.segments};
+    };
+    // 1. Approaches, one after the other: the first keeps clear of its partner standing at
+    // its start (grown by the reservation margin), the second keeps clear of the first
+    // through its reservation. Both orders are tried.
+    bool ok = false;
     std::string failed;
-    for (int n = 0; n < 2 && ok; ++n) {
-      const int i = order == 0 ? n : 1 - n;
-      const auto& r = req.robots[static_cast<std::size_t>(i)];
-      Context cx = ctx_app;
-      if (n == 0)
-        cx.add(layout::inflated(layout::robot_box(I.L.robot, req.robots[static_cast<std::size_t>(1 - i)].pose), table.margin()));
-      run(Part::Approach, r.id, r.pose, predock(car_from, sides[i]), rshape, I.robot_lat.get(), true, cx, {},
-          {dock(car_from, sides[i])}, ins_app, rlim, req.start_time, inf, own, app[i], st, why, order == 1);
-      if (!app[i] || own.commit({Reservation{req.job_id, r.id + " approach", app[i]->traj, rfp, req.start_time, inf}})) {
-        ok = false;
-        failed = r.id;
+    for (int order = 0; order < 2 && !ok; ++order) {
+      const std::size_t seg_mark = out.segments.size();
+      own = ReservationTable(table.check_dt(), table.margin());
+      app[0].reset();
+      app[1].reset();
+      ok = true;
+      for (int k = 0; k < 2 && ok; ++k) {
+        const int n = order == 0 ? k : 1 - k;
+        const RobotStart& r = *R[n];
+        Context cx = ctx_app;
+        if (k == 0) cx.add(layout::inflated(layout::robot_box(I.L.robot, R[1 - n]->pose), table.margin()));
+        run(Part::Approach, r.id, r.pose, predock(car_from, sides[n]), rshape, I.robot_lat.get(), true, cx, {},
+            {dock(car_from, sides[n])}, ins_app, rlim, req.start_time, inf, own, app[n], st, why, !quick);
+        if (!app[n] || own.commit({Reservation{req.job_id, r.id + " approach", app[n]->traj, rfp, req.start_time, inf}})) {
+          ok = false;
+          if (order == 0 || failed.empty()) failed = r.id;
+        }
       }
+      if (st == Status::Timeout) return fail(Part::Approach, failed);
+      if (!ok && order == 0) out.segments.resize(seg_mark);
     }
-    if (ok) break;
-    if (order == 1 || st == Status::Timeout || st == Status::InvalidStart || st == Status::InvalidGoal)
-      return finish(st == Status::Found ? Status::NoPath : st, Part::Approach, failed, why);
-    out.segments.resize(seg_mark);
-  }
-  // 2. Transport, once both robots are docked.
-  const double T1 = std::max(app[0]->traj.end_time(), app[1]->traj.end_time());
-  std::optional<Timed> tr;
-  ReservationTable none(table.check_dt(), table.margin());
-  run(Part::Transport, "", car_from, car_to, asm_shape, I.asm_lat.get(), park, ctx_tr, {}, {}, ctx_tr, tlim, T1, 0.0,
-      none, tr, st, why, true);
-  if (!tr) return finish(st, Part::Transport, "", why);
-  const double T2 = tr->traj.end_time();
-  // 3. Returns: straight out sideways, then home; the second keeps clear of the first
-  // (and of its home once it is there); if that order fails, the other one is tried.
-  std::optional<Timed> ret[2];
-  for (int order = 0; order < 2; ++order) {
-    const std::size_t seg_mark = out.segments.size();
-    ReservationTable own_ret(table.check_dt(), table.margin());
-    ret[0].reset();
-    ret[1].reset();
-    bool ok = true;
-    std::string failed;
-    for (int n = 0; n < 2 && ok; ++n) {
-      const int i = order == 0 ? n : 1 - n;
-      const auto& r = req.robots[static_cast<std::size_t>(i)];
-      run(Part::Return, r.id, predock(car_to, sides[i]), r.home, rshape, I.robot_lat.get(), false, ctx_ret,
-          {dock(car_to, sides[i])}, {}, ins_ret, rlim, T2, inf, own_ret, ret[i], st, why, order == 1);
-      if (!ret[i] || own_ret.commit({Reservation{req.job_id, r.id + " return", ret[i]->traj, rfp, T2, inf}})) {
-        ok = false;
-        failed = r.id;
+    if (!ok) return fail(Part::Approach, failed);
+    // 2. Transport, once both robots are docked.
+    const double T1 = std::max(app[0]->traj.end_time(), app[1]->traj.end_time());
+    tr.reset();
+    ReservationTable none(table.check_dt(), table.margin());
+    run(Part::Transport, "", car_from, car_to, asm_shape, I.asm_lat.get(), park, ctx_tr, {}, {}, ctx_tr, tlim, T1, 0.0,
+        none, tr, st, why, true);
+    if (!tr) return fail(Part::Transport, "");
+    T2 = tr->traj.end_time();
+    // 3. Returns: straight out sideways, then home; the second keeps clear of the first
+    // (and of its home once it is there: one home may lie behind the other). Both orders.
+    ok = false;
+    failed.clear();
+    for (int order = 0; order < 2 && !ok; ++order) {
+      const std::size_t seg_mark = out.segments.size();
+      ReservationTable own_ret(table.check_dt(), table.margin());
+      ret[0].reset();
+      ret[1].reset();
+      ok = true;
+      for (int k = 0; k < 2 && ok; ++k) {
+        const int n = order == 0 ? k : 1 - k;
+        const RobotStart& r = *R[n];
+        run(Part::Return, r.id, predock(car_to, sides[n]), r.home, rshape, I.robot_lat.get(), false, ctx_ret,
+            {dock(car_to, sides[n])}, {}, ins_ret, rlim, T2, inf, own_ret, ret[n], st, why, !quick);
+        if (!ret[n] || own_ret.commit({Reservation{req.job_id, r.id + " return", ret[n]->traj, rfp, T2, inf}})) {
+          ok = false;
+          if (order == 0 || failed.empty()) failed = r.id;
+        }
       }
+      if (st == Status::Timeout) return fail(Part::Return, failed);
+      if (!ok && order == 0) out.segments.resize(seg_mark);
     }
-    if (ok) break;
-    if (order == 1 || st == Status::Timeout || st == Status::InvalidStart || st == Status::InvalidGoal)
-      return finish(st == Status::Found ? Status::NoPath : st, Part::Return, failed, why);
-    out.segments.resize(seg_mark);
+    if (!ok) return fail(Part::Return, failed);
+    return std::nullopt;
+  };
+
+  // The quick pass over both assignments, then the thorough pass. A transport failure does
+  // not depend on the assignment and ends the search; so does the deadline. The failure
+  // reported is the thorough pass's on the preferred assignment.
+  std::optional<Failure> failure;
+  bool found = false;
+  for (int pass = 0; pass < 2 && !found; ++pass) {
+    for (int a = 0; a < 2 && !found; ++a) {
+      sides[0] = a == 0 ? best_side0 : -best_side0;
+      sides[1] = -sides[0];
+      auto f = attempt(pass == 0);
+      if (!f) {
+        found = true;
+        break;
+      }
+      if (f->status == Status::Timeout || f->part == Part::Transport) {
+        out.segments = f->segments;
+        return finish(f->status, f->part, f->robot, f->why);
+      }
+      if (pass == 1 && !failure) failure = std::move(f);
+    }
   }
-  if (Clock::now() >= req.deadline) return finish(Status::Timeout, Part::Return, req.robots[1].id, "deadline reached");
+  if (!found) {
+    out.segments = failure->segments;
+    return finish(failure->status, failure->part, failure->robot, failure->why);
+  }
+  if (Clock::now() >= req.deadline) return finish(Status::Timeout, Part::Return, R[1]->id, "deadline reached");
 
   // Assemble the plan.
   const double T1s = tr->traj.start_time();
   out.transport = tr->traj;
   out.transport_path = tr->path;
-  for (int i = 0; i < 2; ++i) {
-    auto& rp = out.robots[static_cast<std::size_t>(i)];
-    rp.robot_id = req.robots[static_cast<std::size_t>(i)].id;
-    rp.side = sides[i];
-    rp.dock_offset = {0, sides[i] * off, 0};
-    rp.approach = app[i]->traj;
-    rp.approach_path = app[i]->path;
+  for (int n = 0; n < 2; ++n) {
+    auto& rp = out.robots[rix[static_cast<std::size_t>(n)]];  // the request's order
+    rp.robot_id = R[n]->id;
+    rp.side = sides[n];
+    rp.dock_offset = {0, sides[n] * off, 0};
+    rp.approach = app[n]->traj;
+    rp.approach_path = app[n]->path;
     rp.docked = attached(tr->traj, rp.dock_offset);
-    rp.ret = ret[i]->traj;
-    rp.return_path = ret[i]->path;
-    out.reservations.push_back({req.job_id, rp.robot_id + " approach", rp.approach, rfp, req.start_time, T1s});
+    rp.ret = ret[n]->traj;
+    rp.return_path = ret[n]->path;
   }
+  for (const auto& rp : out.robots)
+    out.reservations.push_back({req.job_id, rp.robot_id + " approach", rp.approach, rfp, req.start_time, T1s});
+  const double T1 = std::max(app[0]->traj.end_time(), app[1]->traj.end_time());
   out.reservations.push_back({req.job_id, "transport", tr->traj, footprint_of(asm_shape), T1, T2});
   for (int i = 0; i < 2; ++i) {
     const auto& rp = out.robots[static_cast<std::size_t>(i)];

@@ -103,7 +103,10 @@ void expect_valid(const planner::Planner& P, const planner::JobRequest& req, con
     }
     EXPECT_LE(rp.approach.end_time(), plan.transport.start_time() + 1e-9);
     EXPECT_GE(rp.ret.start_time(), plan.transport.end_time() - 1e-9);
-    EXPECT_NEAR(rp.ret.samples.back().x, L.home_of(rp.robot_id).x, 1e-9);
+    const auto& start = req.robots[0].id == rp.robot_id ? req.robots[0] : req.robots[1];
+    EXPECT_NEAR(rp.ret.samples.back().x, start.home.x, 1e-9);
+    EXPECT_NEAR(rp.ret.samples.back().y, start.home.y, 1e-9);
+    EXPECT_NEAR(rp.approach.samples.front().x, start.pose.x, 1e-9);
   }
   for (const auto& s : plan.transport.samples) {
     EXPECT_LE(std::hypot(s.vx, s.vy), L.transport.max_speed + 1e-9);
@@ -326,4 +329,131 @@ TEST(PlanJob, DetoursAroundAPlaceReservedForGood) {
   const double y1 = y_at_30(plan.robots[0].ret);
   ASSERT_FALSE(std::isnan(y1));
   EXPECT_GT(std::abs(y1 - y0), L.robot.width + 0.2) << y0 << " -> " << y1;
+}
+
+namespace {
+double total_length(const planner::JobPlan& p) {
+  double m = 0;
+  for (const auto& s : p.segments) m += s.length_m;
+  return m;
+}
+double end_time(const planner::JobPlan& p) {
+  return std::max(p.robots[0].ret.end_time(), p.robots[1].ret.end_time());
+}
+const planner::RobotPlan& plan_of(const planner::JobPlan& p, const std::string& id) {
+  return p.robots[0].robot_id == id ? p.robots[0] : p.robots[1];
+}
+// The same plan for each robot, whatever the order of the request.
+void expect_same(const planner::JobPlan& a, const planner::JobPlan& b, const std::string& what) {
+  EXPECT_DOUBLE_EQ(total_length(a), total_length(b)) << what;
+  EXPECT_DOUBLE_EQ(end_time(a), end_time(b)) << what;
+  for (const auto& ra : a.robots) {
+    const auto& rb = plan_of(b, ra.robot_id);
+    EXPECT_EQ(ra.side, rb.side) << what << " " << ra.robot_id;
+    EXPECT_DOUBLE_EQ(ra.approach.start_time(), rb.approach.start_time()) << what << " " << ra.robot_id;
+    EXPECT_DOUBLE_EQ(ra.approach.end_time(), rb.approach.end_time()) << what << " " << ra.robot_id;
+    EXPECT_DOUBLE_EQ(ra.ret.start_time(), rb.ret.start_time()) << what << " " << ra.robot_id;
+    EXPECT_DOUBLE_EQ(ra.ret.end_time(), rb.ret.end_time()) << what << " " << ra.robot_id;
+    EXPECT_EQ(ra.approach_path.size(), rb.approach_path.size()) << what << " " << ra.robot_id;
+    EXPECT_EQ(ra.return_path.size(), rb.return_path.size()) << what << " " << ra.robot_id;
+  }
+}
+}  // namespace
+
+TEST(PlanJob, RobotOrderDoesNotChangeThePlan) {
+  // Pair P2's homes are a pocket beside the ramp with H3 behind H4: R4 must leave first
+  // and R3 come back first, whichever way round the caller lists them.
+  const auto& L = demo();
+  planner::Planner P(L);
+  const std::vector<std::vector<std::string>> fills{{}, {"A04", "A06", "B05", "B01"}};
+  for (const auto& parked : fills) {
+    for (const auto& s : L.slots) P.remove_car(s.id);
+    for (const auto& s : parked) P.park_car(s, L.max_car);
+    for (const char* slot : {"A01", "A05", "B03", "A10"}) {
+      auto req = job(L, "j", planner::JobKind::Park, slot, "IN1", L.pairs[1]);
+      req.standing_robots = {L.home_of("R1"), L.home_of("R2")};
+      auto swapped = req;
+      std::swap(swapped.robots[0], swapped.robots[1]);
+      planner::ReservationTable table;
+      const auto a = P.plan_job(req, table);
+      const auto b = P.plan_job(swapped, table);
+      expect_valid(P, req, a, parked);
+      expect_valid(P, swapped, b, parked);
+      if (!a.found() || !b.found()) continue;
+      expect_same(a, b, slot);
+      // The plan lists the robots in the request's order.
+      EXPECT_EQ(a.robots[0].robot_id, "R3");
+      EXPECT_EQ(b.robots[0].robot_id, "R4");
+    }
+  }
+  // Robots away from home, and a retrieve.
+  P.park_car("B04", L.max_car);
+  auto req = job(L, "k", planner::JobKind::Retrieve, "B04", "OUT1", L.pairs[0]);
+  req.car = L.max_car;
+  req.robots[0].pose = {30, 8, 0.3};
+  req.robots[1].pose = {20, 9, M_PI / 2};
+  auto swapped = req;
+  std::swap(swapped.robots[0], swapped.robots[1]);
+  planner::ReservationTable table;
+  const auto a = P.plan_job(req, table);
+  const auto b = P.plan_job(swapped, table);
+  std::vector<std::string> parked{"A04", "A06", "B05", "B01", "B04"};
+  expect_valid(P, req, a, parked);
+  expect_valid(P, swapped, b, parked);
+  ASSERT_TRUE(a.found() && b.found());
+  expect_same(a, b, "retrieve B04");
+  // Both robots start in the aisle next to the bay, one behind the other.
+  P.remove_car("B04");
+  auto near = job(L, "m", planner::JobKind::Park, "A03", "IN1", L.pairs[0]);
+  near.robots[0].pose = {9.5, 8.9, M_PI / 2};
+  near.robots[1].pose = {11.5, 8.9, M_PI / 2};
+  auto near_swapped = near;
+  std::swap(near_swapped.robots[0], near_swapped.robots[1]);
+  const auto c = P.plan_job(near, table);
+  const auto e = P.plan_job(near_swapped, table);
+  expect_valid(P, near, c, {"A04", "A06", "B05", "B01"});
+  expect_valid(P, near_swapped, e, {"A04", "A06", "B05", "B01"});
+  ASSERT_TRUE(c.found() && e.found());
+  expect_same(c, e, "park A03 from the aisle");
+}
+
+TEST(PlanJob, TriesTheOtherSideAssignmentWhenTheCheaperFails) {
+  // Standing robots north and south of the exit bay, with the car set down there, wall the
+  // bay's east side (and the home pocket) off from the rest of the garage. R2 lives in the
+  // pocket (home H3), R1 in the west: R2 must dock on the car's right (east) side. Their
+  // starts make the other assignment the cheaper by straight-line distance, so the planner
+  // has to try it, fail, and take this one.
+  const auto& L = demo();
+  planner::Planner P(L);
+  P.park_car("A05", L.max_car);
+  auto req = job(L, "j", planner::JobKind::Retrieve, "A05", "OUT1", L.pairs[0]);
+  req.car = L.max_car;
+  req.robots[0].pose = {40, 8, M_PI / 2};  // R1, east of the slot
+  req.robots[1].pose = {16, 8, M_PI / 2};  // R2, west of the slot
+  req.robots[1].home = L.home_of("R3");
+  const auto* out = L.find_bay("OUT1");
+  for (double y : {2.85, 5.15, 12.65, 14.95, 17.25}) req.standing_robots.push_back({out->pose.x, y, M_PI / 2});
+  // The premise: the documented cost (straight lines, starts -> pre-dock poses at the
+  // slot, pre-dock poses at the bay -> homes) prefers R1 on the right (-1).
+  const double pre = layout::dock_offset(L.robot, req.car) + L.robot.insertion;
+  auto d = [](const Pose2& a, const Pose2& b) { return std::hypot(a.x - b.x, a.y - b.y); };
+  const Pose2 slot = L.find_slot("A05")->pose, bay = out->pose;
+  auto cost = [&](int side_r1) {
+    return d(req.robots[0].pose, layout::compose(slot, {0, side_r1 * pre, 0})) +
+           d(req.robots[1].pose, layout::compose(slot, {0, -side_r1 * pre, 0})) +
+           d(layout::compose(bay, {0, side_r1 * pre, 0}), req.robots[0].home) +
+           d(layout::compose(bay, {0, -side_r1 * pre, 0}), req.robots[1].home);
+  };
+  ASSERT_LT(cost(-1), cost(+1));
+  planner::ReservationTable table;
+  const auto plan = P.plan_job(req, table);
+  expect_valid(P, req, plan, {"A05"});
+  ASSERT_TRUE(plan.found());
+  EXPECT_EQ(plan_of(plan, "R1").side, +1);
+  EXPECT_EQ(plan_of(plan, "R2").side, -1);
+  auto swapped = req;
+  std::swap(swapped.robots[0], swapped.robots[1]);
+  const auto again = P.plan_job(swapped, table);
+  ASSERT_TRUE(again.found());
+  EXPECT_DOUBLE_EQ(total_length(plan), total_length(again));
 }
