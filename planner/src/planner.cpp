@@ -403,6 +403,13 @@ JobPlan Planner::plan_job(const JobRequest& req, const ReservationTable& table) 
   }
   for (const auto& p : req.standing_robots)
     if (!finite(p)) return finish(Status::InvalidStart, Part::Approach, "", "a standing robot's pose is not finite");
+  for (std::size_t k = 0; k < req.extra_cars.size(); ++k) {
+    const auto& c = req.extra_cars[k];
+    if (!finite(c.pose) || !std::isfinite(c.car.length) || !std::isfinite(c.car.width) || !(c.car.length > 0) ||
+        !(c.car.width > 0))
+      return finish(Status::InvalidStart, Part::Approach, "",
+                    "extra car " + std::to_string(k) + ": its pose must be finite and its length and width > 0");
+  }
   if (req.car_pose && !finite(*req.car_pose))
     return finish(Status::InvalidStart, Part::Transport, "", "the car's pose is not finite");
   if (!std::isfinite(req.start_time))
@@ -418,6 +425,7 @@ JobPlan Planner::plan_job(const JobRequest& req, const ReservationTable& table) 
   const Shape& rshape = I.robot_shape;
   Context base;
   for (const auto& p : req.standing_robots) base.add(layout::robot_box(I.L.robot, p));
+  for (const auto& c : req.extra_cars) base.add(layout::car_box(c.car, c.pose));
   Context ctx_app = base, ctx_tr = base, ctx_ret = base;
   if (park) {
     ctx_app.add(layout::car_box(car, car_from));

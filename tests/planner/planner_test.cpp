@@ -62,6 +62,7 @@ void expect_valid(const planner::Planner& P, const planner::JobRequest& req, con
   for (const auto& s : parked)
     if (s != req.slot_id) base.add(layout::car_box(L.max_car, L.find_slot(s)->pose));
   for (const auto& p : req.standing_robots) base.add(layout::robot_box(L.robot, p));
+  for (const auto& c : req.extra_cars) base.add(layout::car_box(c.car, c.pose));
   sweep::World app = base, ret = base;
   app.add(layout::car_box(car, from));
   ret.add(layout::car_box(car, to));
@@ -456,4 +457,63 @@ TEST(PlanJob, TriesTheOtherSideAssignmentWhenTheCheaperFails) {
   const auto again = P.plan_job(swapped, table);
   ASSERT_TRUE(again.found());
   EXPECT_DOUBLE_EQ(total_length(plan), total_length(again));
+}
+
+TEST(PlanJob, ExtraCarsAreObstaclesForEveryPart) {
+  const auto& L = demo();
+  planner::Planner P(L);
+  const std::vector<std::string> parked{"A04", "B05"};
+  for (const auto& s : parked) P.park_car(s, L.max_car);
+  auto req = job(L, "j", planner::JobKind::Park, "A10", "IN1", L.pairs[0]);
+  req.standing_robots = {L.home_of("R3"), L.home_of("R4")};
+  planner::ReservationTable table;
+  const auto free_plan = P.plan_job(req, table);
+  expect_valid(P, req, free_plan, parked);
+  // A car stranded mid-aisle where the transport passed, lying along the aisle.
+  auto y_at = [](const layout::Trajectory& tr, double x) {
+    for (const auto& smp : tr.samples)
+      if (std::abs(smp.x - x) < 0.1) return smp.y;
+    return std::numeric_limits<double>::quiet_NaN();
+  };
+  const double y0 = y_at(free_plan.transport, 30);
+  ASSERT_FALSE(std::isnan(y0));
+  const planner::CarObstacle stranded{{4.6, 1.8, 2.7, 1.5}, {30, 6.6, 0}};
+  ASSERT_TRUE(layout::overlaps(layout::car_box(stranded.car, stranded.pose),
+                               layout::car_box(req.car, {30, y0, free_plan.transport.samples.front().theta})));
+  req.extra_cars = {stranded};
+  const auto plan = P.plan_job(req, table);
+  expect_valid(P, req, plan, parked);  // its own FCL world has the stranded car in it
+  ASSERT_TRUE(plan.found()) << plan.message;
+  const double y1 = y_at(plan.transport, 30);
+  ASSERT_FALSE(std::isnan(y1));
+  EXPECT_GT(y1, y0 + 0.5);  // passes north of it
+  // The planner's FCL world itself has no such car (it is the request's alone).
+  EXPECT_TRUE(P.footprint_free({layout::car_box(stranded.car, stranded.pose)}));
+
+  // On a robot's start, on the slot, on a home: refused, nothing planned.
+  auto on = [&](const Pose2& p) {
+    auto r = req;
+    r.extra_cars = {{{4.6, 1.8, 2.7, 1.5}, p}};
+    return P.plan_job(r, table);
+  };
+  auto r1 = on(req.robots[0].pose);
+  EXPECT_EQ(r1.status, planner::Status::InvalidStart);
+  EXPECT_EQ(r1.failed_robot, "R1");
+  EXPECT_TRUE(r1.reservations.empty());
+  EXPECT_EQ(on(L.find_slot("A10")->pose).status, planner::Status::InvalidGoal);
+  EXPECT_EQ(on(L.find_bay("IN1")->pose).status, planner::Status::InvalidStart);
+  auto home = req;
+  home.robots[0].pose = {5, 13.5, 0};
+  home.extra_cars = {{{2.0, 1.0, 1.2, 0.8}, {0.9, 1.3, M_PI / 2}}};  // a small car on H1 only, clear of R2 on H2
+  const auto h = P.plan_job(home, table);
+  EXPECT_EQ(h.status, planner::Status::InvalidGoal);
+  EXPECT_EQ(h.failed_part, planner::Part::Return);
+  // Bad extra cars are refused with their index.
+  auto bad = req;
+  bad.extra_cars = {stranded, {{4.6, 1.8, 2.7, 1.5}, {std::nan(""), 8, 0}}};
+  auto b = P.plan_job(bad, table);
+  EXPECT_EQ(b.status, planner::Status::InvalidStart);
+  EXPECT_NE(b.message.find("extra car 1"), std::string::npos) << b.message;
+  bad.extra_cars = {{{0.0, 1.8, 2.7, 1.5}, {30, 8, 0}}};
+  EXPECT_EQ(P.plan_job(bad, table).status, planner::Status::InvalidStart);
 }

@@ -43,6 +43,13 @@ struct RobotStart {
   layout::Pose2 home;
 };
 
+/// A car standing outside the slots the planner tracks (stranded in an aisle, waiting on
+/// another bay, ...): a static obstacle for every part of the job.
+struct CarObstacle {
+  layout::CarSpec car;  ///< its size (length and width are used; any size > 0)
+  layout::Pose2 pose;   ///< its centre, theta along its long axis
+};
+
 /// A job to plan.
 struct JobRequest {
   std::string job_id;
@@ -54,6 +61,7 @@ struct JobRequest {
   std::array<RobotStart, 2> robots;
   double start_time = 0.0;  ///< s, on the reservation clock: the robots may leave from then on
   std::vector<layout::Pose2> standing_robots;  ///< idle robots of other pairs (static obstacles)
+  std::vector<CarObstacle> extra_cars;         ///< cars outside the slots (static obstacles)
   std::chrono::steady_clock::time_point deadline;  ///< planning must end by then
 };
 
