@@ -64,14 +64,9 @@ class PlannerAdapter final : public JobPlanner {
                   std::chrono::microseconds(static_cast<std::int64_t>(in.time_limit_s * 1e6));
 
     PlanOutput out;
-    planner::JobPlan jp = planner_.plan_job(rq, table_);
-    if (jp.status == planner::Status::NoPath && std::chrono::steady_clock::now() < rq.deadline) {
-      // The planner's result depends on the order of the two robots (which
-      // one takes which side of the car); try the other order before giving up.
-      std::swap(rq.robots[0], rq.robots[1]);
-      planner::JobPlan other = planner_.plan_job(rq, table_);
-      if (other.found()) jp = std::move(other);
-    }
+    // The planner tries both side assignments and both orders of the pair
+    // itself; its answer does not depend on which robot is listed first.
+    const planner::JobPlan jp = planner_.plan_job(rq, table_);
     if (!jp.found()) {
       out.status = map_status(jp.status);
       out.reason = std::string(planner::to_string(jp.status)) +
