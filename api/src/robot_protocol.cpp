@@ -128,17 +128,23 @@ std::string encode(const Message& m) {
             for (const auto& p : s.trajectory) {
               tr.push_back(json::array({p.t, p.x, p.y, p.theta, p.vx, p.vy, p.omega}));
             }
-            return json{{"job_id", s.job_id},
-                        {"step_id", s.step_id},
-                        {"kind", to_string(s.kind)},
-                        {"role", to_string(s.role)},
-                        {"dock_offset", pose_json(s.dock_offset)},
-                        {"trajectory", std::move(tr)}};
+            json sa{{"job_id", s.job_id},
+                    {"step_id", s.step_id},
+                    {"kind", to_string(s.kind)},
+                    {"role", to_string(s.role)},
+                    {"dock_offset", pose_json(s.dock_offset)},
+                    {"trajectory", std::move(tr)}};
+            if (s.start_s >= 0) sa["start_s"] = s.start_s;
+            return sa;
           },
           [](const StepProgress& s) {
             return json{{"job_id", s.job_id}, {"step_id", s.step_id}, {"fraction", s.fraction}};
           },
-          [](const StepCompleted& s) { return json{{"job_id", s.job_id}, {"step_id", s.step_id}}; },
+          [](const StepCompleted& s) {
+            json sc{{"job_id", s.job_id}, {"step_id", s.step_id}};
+            if (s.clock_s >= 0) sc["clock_s"] = s.clock_s;
+            return sc;
+          },
           [](const StepFailed& s) {
             return json{{"job_id", s.job_id}, {"step_id", s.step_id}, {"reason", s.reason}};
           },
@@ -232,12 +238,13 @@ Parsed<Message> decode(std::string_view payload) {
     a.partner_link_address = r.str("partner_link_address", false).value_or("");
     out = a;
   } else if (type == "step_assign") {
-    if (!r.object({"type", "job_id", "step_id", "kind", "role", "trajectory", "dock_offset"})) {
+    if (!r.object({"type", "job_id", "step_id", "kind", "role", "trajectory", "dock_offset", "start_s"})) {
       return failed<Message>(r.error());
     }
     StepAssign s;
     s.job_id = r.integer("job_id").value_or(0);
     s.step_id = r.str("step_id").value_or("");
+    s.start_s = r.num("start_s", false).value_or(-1);
     if (auto k = r.str("kind")) {
       if (auto kk = step_kind_from(*k)) s.kind = *kk;
       else r.fail(400, "invalid_value", "kind", "unknown step kind");
@@ -299,8 +306,9 @@ Parsed<Message> decode(std::string_view payload) {
     }
     out = s;
   } else if (type == "step_completed") {
-    if (!r.object({"type", "job_id", "step_id"})) return failed<Message>(r.error());
-    out = StepCompleted{r.integer("job_id").value_or(0), r.str("step_id").value_or("")};
+    if (!r.object({"type", "job_id", "step_id", "clock_s"})) return failed<Message>(r.error());
+    out = StepCompleted{r.integer("job_id").value_or(0), r.str("step_id").value_or(""),
+                        r.num("clock_s", false).value_or(-1)};
   } else if (type == "step_failed") {
     if (!r.object({"type", "job_id", "step_id", "reason"})) return failed<Message>(r.error());
     StepFailed s;

@@ -96,8 +96,13 @@ struct RoleAssign {
 /// One step of a job for this robot. approach, dock and return carry the
 /// robot's own trajectory; transport carries the carried assembly's
 /// trajectory for the leader and none for the follower (it follows by force);
-/// lift and lower carry none. Sample times start at 0 when the step is
-/// dispatched (the server sends a step at its planned start time).
+/// lift and lower carry none. Sample times are relative to the step's start,
+/// one instant common to both robots of the pair: a sample at t > 0 at the
+/// head of a trajectory is a planned wait (the robot stands still until then).
+/// start_s (optional, < 0 = absent): that instant on the garage's shared clock
+/// (the clock_s the robots report; sent with --plan-clock robots). The robot
+/// holds until its clock reaches start_s and then starts the step; without it
+/// the step starts when it is received (the server sends it at its start).
 struct StepAssign {
   std::int64_t job_id = 0;
   std::string step_id;                ///< unique, e.g. "12:transport"
@@ -107,6 +112,7 @@ struct StepAssign {
   /// The robot's docked pose in the car's frame (x forward along the car,
   /// y to the left): with the car trajectory it gives the robot's own path.
   Pose2 dock_offset;
+  double start_s = -1;
 };
 struct StepProgress {
   std::int64_t job_id = 0;
@@ -116,6 +122,7 @@ struct StepProgress {
 struct StepCompleted {
   std::int64_t job_id = 0;
   std::string step_id;
+  double clock_s = -1;                ///< when it completed, as in Heartbeat (optional)
 };
 struct StepFailed {
   std::int64_t job_id = 0;
