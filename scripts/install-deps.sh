@@ -9,6 +9,7 @@ PKGS=(
   libsqlite3-dev sqlite3 nlohmann-json3-dev libspdlog-dev libcli11-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   clang libclang-rt-14-dev
+  chromium
 )
 # Extra packages a caller may ask for (e.g. chromium for the browser test).
 PKGS+=("$@")
@@ -20,8 +21,19 @@ for p in "${PKGS[@]}"; do
   fi
 done
 
+# The browser tests' npm packages (playwright-core, from package-lock.json;
+# no browser download: they drive Debian's chromium). Needs the machine's npm.
+npm_deps() {
+  if command -v npm >/dev/null; then
+    "$(dirname "$0")/../tests/browser/npm-ci.sh"
+  else
+    echo "install-deps: npm not found; the browser tests will not run" >&2
+  fi
+}
+
 if ((${#missing[@]} == 0)); then
   echo "install-deps: all ${#PKGS[@]} packages present"
+  npm_deps
   exit 0
 fi
 
@@ -34,3 +46,4 @@ fi
 export DEBIAN_FRONTEND=noninteractive
 $SUDO apt-get update -qq
 $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
+npm_deps

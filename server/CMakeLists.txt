@@ -11,6 +11,8 @@ icart_add_library(server
     src/net.cpp
     src/router.cpp
     src/server.cpp
+    src/static_files.cpp
+    src/telemetry.cpp
   PUBLIC_DEPS icart::api icart::db icart::layout
   PRIVATE_DEPS icart::asio spdlog::spdlog nlohmann_json::nlohmann_json)
 
@@ -29,7 +31,28 @@ icart_add_executable(icart-server
   SOURCES apps/icart_server_main.cpp
   DEPS icart::server CLI11::CLI11 spdlog::spdlog)
 
+# The dashboard (static files in dashboard/) goes to <build>/share/icart/dashboard,
+# where icart-server finds it by default (<bin>/../share/icart/dashboard): the
+# same layout as an installed prefix.
+file(GLOB_RECURSE ICART_DASHBOARD_FILES CONFIGURE_DEPENDS
+     ${CMAKE_SOURCE_DIR}/dashboard/*.html ${CMAKE_SOURCE_DIR}/dashboard/*.js
+     ${CMAKE_SOURCE_DIR}/dashboard/*.css ${CMAKE_SOURCE_DIR}/dashboard/*.svg)
+set(ICART_DASHBOARD_STAMP ${CMAKE_BINARY_DIR}/share/icart/dashboard.stamp)
+add_custom_command(OUTPUT ${ICART_DASHBOARD_STAMP}
+  COMMAND ${CMAKE_COMMAND} -E rm -rf ${CMAKE_BINARY_DIR}/share/icart/dashboard
+  COMMAND ${CMAKE_COMMAND} -E make_directory ${CMAKE_BINARY_DIR}/share/icart/dashboard
+  COMMAND ${CMAKE_COMMAND} -E copy_directory ${CMAKE_SOURCE_DIR}/dashboard
+          ${CMAKE_BINARY_DIR}/share/icart/dashboard
+  COMMAND ${CMAKE_COMMAND} -E touch ${ICART_DASHBOARD_STAMP}
+  DEPENDS ${ICART_DASHBOARD_FILES}
+  COMMENT "Copying the dashboard to share/icart/dashboard")
+add_custom_target(icart-dashboard ALL DEPENDS ${ICART_DASHBOARD_STAMP})
+add_dependencies(icart-server icart-dashboard)
+
 icart_add_executable(icartctl
   SOURCES apps/icartctl_main.cpp
   DEPS icart::api icart::asio CLI11::CLI11)
 target_compile_options(icartctl PRIVATE -Wno-null-dereference -Wno-maybe-uninitialized)
+
+install(TARGETS icart-server icartctl RUNTIME DESTINATION bin)
+install(DIRECTORY ${CMAKE_SOURCE_DIR}/dashboard/ DESTINATION share/icart/dashboard)

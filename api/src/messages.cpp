@@ -411,11 +411,43 @@ Parsed<std::vector<RobotView>> decode_robots(std::string_view text) {
   });
 }
 
+namespace {
+json box_json(const BoxView& b) {
+  return json{{"pose", pose_json(b.pose)}, {"length_m", b.length_m}, {"width_m", b.width_m}};
+}
+std::vector<BoxView> read_boxes(Reader& r, const char* key) {
+  std::vector<BoxView> out;
+  if (const json* arr = r.arr(key, false)) {
+    for (std::size_t i = 0; i < arr->size() && !r.bad(); ++i) {
+      Reader br((*arr)[i], std::string(key) + "[" + std::to_string(i) + "]");
+      BoxView b;
+      b.pose = read_pose(br, "pose");
+      b.length_m = br.num("length_m").value_or(0);
+      b.width_m = br.num("width_m").value_or(0);
+      r.absorb(br);
+      out.push_back(b);
+    }
+  }
+  return out;
+}
+}  // namespace
+
 std::string encode(const GarageView& g) {
   json bays = json::array();
   for (const auto& b : g.bays) {
-    bays.push_back(json{{"id", b.id}, {"kind", b.kind}, {"pose", pose_json(b.pose)}});
+    bays.push_back(json{{"id", b.id},
+                        {"kind", b.kind},
+                        {"pose", pose_json(b.pose)},
+                        {"length_m", b.length_m},
+                        {"width_m", b.width_m}});
   }
+  auto boxes = [](const std::vector<BoxView>& v) {
+    json a = json::array();
+    for (const auto& b : v) a.push_back(box_json(b));
+    return a;
+  };
+  json homes = json::array();
+  for (const auto& h : g.homes) homes.push_back(json{{"id", h.id}, {"pose", pose_json(h.pose)}});
   return json{{"name", g.name},
               {"width_m", g.width_m},
               {"length_m", g.length_m},
@@ -423,7 +455,16 @@ std::string encode(const GarageView& g) {
               {"slots", g.slots},
               {"free_slots", g.free_slots},
               {"occupied_slots", g.occupied_slots},
-              {"robots", g.robots}}
+              {"robots", g.robots},
+              {"outline",
+               {{"min", json::array({g.outline_min_x, g.outline_min_y})},
+                {"max", json::array({g.outline_max_x, g.outline_max_y})},
+                {"wall_thickness_m", g.wall_thickness_m}}},
+              {"walls", boxes(g.walls)},
+              {"pillars", boxes(g.pillars)},
+              {"no_go", boxes(g.no_go)},
+              {"homes", std::move(homes)},
+              {"robot_size", {{"length_m", g.robot_length_m}, {"width_m", g.robot_width_m}}}}
       .dump();
 }
 Parsed<GarageView> decode_garage(std::string_view text) {
@@ -439,6 +480,8 @@ Parsed<GarageView> decode_garage(std::string_view text) {
         b.id = br.str("id").value_or("");
         b.kind = br.str("kind").value_or("");
         b.pose = read_pose(br, "pose");
+        b.length_m = br.num("length_m", false).value_or(0);
+        b.width_m = br.num("width_m", false).value_or(0);
         r.absorb(br);
         g.bays.push_back(std::move(b));
       }
@@ -447,6 +490,43 @@ Parsed<GarageView> decode_garage(std::string_view text) {
     g.free_slots = static_cast<std::size_t>(r.integer("free_slots", false).value_or(0));
     g.occupied_slots = static_cast<std::size_t>(r.integer("occupied_slots", false).value_or(0));
     g.robots = static_cast<std::size_t>(r.integer("robots", false).value_or(0));
+    if (const json* o = r.obj("outline", false)) {
+      const auto* mn = o->contains("min") ? &(*o)["min"] : nullptr;
+      const auto* mx = o->contains("max") ? &(*o)["max"] : nullptr;
+      auto pt = [&](const json* a, double& x, double& y, const char* which) {
+        if (!a) return;
+        if (!a->is_array() || a->size() != 2 || !(*a)[0].is_number() || !(*a)[1].is_number()) {
+          r.fail(400, "wrong_type", std::string("outline.") + which, "must be [x, y]");
+          return;
+        }
+        x = (*a)[0].get<double>();
+        y = (*a)[1].get<double>();
+      };
+      pt(mn, g.outline_min_x, g.outline_min_y, "min");
+      pt(mx, g.outline_max_x, g.outline_max_y, "max");
+      Reader orr(*o, "outline");
+      g.wall_thickness_m = orr.num("wall_thickness_m", false).value_or(0);
+      r.absorb(orr);
+    }
+    g.walls = read_boxes(r, "walls");
+    g.pillars = read_boxes(r, "pillars");
+    g.no_go = read_boxes(r, "no_go");
+    if (const json* arr = r.arr("homes", false)) {
+      for (std::size_t i = 0; i < arr->size() && !r.bad(); ++i) {
+        Reader hr((*arr)[i], "homes[" + std::to_string(i) + "]");
+        HomeView h;
+        h.id = hr.str("id").value_or("");
+        h.pose = read_pose(hr, "pose");
+        r.absorb(hr);
+        g.homes.push_back(std::move(h));
+      }
+    }
+    if (const json* rs = r.obj("robot_size", false)) {
+      Reader sr(*rs, "robot_size");
+      g.robot_length_m = sr.num("length_m", false).value_or(0);
+      g.robot_width_m = sr.num("width_m", false).value_or(0);
+      r.absorb(sr);
+    }
     return g;
   });
 }

@@ -56,6 +56,16 @@ CREATE INDEX job_events_job ON job_events(job_id);
 ALTER TABLE api_tokens ADD COLUMN label TEXT NOT NULL DEFAULT '';
 CREATE INDEX jobs_slot ON jobs(slot);
 )sql",
+    // 4: transport telemetry (forces, reference / estimate), bounded per job and robot
+    // by the writer (Store::add_telemetry); one row per robot and clock_s.
+    R"sql(
+CREATE TABLE job_telemetry(
+  job_id INTEGER NOT NULL REFERENCES jobs(id), robot TEXT NOT NULL,
+  role TEXT NOT NULL CHECK (role IN ('leader','follower')), clock_s REAL NOT NULL,
+  fx REAL NOT NULL, fy REAL NOT NULL, mz REAL NOT NULL,
+  x REAL NOT NULL, y REAL NOT NULL, theta REAL NOT NULL,
+  PRIMARY KEY (job_id, robot, clock_s)) WITHOUT ROWID;
+)sql",
 };
 constexpr int kMigrationCount = static_cast<int>(sizeof(kMigrations) / sizeof(kMigrations[0]));
 static_assert(kMigrationCount == kSchemaVersion);
@@ -615,6 +625,56 @@ void Store::note_robot_pose(const std::string& id, const api::Pose2& pose) {
         .bind(1, id).bind(2, pose.x).bind(3, pose.y).bind(4, pose.theta).bind(5, now_ms())
         .run();
   });
+}
+
+std::size_t Store::add_telemetry(std::int64_t job_id, const std::string& robot, const std::string& role,
+                                 const std::vector<TelemetryRow>& samples, std::size_t max_rows) {
+  if (role != "leader" && role != "follower") throw StoreError("telemetry role must be leader or follower");
+  if (samples.empty()) return 0;
+  Conn& w = impl_->writer;
+  std::size_t added = 0;
+  write([&](Tx&) {
+    Stmt c = w.prepare("SELECT COUNT(*) FROM job_telemetry WHERE job_id=? AND robot=?");
+    c.bind(1, job_id).bind(2, robot);
+    const auto have = c.step() ? static_cast<std::size_t>(c.i64(0)) : 0;
+    if (have >= max_rows) return;
+    const std::size_t room = max_rows - have;
+    for (const auto& t : samples) {
+      if (added >= room) break;
+      Stmt s = w.prepare(
+          "INSERT OR IGNORE INTO job_telemetry(job_id, robot, role, clock_s, fx, fy, mz, x, y, theta) "
+          "VALUES(?,?,?,?,?,?,?,?,?,?)");
+      s.bind(1, job_id).bind(2, robot).bind(3, role).bind(4, t.clock_s).bind(5, t.fx).bind(6, t.fy)
+          .bind(7, t.mz).bind(8, t.x).bind(9, t.y).bind(10, t.theta);
+      s.run();
+      added += static_cast<std::size_t>(sqlite3_changes(w.db));
+    }
+  });
+  return added;
+}
+
+std::vector<TelemetryRow> Store::telemetry(std::int64_t job_id) {
+  Conn& r = impl_->reader;
+  std::lock_guard lk(r.mu);
+  Stmt s = r.prepare(
+      "SELECT robot, role, clock_s, fx, fy, mz, x, y, theta FROM job_telemetry WHERE job_id=? "
+      "ORDER BY robot, clock_s");
+  s.bind(1, job_id);
+  std::vector<TelemetryRow> out;
+  while (s.step()) {
+    TelemetryRow t;
+    t.robot = s.str(0);
+    t.role = s.str(1);
+    t.clock_s = s.f64(2);
+    t.fx = s.f64(3);
+    t.fy = s.f64(4);
+    t.mz = s.f64(5);
+    t.x = s.f64(6);
+    t.y = s.f64(7);
+    t.theta = s.f64(8);
+    out.push_back(std::move(t));
+  }
+  return out;
 }
 
 }  // namespace icart::db

@@ -45,6 +45,10 @@ int main(int argc, char** argv) {
                  "time in lockstep), so steps go out at their planned simulated time")
       ->check(CLI::IsMember({"wall", "robots"}))
       ->capture_default_str();
+  bool no_web = false;
+  app.add_option("--web-root", o.web_root,
+                 "the dashboard's folder, served at / (default: <bin>/../share/icart/dashboard)");
+  app.add_flag("--no-web", no_web, "serve no dashboard");
   app.add_option("--log-level", log_level, "trace, debug, info, warn, error")->capture_default_str();
 
   auto* token = app.add_subcommand("token", "manage API tokens");
@@ -95,6 +99,8 @@ int main(int argc, char** argv) {
     o.park_max_wait = std::chrono::milliseconds(park_wait_s * 1000);
     o.dispatch_at_plan_time = !dispatch_early;
     o.robot_clock = plan_clock == "robots";
+    if (no_web) o.web_root.clear();
+    else if (o.web_root.empty()) o.web_root = server::default_web_root();
     server::Server srv(o, server::make_planner_adapter);
     const auto p = srv.start();
     std::cout << "icart-server listening http=" << p.http << " tcp=" << p.tcp << " robots=" << p.robots

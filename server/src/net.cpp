@@ -97,6 +97,10 @@ class HttpSession : public std::enable_shared_from_this<HttpSession> {
     is_metrics_ = r.target == "/metrics";
     const std::string_view path = std::string_view(r.target).substr(0, r.target.find('?'));
     if (path == "/api/v1/events" && r.method == "GET") return start_sse(r.token);
+    if ((r.method == "GET" || r.method == "HEAD") && ctx_->web && ctx_->web->enabled() &&
+        is_static_path(path)) {
+      return write_static(ctx_->web->get(r.target, req[http::field::if_none_match]), r.method == "HEAD");
+    }
     ctx_->router.handle(r, [self = shared_from_this()](int status, std::string body) {
       asio::post(self->stream_.get_executor(), [self, status, body = std::move(body)]() mutable {
         self->write_simple(status, std::move(body), self->keep_alive_);
@@ -119,6 +123,47 @@ class HttpSession : public std::enable_shared_from_this<HttpSession> {
     res->keep_alive(keep_alive && !ctx_->stopping);
     res->body() = std::move(body);
     res->prepare_payload();
+    stream_.expires_after(ctx_->limits.write_timeout);
+    http::async_write(stream_, *res, [self = shared_from_this(), res](beast::error_code ec, std::size_t) {
+      if (ec || !res->keep_alive()) return self->close();
+      self->do_read();
+    });
+  }
+
+  // ---- the dashboard's static files
+  static bool is_static_path(std::string_view p) {
+    return p != "/api" && p.substr(0, 5) != "/api/" && p != "/healthz" && p != "/metrics";
+  }
+  void write_static(StaticReply s, bool head) {
+    ctx_->metrics.observe_status(s.status);
+    auto res = std::make_shared<http::response<http::string_body>>(static_cast<http::status>(s.status),
+                                                                   version_ ? version_ : 11);
+    res->set(http::field::server, "icart-server");
+    if (s.status != 304) res->set(http::field::content_type, s.content_type);
+    res->set("X-Content-Type-Options", "nosniff");
+    res->set("Referrer-Policy", "no-referrer");
+    if (!s.etag.empty()) {
+      res->set(http::field::etag, s.etag);
+      // Names are not content-hashed: the browser keeps a copy but asks again
+      // each time (304 when unchanged), so a new server version shows at once.
+      res->set(http::field::cache_control, "no-cache");
+    } else {
+      res->set(http::field::cache_control, "no-store");
+    }
+    if (s.html) {
+      res->set("Content-Security-Policy",
+               "default-src 'self'; script-src 'self'; style-src 'self'; img-src 'self' data:; "
+               "connect-src 'self'; object-src 'none'; base-uri 'none'; frame-ancestors 'none'");
+      res->set("X-Frame-Options", "DENY");
+    }
+    res->keep_alive(keep_alive_ && !ctx_->stopping);
+    const std::size_t n = s.body.size();
+    if (!head) res->body() = std::move(s.body);
+    if (s.status == 304) {
+      res->prepare_payload();
+    } else {
+      res->content_length(n);
+    }
     stream_.expires_after(ctx_->limits.write_timeout);
     http::async_write(stream_, *res, [self = shared_from_this(), res](beast::error_code ec, std::size_t) {
       if (ec || !res->keep_alive()) return self->close();

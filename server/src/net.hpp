@@ -14,6 +14,7 @@
 #include "event_hub.hpp"
 #include "metrics.hpp"
 #include "router.hpp"
+#include "static_files.hpp"
 
 namespace icart::server {
 
@@ -41,6 +42,7 @@ struct ListenerCtx {
   Engine& engine;
   db::Store& store;
   NetLimits limits;
+  std::shared_ptr<const StaticFiles> web;  ///< the dashboard (HTTP listener); null = none
   std::atomic<std::size_t> open{0};
   std::atomic<bool> stopping{false};
 };

@@ -1,5 +1,7 @@
 #include "router.hpp"
 
+#include "telemetry.hpp"
+
 #include <nlohmann/json.hpp>
 
 #include <charconv>
@@ -44,6 +46,7 @@ const std::vector<RouteInfo>& routes() {
       {"GET", "/api/v1/jobs", "viewer"},
       {"GET", "/api/v1/jobs/{id}", "viewer"},
       {"POST", "/api/v1/jobs/{id}/cancel", "operator"},
+      {"GET", "/api/v1/jobs/{id}/telemetry", "viewer"},
       {"GET", "/api/v1/slots", "viewer"},
       {"GET", "/api/v1/vehicles/{plate}", "viewer"},
       {"GET", "/api/v1/robots", "viewer"},
@@ -186,14 +189,20 @@ void Router::handle(const ApiRequest& r, Reply done) {
   }
   if (res == "jobs" && (seg.size() == 4 || seg.size() == 5)) {
     auto id = parse_int(seg[3]);
-    if (seg.size() == 5 && seg[4] != "cancel") {
+    const bool cancel = seg.size() == 5 && seg[4] == "cancel";
+    const bool telemetry = seg.size() == 5 && seg[4] == "telemetry";
+    if (seg.size() == 5 && !cancel && !telemetry) {
       return done(404, err(404, "not_found", "", "no such route: " + std::string(target)));
     }
-    if (seg.size() == 4 && !get) return method_not_allowed();
-    if (seg.size() == 5 && !post) return method_not_allowed();
-    if (!need(seg.size() == 5 ? Role::operator_ : Role::viewer) || !only_params({})) return;
+    if (!cancel && !get) return method_not_allowed();
+    if (cancel && !post) return method_not_allowed();
+    if (!need(cancel ? Role::operator_ : Role::viewer) || !only_params({})) return;
     if (!id || *id <= 0) return done(400, err(400, "invalid_value", "id", "job id must be a positive integer"));
-    if (seg.size() == 5) return engine_.cancel(*id, std::move(done));
+    if (cancel) return engine_.cancel(*id, std::move(done));
+    if (telemetry) {
+      if (!store_.job(*id)) return done(404, err(404, "job_not_found", "id", "no job " + std::to_string(*id)));
+      return done(200, telemetry_json(*id, store_.telemetry(*id)));
+    }
     if (auto hit = cache_.get(*id)) return done(200, std::move(*hit));
     const auto gen = cache_.generation();
     auto j = store_.job(*id);
@@ -233,7 +242,27 @@ void Router::handle(const ApiRequest& r, Reply done) {
     g.name = garage_.name;
     g.width_m = garage_.width_m;
     g.length_m = garage_.length_m;
-    for (const auto& b : garage_.bays) g.bays.push_back(api::BayView{b.id, b.kind, b.pose});
+    const auto& L = garage_.layout;
+    for (const auto& b : garage_.bays) {
+      const auto* lb = L.find_bay(b.id);
+      g.bays.push_back(api::BayView{b.id, b.kind, b.pose, lb ? lb->length : 0.0, lb ? lb->width : 0.0});
+    }
+    g.outline_min_x = L.outline_min.x;
+    g.outline_min_y = L.outline_min.y;
+    g.outline_max_x = L.outline_max.x;
+    g.outline_max_y = L.outline_max.y;
+    g.wall_thickness_m = L.wall_thickness;
+    auto boxes = [](const std::vector<layout::Box>& v) {
+      std::vector<api::BoxView> out;
+      for (const auto& b : v) out.push_back(api::BoxView{to_api(b.pose), b.length, b.width});
+      return out;
+    };
+    g.walls = boxes(L.walls);
+    g.pillars = boxes(L.pillars);
+    g.no_go = boxes(L.no_go);
+    for (const auto& h : L.homes) g.homes.push_back(api::HomeView{h.id, to_api(h.pose)});
+    g.robot_length_m = L.robot.length;
+    g.robot_width_m = L.robot.width;
     for (const auto& s : store_.slots()) {
       ++g.slots;
       if (s.state == api::SlotState::free) ++g.free_slots;

@@ -12,6 +12,7 @@
 #include "garage_model.hpp"
 #include "net.hpp"
 #include "router.hpp"
+#include "static_files.hpp"
 
 namespace icart::server {
 namespace asio = boost::asio;
@@ -28,6 +29,7 @@ struct Server::Impl {
   std::unique_ptr<Engine> engine;
   std::unique_ptr<TokenAuth> auth;
   std::unique_ptr<Router> router;
+  std::shared_ptr<const StaticFiles> web;
   std::vector<std::unique_ptr<Listener>> listeners;
   std::vector<std::thread> threads;
   std::unique_ptr<asio::signal_set> signals;
@@ -68,6 +70,9 @@ Server::Server(ServerOptions options, PlannerFactory planner) : impl_(std::make_
   m.engine = std::make_unique<Engine>(m.io, *m.store, m.garage, *m.planner, m.hub, m.metrics, m.cache, eo);
   m.auth = std::make_unique<TokenAuth>(*m.store);
   m.router = std::make_unique<Router>(*m.store, m.garage, *m.engine, m.metrics, *m.auth, m.cache);
+  m.web = std::make_shared<const StaticFiles>(m.opt.web_root);
+  if (m.web->enabled()) spdlog::info("dashboard: serving {} at /", m.web->root());
+  else spdlog::info("dashboard: none (no --web-root and no share/icart/dashboard beside bin/)");
 }
 
 Server::~Server() {
@@ -89,6 +94,7 @@ BoundPorts Server::start() {
   const auto addr = asio::ip::make_address(m.opt.bind);
   auto make = [&](Listener::Kind k, unsigned short port) {
     auto ctx = std::make_shared<ListenerCtx>(*m.router, m.hub, m.metrics, *m.engine, *m.store, lim);
+    if (k == Listener::Kind::http) ctx->web = m.web;
     m.ctxs.push_back(ctx);
     m.listeners.push_back(std::make_unique<Listener>(m.io, k, asio::ip::tcp::endpoint(addr, port), ctx));
     return m.listeners.back()->port();

@@ -184,15 +184,34 @@ struct BayView {
   std::string id;
   std::string kind;                 ///< entry, exit or both
   Pose2 pose;
+  double length_m = 0, width_m = 0; ///< the bay's rectangle around pose
 };
 
-/// GET /api/v1/garage
+/// An oriented rectangle of the garage (wall, pillar, no-go zone).
+struct BoxView {
+  Pose2 pose;                       ///< centre and heading
+  double length_m = 0, width_m = 0; ///< along and across the heading
+};
+
+/// A robot's parking place when idle.
+struct HomeView {
+  std::string id;
+  Pose2 pose;
+};
+
+/// GET /api/v1/garage: the counts, and the geometry a map needs. The
+/// outline is the inside of the outer walls (wall_thickness_m thick).
 struct GarageView {
   std::string name;
   double width_m = 0, length_m = 0;
   std::vector<BayView> bays;
   std::size_t slots = 0, free_slots = 0, occupied_slots = 0;
   std::size_t robots = 0;
+  double outline_min_x = 0, outline_min_y = 0, outline_max_x = 0, outline_max_y = 0;
+  double wall_thickness_m = 0;
+  std::vector<BoxView> walls, pillars, no_go;
+  std::vector<HomeView> homes;
+  double robot_length_m = 0, robot_width_m = 0;  ///< every robot's footprint
 };
 std::string encode(const GarageView& g);
 Parsed<GarageView> decode_garage(std::string_view json);

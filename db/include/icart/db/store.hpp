@@ -24,7 +24,7 @@
 namespace icart::db {
 
 /// Latest schema version this build knows.
-inline constexpr int kSchemaVersion = 3;
+inline constexpr int kSchemaVersion = 4;
 
 /// An SQLite failure or a misuse of the store (e.g. an invalid transition).
 class StoreError : public std::runtime_error {
@@ -59,6 +59,15 @@ struct RobotRow {
   api::Pose2 last_pose;
   std::int64_t last_seen_ms = 0;
   bool has_secret = false;
+};
+
+/// One telemetry sample of a job's transport (see api::robot::Telemetry).
+struct TelemetryRow {
+  std::string robot;
+  std::string role;   ///< leader or follower
+  double clock_s = 0;
+  double fx = 0, fy = 0, mz = 0;
+  double x = 0, y = 0, theta = 0;  ///< leader: its reference r; follower: its estimate x_ef
 };
 
 struct JobFilter {
@@ -153,6 +162,14 @@ class Store {
   std::vector<RobotRow> robots();
   /// Counts of jobs by state (all states present, 0 if none).
   std::vector<std::pair<api::JobState, std::int64_t>> job_counts();
+
+  /// Stores telemetry of a job's robot in one transaction, keeping at most
+  /// max_rows per job and robot (what is beyond is dropped) and one row per
+  /// clock_s (a repeated sample is ignored). Returns how many rows were added.
+  std::size_t add_telemetry(std::int64_t job_id, const std::string& robot, const std::string& role,
+                            const std::vector<TelemetryRow>& samples, std::size_t max_rows);
+  /// A job's telemetry, by robot then clock_s.
+  std::vector<TelemetryRow> telemetry(std::int64_t job_id);
 
   /// Last pose a robot reported (for restart recovery); one small transaction.
   void note_robot_pose(const std::string& id, const api::Pose2& pose);

@@ -28,6 +28,8 @@ struct ServerOptions {
   std::chrono::milliseconds park_max_wait{120000};
   bool dispatch_at_plan_time = true;   ///< see EngineOptions in docs/server.md
   bool robot_clock = false;            ///< plan clock = robots' reported clock_s
+  /// The dashboard's folder, served at / on the HTTP port; "" serves none.
+  std::string web_root;
 };
 
 struct BoundPorts {
@@ -61,6 +63,10 @@ class Server {
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
+
+/// <dir of the running executable>/../share/icart/dashboard if it exists
+/// (the build tree and an installed prefix), else "".
+std::string default_web_root();
 
 /// `icart-server token create`: prints nothing, returns the new token.
 std::string create_token(const std::string& db_path, const std::string& role, const std::string& label);
