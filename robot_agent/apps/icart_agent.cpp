@@ -205,6 +205,7 @@ int main(int argc, char** argv) {
             const auto& o = exec ? exec->odometry() : core.frontEnd().odometry();
             ra::PublishedState ps;
             ps.tick = in.sensor.tick;
+            ps.t = in.sensor.t;
             ps.x = o.x();
             ps.y = o.y();
             ps.theta = o.z();

@@ -74,6 +74,7 @@ void GarageExecutor::progress(double fraction) noexcept {
   e.job_id = active_->job_id;
   e.step_id = active_->step_id;
   e.fraction = std::clamp(fraction, 0.0, 1.0);
+  e.t = now_;
   (void)events_.push(e);
 }
 
@@ -83,10 +84,11 @@ void GarageExecutor::finish(StepEvent::Kind kind, StopCause cause, const char* r
   e.job_id = active_->job_id;
   e.step_id = active_->step_id;
   e.fraction = 1.0;
+  e.t = now_;
   e.cause = cause;
   if (reason) std::strncpy(e.reason.data(), reason, e.reason.size() - 1);
   (void)events_.push(e);
-  if (active_->core) {  // back to driving alone, from where the transport left the base
+  if (active_->core && started_) {  // back to driving alone, from where the transport left the base
     solo_.reset(active_->core->frontEnd().odometry());
     if (active_->core->state() != AgentState::kRunning) {
       state_ = AgentState::kHolding;
@@ -96,35 +98,96 @@ void GarageExecutor::finish(StepEvent::Kind kind, StopCause cause, const char* r
   hold_ = solo_.odometry();
   (void)free_.push(active_);
   active_ = nullptr;
+  started_ = false;
+  path_stopping_ = false;
+}
+
+void GarageExecutor::begin(double t, PartnerLink& link) noexcept {
+  StepPlan* p = active_;
+  started_ = true;
+  start_t_ = t;
+  next_progress_ = t + 1.0;
+  finishing_ticks_ = -1;
+  path_stopping_ = false;
+  end_t_ = p->traj.empty() ? 0.0 : p->traj.back().t;
+  if (state_ == AgentState::kIdle || state_ == AgentState::kDone) state_ = AgentState::kRunning;
+  if (p->kind == StepKind::kTransport) {
+    p->ref->setStart(t);
+    p->core->restart(solo_.odometry());
+    if (p->partner.valid) link.setPeer(p->partner);
+  }
+  if (p->kind == StepKind::kLift) lift_ = sim::hw::Lift::kUp;
+  if (p->kind == StepKind::kLower) lift_ = sim::hw::Lift::kDown;
+}
+
+// A path step's stop. The robot keeps to its path; what changes is the pace
+// sigma (path time per time, at most 1). The speeds it had when the stop came,
+// u0 and w0, are scaled by an envelope e(t) that falls from 1 to 0 so that
+// the linear speed falls at the stop deceleration and the angular one at the
+// yaw deceleration, whichever takes longer (time T, both reach zero
+// together, as the path couples them); e's rate starts at the path's own
+// acceleration and ramps to -1/T in kStopJerkTime (bounded jerk).
+void GarageExecutor::beginPathStop(StopCause why, double rel, double dt) noexcept {
+  path_stopping_ = true;
+  stop_why_ = why;
+  s_ = std::clamp(rel, 0.0, end_t_);
+  TrajectoryReference ref(&active_->traj);
+  Vec3 p0, v0, p1, v1;
+  ref.at(s_, p0, v0);
+  ref.at(s_ + dt, p1, v1);
+  u0_ = v0.head<2>().norm();
+  w0_ = std::abs(v0.z());
+  const double a = params_.safety.decel, al = params_.safety.yaw_decel;
+  stop_T_ = std::max({u0_ / a, w0_ / al, 1e-9});
+  e_ = 1.0;
+  // The path's own tangential acceleration, as a rate of e (continuity).
+  const double acc = u0_ > 1e-9 ? (v1.head<2>().norm() - u0_) / dt / u0_
+                                : (w0_ > 1e-9 ? (std::abs(v1.z()) - w0_) / dt / w0_ : 0.0);
+  ed_ = std::clamp(acc, -1.0 / stop_T_, 1.0 / stop_T_);
+}
+
+void GarageExecutor::pathStop(double dt, control::ControlTarget& target) noexcept {
+  const double rate = 1.0 / stop_T_;
+  ed_ = std::max(-rate, ed_ - rate / kStopJerkTime * dt);
+  e_ = std::max(0.0, e_ + ed_ * dt);
+  TrajectoryReference ref(&active_->traj);
+  Vec3 pos, vel;
+  ref.at(s_, pos, vel);
+  const double vs = vel.head<2>().norm(), ws = std::abs(vel.z());
+  double sigma = 1.0;  // never faster than planned
+  if (vs > 1e-9) sigma = std::min(sigma, e_ * u0_ / vs);
+  if (ws > 1e-9) sigma = std::min(sigma, e_ * w0_ / ws);
+  if (e_ <= 0.0) sigma = 0.0;
+  s_ = std::min(end_t_, s_ + sigma * dt);
+  ref.at(s_, pos, vel);
+  target.pose = pos;
+  target.rate = vel * sigma;
+  if (sigma <= 0.0 || s_ >= end_t_) {
+    target.rate.setZero();
+    finish(StepEvent::kFailed, stop_why_, sim::hw::toString(stop_why_).data());
+    hold_ = pos;  // hold on the path, where the reference stopped
+  }
 }
 
 CommandSample GarageExecutor::step(const TickInput& in, PartnerLink& link) noexcept {
   const double dt = params_.controller.dt;
   const double t = in.sensor.t;
+  now_ = t;
   CommandSample c;
   c.tick = in.sensor.tick;
   if (!active_) {
     StepPlan* p = nullptr;
     if (ready_.pop(p)) {
       active_ = p;
-      start_t_ = t;
-      next_progress_ = t + 1.0;
-      finishing_ticks_ = -1;
-      end_t_ = p->traj.empty() ? 0.0 : p->traj.back().t;
-      if (state_ == AgentState::kIdle || state_ == AgentState::kDone) state_ = AgentState::kRunning;
-      if (p->kind == StepKind::kTransport) {
-        p->ref->setStart(t);
-        p->core->restart(solo_.odometry());
-        if (p->partner.valid) link.setPeer(p->partner);
-      }
-      if (p->kind == StepKind::kLift) lift_ = sim::hw::Lift::kUp;
-      if (p->kind == StepKind::kLower) lift_ = sim::hw::Lift::kDown;
+      started_ = false;
     }
   }
+  // A step with a start instant waits for it (a late one starts at once).
+  if (active_ && !started_ && !(active_->start_s > t)) begin(t, link);
   if (!active_) cancel_ = false;  // a cancel between steps cancels nothing
   else if (in.cancel) cancel_ = true;
   const double rel = t - start_t_;
-  const bool in_transport = active_ && active_->kind == StepKind::kTransport;
+  const bool in_transport = active_ && started_ && active_->kind == StepKind::kTransport;
   if (in_transport) {
     StepPlan& p = *active_;
     AgentCore& core = *p.core;
@@ -156,12 +219,22 @@ CommandSample GarageExecutor::step(const TickInput& in, PartnerLink& link) noexc
   first_ = false;
   control::ControlTarget target;
   target.pose = hold_;
-  if (active_ && (cancel_ || in.server_lost)) {  // hold where it is and give the step up
-    hold_ = solo_.odometry();
+  const bool path_step = active_ && (active_->kind == StepKind::kApproach || active_->kind == StepKind::kDock ||
+                                     active_->kind == StepKind::kReturn);
+  if (active_ && (cancel_ || in.server_lost) && !path_stopping_) {
     const StopCause why = cancel_ ? StopCause::kCancel : StopCause::kServerLost;
-    finish(StepEvent::kFailed, why, sim::hw::toString(why).data());
+    if (path_step && started_ && !active_->traj.empty()) {
+      beginPathStop(why, rel, dt);  // slow down along the path, then give the step up
+    } else {  // not moving (waiting to start, lifting, lowering): give it up at once
+      hold_ = solo_.odometry();
+      finish(StepEvent::kFailed, why, sim::hw::toString(why).data());
+    }
   }
-  if (active_) {
+  if (active_ && !started_) {
+    // waiting for the start instant: hold still where the last step ended
+  } else if (active_ && path_stopping_) {
+    pathStop(dt, target);
+  } else if (active_) {
     StepPlan& p = *active_;
     switch (p.kind) {
       case StepKind::kApproach:
@@ -202,8 +275,8 @@ CommandSample GarageExecutor::step(const TickInput& in, PartnerLink& link) noexc
   }
   c.casters = solo_.command(target, in.sensor.encoders);
   c.lift = lift_;
-  c.state = state();
-  c.cause = cause_;
+  c.state = path_stopping_ ? AgentState::kStopping : state();
+  c.cause = path_stopping_ ? stop_why_ : cause_;
   return c;
 }
 

@@ -117,6 +117,7 @@ void ServerLink::run() noexcept {
     bool reported_stop = false;
     sim::hw::AgentState last_mode = sim::hw::AgentState::kIdle;
     bool last_busy = false;
+    double last_report_t = -1e300;
     while (!quit_.load()) {
       PublishedState s;
       while (states_.pop(s)) {
@@ -125,11 +126,14 @@ void ServerLink::run() noexcept {
       }
       const auto now = Clock::now();
       if (now >= next_hb) {
-        if (!impl_->send(rp::Heartbeat{++seq})) throw std::runtime_error("cannot write to the server");
+        if (!impl_->send(rp::Heartbeat{++seq, have_state ? latest.t : -1.0}))
+          throw std::runtime_error("cannot write to the server");
         next_hb = now + std::chrono::milliseconds(hb_interval_ms_);
       }
-      if (have_state && (now >= next_report || latest.state != last_mode || latest.busy != last_busy)) {
+      if (have_state && (now >= next_report || latest.state != last_mode || latest.busy != last_busy ||
+                         latest.t >= last_report_t + 0.5)) {
         last_busy = latest.busy;
+        last_report_t = latest.t;
         rp::StateReport r;
         r.pose = {latest.x, latest.y, latest.theta};
         if (executor_)
@@ -141,6 +145,7 @@ void ServerLink::run() noexcept {
                        : rp::RobotMode::stopped;
         r.lifted = latest.lifted;
         r.job_id = impl_->job_id;
+        r.clock_s = latest.t;
         if (!impl_->send(r)) throw std::runtime_error("cannot write to the server");
         last_mode = latest.state;
         next_report = now + std::chrono::milliseconds(200);
@@ -151,7 +156,7 @@ void ServerLink::run() noexcept {
           const std::string sid(ev.step_id.data(), ::strnlen(ev.step_id.data(), ev.step_id.size()));
           bool ok = true;
           if (ev.kind == StepEvent::kProgress) ok = impl_->send(rp::StepProgress{ev.job_id, sid, ev.fraction});
-          else if (ev.kind == StepEvent::kCompleted) ok = impl_->send(rp::StepCompleted{ev.job_id, sid});
+          else if (ev.kind == StepEvent::kCompleted) ok = impl_->send(rp::StepCompleted{ev.job_id, sid, ev.t});
           else {
             if (ev.cause != sim::hw::StopCause::kNone)
               ok = impl_->send(rp::Stopped{ev.job_id, std::string(sim::hw::toString(ev.cause))});
@@ -204,6 +209,7 @@ void ServerLink::run() noexcept {
             for (const auto& smp : step->trajectory)
               plan->traj.push_back({smp.t, smp.x, smp.y, smp.theta, smp.vx, smp.vy, smp.omega});
             plan->partner = impl_->partner;
+            plan->start_s = step->start_s;
             try {
               if (plan->kind == StepKind::kTransport) {
                 AgentParams p = executor_->params();

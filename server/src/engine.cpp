@@ -492,36 +492,127 @@ void Engine::on_planned(std::int64_t id, PlanOutput out) {
   schedule();
 }
 
+// ------------------------------------------------------------ step timing
+//
+// The plan is on one clock (plan_now()): every sample time of every job is an
+// instant on it, and other pairs' reservations assume those instants. A step
+// has a planned instant T (the step's start on that clock, common to both
+// robots) and the robots' trajectories are sent relative to T, so a robot the
+// planner made wait (its first sample after T) still waits, by the same amount
+// relative to its partner.
+//
+// A step can only go out when the previous one has completed; lift and lower
+// are not timed in the plan, and robots finish a little after their planned
+// end. So a job may fall behind its plan: its delay D (s) only grows, and every
+// later step starts at T + D (the whole remainder of the job shifted as one).
+// When D grows by more than kRetimeTolerance the engine asks the planner to
+// re-time the job's remaining reservations (JobPlanner::retime): the planner
+// moves them by D, or by more if that is what keeps them clear of every other
+// job's (the robots stand where they are meanwhile, and that standing is
+// reserved too); the step then starts at T + that delay. Without a planner
+// that can re-time, the late step goes out at T + D and is counted
+// (icart_steps_late_total) and logged.
+namespace {
+constexpr double kRetimeTolerance = 0.1;  ///< s: what the reservations' 0.15 m margin covers at 1.5 m/s
+}
+
+double Engine::planned_instant(const JobRt& j, rp::StepKind kind) const {
+  const PlanOutput& p = *j.plan;
+  auto first = [](const std::vector<rp::Sample>& v) { return v.empty() ? kInf : v.front().t; };
+  auto firstmax = [](const std::vector<rp::Sample>& a, const std::vector<rp::Sample>& b) {
+    const double x = a.empty() ? -kInf : a.front().t, y = b.empty() ? -kInf : b.front().t;
+    return std::isfinite(std::max(x, y)) ? std::max(x, y) : kInf;
+  };
+  switch (kind) {
+    // Both robots may leave from T; one the planner makes wait starts later.
+    case rp::StepKind::approach: return std::min(first(p.leader_approach), first(p.follower_approach));
+    // The step can only start once both stand at their pre-dock poses: T is
+    // the later of the two planned dock starts (the robot that arrived first
+    // docks at once, see send_step).
+    case rp::StepKind::dock: return firstmax(p.leader_dock, p.follower_dock);
+    // Not timed by the plan: the plan has the transport start as soon as both
+    // are docked, and the returns as soon as it ends.
+    case rp::StepKind::lift: return first(p.transport);
+    case rp::StepKind::transport: return first(p.transport);
+    case rp::StepKind::lower: return p.transport.empty() ? kInf : p.transport.back().t;
+    case rp::StepKind::ret: return std::min(first(p.leader_return), first(p.follower_return));
+  }
+  return kInf;
+}
+
 void Engine::dispatch_step(JobRt& j) {
   const auto kind = step_for(j.view.state);
   if (!kind || !j.plan) return;
   j.step_id = std::to_string(j.view.id) + ":" + std::string(rp::to_string(*kind));
   j.waiting = {j.view.leader, j.view.follower};
   j.fraction.clear();
-  // A step goes out at its planned start on the plan clock (other pairs'
-  // reservations assume it); a late step goes out at once.
-  const PlanOutput& p = *j.plan;
-  double t0 = kInf;
-  auto first_t = [](const std::vector<rp::Sample>& v) { return v.empty() ? kInf : v.front().t; };
-  switch (*kind) {
-    case rp::StepKind::approach: t0 = std::min(first_t(p.leader_approach), first_t(p.follower_approach)); break;
-    case rp::StepKind::dock: t0 = std::min(first_t(p.leader_dock), first_t(p.follower_dock)); break;
-    case rp::StepKind::transport: t0 = first_t(p.transport); break;
-    case rp::StepKind::ret: t0 = std::min(first_t(p.leader_return), first_t(p.follower_return)); break;
-    default: break;
-  }
-  const double delay = std::isfinite(t0) && opt_.dispatch_at_plan_time ? t0 - plan_now() : 0.0;
-  if (delay > 0.002 && opt_.robot_clock) {
-    pending_steps_.push_back(PendingStep{j.view.id, j.step_id, t0});
-  } else if (delay > 0.002) {
-    j.step_timer = std::make_shared<asio::steady_timer>(strand_);
-    j.step_timer->expires_after(std::chrono::microseconds(static_cast<std::int64_t>(delay * 1e6)));
-    j.step_timer->async_wait([this, id = j.view.id, step = j.step_id](const boost::system::error_code& ec) {
-      if (!ec) send_step(id, step);
-    });
-  } else {
+  j.retimes = 0;
+  double t = planned_instant(j, *kind);
+  if (!std::isfinite(t)) t = plan_now() - j.delay_s;  // nothing planned: now
+  j.step_t0 = t;
+  time_step(j);
+}
+
+double Engine::earliest_start() const {
+  // On the robots' clock the step is sent at once and carries its start: give
+  // the agents time to receive it before that instant (in lockstep simulated
+  // time runs many times faster than the wall clock).
+  return plan_now() + (opt_.robot_clock ? opt_.start_lead_s : 0.0);
+}
+
+void Engine::time_step(JobRt& j) {
+  if (!opt_.dispatch_at_plan_time) {  // test robots / one pair: as soon as possible
+    j.step_start = plan_now();
     send_step(j.view.id, j.step_id);
+    return;
   }
+  const double behind = earliest_start() - j.step_t0;
+  if (behind > j.reserved_delay_s + kRetimeTolerance && j.retimes < 3) {
+    const double was = j.reserved_delay_s;
+    j.delay_s = std::max(j.delay_s, behind);
+    ++j.retimes;
+    ++metrics_.steps_late;
+    spdlog::info("job {} step {}: {:.2f} s behind its plan (was {:.2f} s); re-timing its reservations",
+                 j.view.id, j.step_id, j.delay_s, was);
+    // The planner thread re-times the job's remaining reservations; the step
+    // goes out when it answers (the robots are at rest until then).
+    asio::post(planner_pool_, [this, id = j.view.id, step = j.step_id, from = j.step_t0, d = j.delay_s] {
+      std::optional<double> got;
+      try {
+        got = planner_.retime(id, from, d);
+      } catch (const std::exception& e) {
+        spdlog::warn("planner retime of job {}: {}", id, e.what());
+      }
+      asio::post(strand_, [this, id, step, d, got] {
+        auto it = active_.find(id);
+        if (it == active_.end() || it->second.step_id != step) return;
+        JobRt& jj = it->second;
+        jj.reserved_delay_s = std::max(jj.reserved_delay_s, got ? *got : d);
+        if (got) {
+          jj.delay_s = std::max(jj.delay_s, *got);
+          if (*got > d + 1e-9) spdlog::info("job {}: reservations re-timed by {:.2f} s (waits {:.2f} s more)", id, *got, *got - d);
+        } else {
+          ++metrics_.steps_late_unreserved;
+          spdlog::warn("job {} step {}: runs {:.2f} s behind its plan; the planner did not re-time its reservations",
+                       id, step, d);
+        }
+        time_step(jj);  // the clock went on meanwhile: it may need re-timing again
+      });
+    });
+    return;
+  }
+  j.delay_s = std::max(j.delay_s, behind);
+  j.step_start = j.step_t0 + j.delay_s;
+  const double wait = j.step_start - plan_now();
+  if (opt_.robot_clock || wait <= 0.002) {
+    send_step(j.view.id, j.step_id);  // robot clock: the agents hold until start_s
+    return;
+  }
+  j.step_timer = std::make_shared<asio::steady_timer>(strand_);
+  j.step_timer->expires_after(std::chrono::microseconds(static_cast<std::int64_t>(wait * 1e6)));
+  j.step_timer->async_wait([this, id = j.view.id, step = j.step_id](const boost::system::error_code& ec) {
+    if (!ec) send_step(id, step);
+  });
 }
 
 void Engine::send_step(std::int64_t id, const std::string& step_id) {
@@ -549,10 +640,14 @@ void Engine::send_step(std::int64_t id, const std::string& step_id) {
     if (!r.link) continue;
     rp::StepAssign a{j.view.id, j.step_id, *kind, role, traj(role),
                      role == rp::Role::leader ? p.leader_dock_offset : p.follower_dock_offset};
-    if (!a.trajectory.empty()) {
-      const double t0 = a.trajectory.front().t;
-      for (auto& smp : a.trajectory) smp.t -= t0;
-    }
+    // Times relative to the step's planned instant, the same for both robots,
+    // so a planned wait at the head of a trajectory is kept.
+    double shift = j.step_t0;
+    // Only a dock can begin before its instant (the robot that reached its
+    // pre-dock pose first was held there by the step boundary): it docks now.
+    if (!a.trajectory.empty() && a.trajectory.front().t < shift) shift = a.trajectory.front().t;
+    for (auto& smp : a.trajectory) smp.t -= shift;
+    if (opt_.robot_clock && opt_.dispatch_at_plan_time) a.start_s = j.step_start;
     r.link->send(a);
   }
 }
@@ -563,18 +658,7 @@ double Engine::plan_now() const {
 }
 
 void Engine::advance_robot_clock(double t) {
-  if (!opt_.robot_clock || !(t > robot_clock_s_)) return;
-  robot_clock_s_ = t;
-  std::vector<PendingStep> due;
-  for (auto it = pending_steps_.begin(); it != pending_steps_.end();) {
-    if (it->t0 <= t) {
-      due.push_back(*it);
-      it = pending_steps_.erase(it);
-    } else {
-      ++it;
-    }
-  }
-  for (const auto& p : due) send_step(p.job_id, p.step_id);
+  if (opt_.robot_clock && t > robot_clock_s_) robot_clock_s_ = t;
 }
 
 void Engine::planner_release(std::int64_t id) {
@@ -898,6 +982,7 @@ void Engine::on_step_progress(const std::string& robot, const rp::StepProgress& 
 }
 
 void Engine::on_step_completed(const std::string& robot, const rp::StepCompleted& m) {
+  advance_robot_clock(m.clock_s);
   auto it = active_.find(m.job_id);
   if (it == active_.end() || it->second.step_id != m.step_id) return;
   JobRt& j = it->second;

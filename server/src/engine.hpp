@@ -63,6 +63,9 @@ struct EngineOptions {
   /// The plan clock follows the largest clock_s the robots report (e.g. the
   /// simulator's time in lockstep) instead of the server's wall clock.
   bool robot_clock = false;
+  /// robot_clock: a step is sent as soon as it may go, with its start
+  /// (start_s) at least this far ahead of the robots' clock.
+  double start_lead_s = 0.25;
 };
 
 class Engine {
@@ -117,6 +120,11 @@ class Engine {
     std::map<std::string, double> fraction; ///< per-robot progress of the step
     double saved_progress = 0;
     std::shared_ptr<boost::asio::steady_timer> step_timer;  ///< delayed dispatch
+    double step_t0 = 0;     ///< the current step's planned instant (plan clock)
+    double step_start = 0;  ///< when it starts: step_t0 + delay_s
+    double delay_s = 0;     ///< how far the job runs behind its plan (only grows)
+    double reserved_delay_s = 0;  ///< the delay its reservations were re-timed to
+    int retimes = 0;        ///< re-timing requests for the current step
   };
 
   void committer_loop();
@@ -141,6 +149,9 @@ class Engine {
   void apply_release(db::Tx& tx, const JobRt& j);
   void apply_done(db::Tx& tx, const JobRt& j);
   void free_robot(const std::string& id, bool stopped);
+  double planned_instant(const JobRt& j, api::robot::StepKind kind) const;
+  double earliest_start() const;
+  void time_step(JobRt& j);
   void send_step(std::int64_t id, const std::string& step_id);
   void planner_release(std::int64_t id);
   void planner_parked(const std::string& slot, std::optional<api::CarDims> car);
@@ -160,12 +171,6 @@ class Engine {
   EngineOptions opt_;
   std::chrono::steady_clock::time_point epoch_ = std::chrono::steady_clock::now();
   double robot_clock_s_ = 0;  ///< strand-only; robot_clock mode
-  struct PendingStep {
-    std::int64_t job_id;
-    std::string step_id;
-    double t0;
-  };
-  std::vector<PendingStep> pending_steps_;  ///< robot_clock mode: waiting for the clock
   void advance_robot_clock(double t);
 
   // submissions

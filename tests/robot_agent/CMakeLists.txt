@@ -15,3 +15,7 @@ icart_add_gtest(test_garage_job
   SOURCES garage_job_test.cpp
   DEPS icart::sim icart::layout nlohmann_json::nlohmann_json LABELS integration TIMEOUT 900)
 add_dependencies(test_garage_job icart-sim icart-agent)
+# The garage executor on the simulated garage, stepped in process (lockstep, deterministic).
+icart_add_gtest(test_garage_executor
+  SOURCES garage_executor_test.cpp
+  DEPS icart::robot_agent icart::sim icart::experiment LABELS unit TIMEOUT 120)

@@ -5,7 +5,11 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include <array>
 #include <atomic>
+#include <cmath>
+#include <iostream>
+#include <map>
 #include <mutex>
 
 #include "robot_client.hpp"
@@ -37,6 +41,14 @@ class TestRobot {
   }
   std::string hold;
   std::string go_silent_on;
+  /// Robot clock: each path step takes this much longer than planned (the
+  /// robot finishes late), so the job falls behind its plan.
+  std::atomic<double> extra_s{0.0};
+  /// The robot's clock when it completed each step.
+  std::vector<double> completed_at() {
+    std::lock_guard lk(mu_);
+    return done_at_;
+  }
 
   std::vector<rp::StepAssign> steps() {
     std::lock_guard lk(mu_);
@@ -74,15 +86,20 @@ class TestRobot {
         const std::string kind(rp::to_string(s->kind));
         if (kind == go_silent_on) silent = true;
         if (silent || kind == hold) continue;
+        if (s->start_s >= 0) clock_ = std::max(clock_, s->start_s);  // it waits for its start
         if (!s->trajectory.empty()) {
           x_ = s->trajectory.back().x;
           y_ = s->trajectory.back().y;
           th_ = s->trajectory.back().theta;
-          clock_ += s->trajectory.back().t;  // the step took its planned (simulated) time
+          clock_ += s->trajectory.back().t + extra_s.load();  // the step took its planned (simulated) time
+        }
+        {
+          std::lock_guard lk(mu_);
+          done_at_.push_back(clock_);
         }
         report(rp::RobotMode::busy, s->job_id);
         rc_.send(rp::StepProgress{s->job_id, s->step_id, 0.5});
-        rc_.send(rp::StepCompleted{s->job_id, s->step_id});
+        rc_.send(rp::StepCompleted{s->job_id, s->step_id, report_clock_ ? clock_ : -1.0});
       } else if (auto* st = std::get_if<rp::Stop>(&*m)) {
         std::lock_guard lk(mu_);
         stops_.push_back(*st);
@@ -105,6 +122,7 @@ class TestRobot {
   std::vector<rp::StepAssign> steps_;
   std::vector<rp::Stop> stops_;
   std::vector<rp::RoleAssign> roles_;
+  std::vector<double> done_at_;
   std::thread thread_;
 };
 
@@ -357,6 +375,145 @@ TEST_F(Flow, RobotClock_StepsGoOutAtTheirPlannedSimulatedTime) {
   // the robots' clock it completes in wall-clock seconds.
   EXPECT_LT(std::chrono::steady_clock::now() - t0, 20s);
   EXPECT_EQ(states_of(j).size(), 9u);
+}
+
+
+// ---------------------------------------------------------------- step timing
+
+/// Pose on a trajectory at time t (step-relative): the first pose before it
+/// starts (a planned wait), the last after it ends, linear in between.
+rp::Sample pose_at(const std::vector<rp::Sample>& v, double t) {
+  if (t <= v.front().t) return v.front();
+  if (t >= v.back().t) return v.back();
+  std::size_t k = 1;
+  while (v[k].t < t) ++k;
+  const auto& a = v[k - 1];
+  const auto& b = v[k];
+  const double u = (t - a.t) / (b.t - a.t);
+  rp::Sample s = a;
+  s.x = a.x + u * (b.x - a.x);
+  s.y = a.y + u * (b.y - a.y);
+  s.theta = a.theta + u * (b.theta - a.theta);
+  return s;
+}
+
+/// Whether two robot footprints (2.3 x 1.0 m in garages/demo.json, grown by
+/// `grow` on every side) overlap: separating axes.
+bool footprints_overlap(const rp::Sample& p, const rp::Sample& q, double grow) {
+  const double hl = 1.15 + grow, hw = 0.5 + grow;
+  auto corners = [&](const rp::Sample& s) {
+    const double c = std::cos(s.theta), n = std::sin(s.theta);
+    std::array<std::array<double, 2>, 4> out;
+    const double sx[4] = {1, -1, -1, 1}, sy[4] = {1, 1, -1, -1};
+    for (int i = 0; i < 4; ++i)
+      out[static_cast<std::size_t>(i)] = {s.x + sx[i] * hl * c - sy[i] * hw * n, s.y + sx[i] * hl * n + sy[i] * hw * c};
+    return out;
+  };
+  const auto A = corners(p), B = corners(q);
+  for (const auto* P : {&A, &B})
+    for (std::size_t i = 0; i < 4; ++i) {
+      const auto& e0 = (*P)[i];
+      const auto& e1 = (*P)[(i + 1) % 4];
+      const double nx = -(e1[1] - e0[1]), ny = e1[0] - e0[0];
+      double amin = 1e300, amax = -1e300, bmin = 1e300, bmax = -1e300;
+      for (const auto& c : A) {
+        amin = std::min(amin, nx * c[0] + ny * c[1]);
+        amax = std::max(amax, nx * c[0] + ny * c[1]);
+      }
+      for (const auto& c : B) {
+        bmin = std::min(bmin, nx * c[0] + ny * c[1]);
+        bmax = std::max(bmax, nx * c[0] + ny * c[1]);
+      }
+      if (amax < bmin || bmax < amin) return false;
+    }
+  return true;
+}
+
+/// First time (step-relative) the two robots' footprints overlap when each
+/// follows its trajectory from the step's start, or -1.
+double first_overlap(const std::vector<rp::Sample>& a, const std::vector<rp::Sample>& b, double grow) {
+  const double end = std::max(a.back().t, b.back().t);
+  for (double t = 0; t <= end + 1e-9; t += 0.05)
+    if (footprints_overlap(pose_at(a, t), pose_at(b, t), grow)) return t;
+  return -1;
+}
+
+std::vector<rp::Sample> rebased_on_own_start(std::vector<rp::Sample> v) {
+  if (v.empty()) return v;
+  const double t0 = v[0].t;
+  for (auto& s : v) s.t -= t0;
+  return v;
+}
+
+std::map<std::string, rp::StepAssign> by_kind(const std::vector<rp::StepAssign>& steps) {
+  std::map<std::string, rp::StepAssign> out;
+  for (const auto& s : steps) out[std::string(rp::to_string(s.kind))] = s;
+  return out;
+}
+
+// The server times both robots' trajectories of a step from one instant (the
+// step's planned start), so a robot the planner made wait for its partner
+// still waits: in this park the planner has one robot wait at the start of
+// its return until the other has passed. Re-basing each robot on its own
+// first sample (what the server once did) would have them overlap.
+TEST_F(Flow, RobotClock_BothRobotsOfAStepAreTimedFromOneInstantSoPlannedWaitsHold) {
+  start_server({"--plan-clock", "robots"});
+  const json h = homes();
+  auto r1 = std::make_unique<TestRobot>(srv->robots(), "R1", secret("R1"), h["R1"], true);
+  auto r2 = std::make_unique<TestRobot>(srv->robots(), "R2", secret("R2"), h["R2"], true);
+  const int64_t id = submit(park("WAIT-1", "A01"));
+  json j = wait_state(id, {"done", "failed"}, 20s);
+  ASSERT_EQ(j["state"], "done") << j.dump();
+  const auto a = by_kind(r1->steps()), b = by_kind(r2->steps());
+  ASSERT_EQ(a.size(), 6u);
+  ASSERT_EQ(b.size(), 6u);
+  double last_start = -1, longest_wait = 0;
+  for (const char* k : {"approach", "dock", "lift", "transport", "lower", "return"}) {
+    SCOPED_TRACE(k);
+    const auto& sa = a.at(k);
+    const auto& sb = b.at(k);
+    // One start instant for both, on the robots' clock, in step order.
+    EXPECT_GE(sa.start_s, 0.0);
+    EXPECT_DOUBLE_EQ(sa.start_s, sb.start_s);
+    EXPECT_GT(sa.start_s, last_start);
+    last_start = sa.start_s;
+    if (sa.trajectory.empty() || sb.trajectory.empty()) continue;
+    // The earlier robot starts at the step's instant; the other keeps its wait.
+    EXPECT_NEAR(std::min(sa.trajectory.front().t, sb.trajectory.front().t), 0.0, 1e-9);
+    longest_wait = std::max({longest_wait, sa.trajectory.front().t, sb.trajectory.front().t});
+    EXPECT_LT(first_overlap(sa.trajectory, sb.trajectory, 0.0), 0.0)
+        << "the robots' footprints overlap at t = " << first_overlap(sa.trajectory, sb.trajectory, 0.0);
+    const double old = first_overlap(rebased_on_own_start(sa.trajectory), rebased_on_own_start(sb.trajectory), 0.0);
+    if (old >= 0) std::cout << k << ": re-based on their own starts, the robots would overlap at t = " << old << " s\n";
+  }
+  EXPECT_GT(longest_wait, 1.0) << "the plan has no wait to keep; the test proves nothing";
+}
+
+// A robot that finishes late puts the whole rest of the job late: the next
+// step starts after it (never in the robots' past), both robots still from
+// one instant, and the server counts the late steps.
+TEST_F(Flow, RobotClock_ALateStepShiftsTheRestOfTheJob) {
+  start_server({"--plan-clock", "robots"});
+  const json h = homes();
+  auto r1 = std::make_unique<TestRobot>(srv->robots(), "R1", secret("R1"), h["R1"], true);
+  auto r2 = std::make_unique<TestRobot>(srv->robots(), "R2", secret("R2"), h["R2"], true);
+  r1->extra_s = 3.0;
+  r2->extra_s = 3.0;
+  const int64_t id = submit(park("LATE-1", "A01"));
+  json j = wait_state(id, {"done", "failed"}, 20s);
+  ASSERT_EQ(j["state"], "done") << j.dump();
+  const auto sa = r1->steps(), sb = r2->steps();
+  const auto da = r1->completed_at(), db = r2->completed_at();
+  ASSERT_EQ(sa.size(), 6u);
+  ASSERT_EQ(sb.size(), 6u);
+  for (std::size_t i = 1; i < sa.size(); ++i) {
+    SCOPED_TRACE(std::string(rp::to_string(sa[i].kind)));
+    EXPECT_DOUBLE_EQ(sa[i].start_s, sb[i].start_s);
+    EXPECT_GE(sa[i].start_s, std::max(da[i - 1], db[i - 1]));  // after both finished the last one
+  }
+  const auto m = http(srv->http(), "GET", "/metrics", "");
+  EXPECT_NE(m.body.find("icart_steps_late_total"), std::string::npos);
+  EXPECT_EQ(m.body.find("icart_steps_late_total 0\n"), std::string::npos) << "no step was counted late";
 }
 
 }  // namespace

@@ -10,7 +10,11 @@
 ///
 ///  * approach, dock, return: the robot follows its own timed path (pose and
 ///    world velocity, linearly interpolated) with the base tracker on its
-///    odometry; complete at the path's end within 5 cm / 0.05 rad.
+///    odometry; complete at the path's end within 5 cm / 0.05 rad. A stop
+///    (cancel, lost server) slows the robot down along the path: the path
+///    is followed at a reduced pace whose speed falls at the stop
+///    deceleration (reached with a bounded jerk), then the step fails with
+///    the cause once the robot is still.
 ///  * lift, lower: raise or lower the lifter and wait for the hardware to
 ///    report the car held (or released).
 ///  * transport: the paper's controller (AgentCore) with the car centre as
@@ -18,6 +22,9 @@
 ///    its forces and dx_fr. The leader completes 1 s after the trajectory's
 ///    end and tells the follower on the link (a done flag), which completes
 ///    on it. A stop fails the step with its cause.
+///  * A step with a start instant (StepAssign::start_s, on the robot's
+///    clock: the sensor time) waits, holding still, until the clock reaches
+///    it, so both robots of a pair start on the same tick.
 #include "icart/robot_agent/agent.hpp"
 #include "icart/robot_agent/rt.hpp"
 
@@ -54,6 +61,7 @@ struct StepPlan {
   StepKind kind = StepKind::kApproach;
   Role role = Role::kLeader;
   std::vector<TrajPoint> traj;
+  double start_s = -1;                ///< start on the robot's clock (< 0: at once)
   sim::net::UdpPeer partner;          ///< transport: where the partner's link listens
   std::optional<AgentCore> core;      ///< transport only
   std::unique_ptr<TrajectoryReference> ref;
@@ -65,6 +73,7 @@ struct StepEvent {
   std::int64_t job_id = 0;
   std::array<char, 64> step_id{};
   double fraction = 0.0;
+  double t = 0.0;                      ///< the robot's clock (sensor time) at the event
   StopCause cause = StopCause::kNone;  ///< kFailed by a stop
   std::array<char, 96> reason{};
 };
@@ -97,10 +106,15 @@ class GarageExecutor {
   AgentState state() const noexcept;
   StopCause cause() const noexcept;
   bool busy() const noexcept { return active_ != nullptr; }
+  /// Jerk of a path step's stop: the deceleration reaches the limit in this time [s].
+  static constexpr double kStopJerkTime = 0.2;
 
  private:
+  void begin(double t, PartnerLink& link) noexcept;
   void finish(StepEvent::Kind kind, StopCause cause, const char* reason) noexcept;
   void progress(double fraction) noexcept;
+  void beginPathStop(StopCause why, double rel, double dt) noexcept;
+  void pathStop(double dt, control::ControlTarget& target) noexcept;
 
   AgentParams params_;
   control::CasterKinematics kin_;
@@ -118,6 +132,14 @@ class GarageExecutor {
   AgentState state_ = AgentState::kIdle;
   StopCause cause_ = StopCause::kNone;
   bool cancel_ = false;  ///< latched for the current step
+  bool started_ = false; ///< the active step has reached its start instant
+  double now_ = 0.0;     ///< sensor time of the current period
+  // A path step's stop (garage.cpp): path time s_, the speeds when it began
+  // (u0_, w0_), the envelope e_ that scales them and its rate ed_, the stop's
+  // duration stop_T_.
+  bool path_stopping_ = false;
+  StopCause stop_why_ = StopCause::kNone;
+  double s_ = 0.0, u0_ = 0.0, w0_ = 0.0, e_ = 0.0, ed_ = 0.0, stop_T_ = 1.0;
 };
 
 }  // namespace icart::robot_agent

@@ -2,8 +2,10 @@
 /// @file The agent's connection to the server's robot gateway (protocol in
 /// api/include/icart/api/robot_protocol.hpp): Hello, the challenge-response
 /// (HMAC-SHA256 of the robot's secret; the secret never crosses the wire),
-/// then heartbeats at the server's interval, state reports at 5 Hz, Stopped
-/// when the robot stops on its own, and Stop from the server.
+/// then heartbeats at the server's interval, state reports at 5 Hz and every
+/// 0.5 s of the robot's clock (so a server on --plan-clock robots follows
+/// simulated time closely however fast it runs), both carrying clock_s,
+/// Stopped when the robot stops on its own, and Stop from the server.
 ///
 /// It runs on its own I/O thread. The control loop talks to it only through
 /// lock-free structures: it publishes its state into an SPSC queue and reads
@@ -33,6 +35,7 @@ struct ServerLinkOptions {
 /// A snapshot the control loop publishes.
 struct PublishedState {
   std::uint64_t tick = 0;
+  double t = 0;                    ///< the robot's clock (sensor time), reported as clock_s
   double x = 0, y = 0, theta = 0;  ///< odometry
   sim::hw::AgentState state = sim::hw::AgentState::kIdle;
   sim::hw::StopCause cause = sim::hw::StopCause::kNone;

@@ -34,8 +34,8 @@ struct PlanInput {
 };
 
 /// The trajectories of one job, as plain samples (robot-protocol types).
-/// Sample times are on the plan clock: a step is dispatched at its first
-/// sample's time, with times shifted to start at 0.
+/// Sample times are on the plan clock (the engine sends each step relative to
+/// its planned instant, common to both robots; docs/server.md, step timing).
 struct PlanOutput {
   enum class Status { ok, no_path, timeout, invalid_input };
   Status status = Status::invalid_input;
@@ -62,6 +62,18 @@ class JobPlanner {
   virtual void release(std::int64_t job_id) = 0;
   /// A car now stands in `slot` (car set) or the slot is empty (car unset).
   virtual void set_parked(const std::string& slot, const std::optional<api::CarDims>& car) = 0;
+  /// The job runs `delay_s` behind its plan from plan time `from_s` on: move
+  /// what it reserved from then on later by delay_s, or by more if that is
+  /// what keeps it clear of every other job's reservations (its robots stand
+  /// where they are, at from_s's poses, meanwhile). Returns the delay now
+  /// reserved, or nothing if the reservations could not be re-timed (then
+  /// they stay as planned). The default cannot re-time.
+  virtual std::optional<double> retime(std::int64_t job_id, double from_s, double delay_s) {
+    (void)job_id;
+    (void)from_s;
+    (void)delay_s;
+    return std::nullopt;
+  }
 };
 
 }  // namespace icart::server

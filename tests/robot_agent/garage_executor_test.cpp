@@ -1,0 +1,224 @@
+// The garage executor driving a simulated robot of the garage in lockstep,
+// in process (GarageWorld stepped tick by tick by the test: deterministic):
+// a cancelled path step slows the robot down along its path at the stop
+// deceleration, then fails with the cause; a step with a start instant waits
+// for it.
+#include "icart/experiment/config.hpp"
+#include "icart/robot_agent/garage.hpp"
+#include "icart/robot_agent/link.hpp"
+#include "icart/sim/garage_world.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <iostream>
+#include <optional>
+#include <string>
+#include <vector>
+
+using namespace icart::robot_agent;
+using icart::control::Vec3;
+
+namespace {
+
+std::string source() {
+  const char* s = std::getenv("ICART_SOURCE_DIR");
+  return s ? s : ".";
+}
+
+/// A 1 m/s-class robot path: from (5, 9) heading +x, along an arc of radius
+/// R to the left (heading along the tangent), accelerating at `a` to `v`,
+/// then cruising; samples every 0.1 s like the planner's.
+struct ArcPath {
+  double R = 6.0, v = 0.8, a = 0.4, duration = 14.0, wait = 0.0;
+  Vec3 at(double s) const {  // pose after arc length s
+    const double th = s / R;
+    return {5.0 + R * std::sin(th), 9.0 + R * (1.0 - std::cos(th)), th};
+  }
+  double length(double t) const {  // arc length after t
+    t -= wait;
+    if (t <= 0) return 0;
+    const double ta = v / a;
+    return t < ta ? 0.5 * a * t * t : 0.5 * a * ta * ta + v * (t - ta);
+  }
+  double speed(double t) const {
+    t -= wait;
+    return t <= 0 ? 0.0 : std::min(v, a * t);
+  }
+  std::vector<TrajPoint> samples() const {
+    std::vector<TrajPoint> out;
+    for (double t = wait; t <= duration + 1e-9; t += 0.1) {
+      const Vec3 p = at(length(t));
+      const double sp = speed(t);
+      out.push_back({t, p.x(), p.y(), p.z(), sp * std::cos(p.z()), sp * std::sin(p.z()), sp / R});
+    }
+    return out;
+  }
+  /// Distance from a point to the arc (the path's geometry).
+  double offPath(const Vec3& p) const {
+    const double cx = 5.0, cy = 9.0 + R;
+    return std::abs(std::hypot(p.x() - cx, p.y() - cy) - R);
+  }
+};
+
+struct Rig {
+  icart::sim::GarageWorldOptions wo;
+  std::unique_ptr<icart::sim::GarageWorld> world;
+  AgentParams params;
+  std::unique_ptr<GarageExecutor> exec;
+  PartnerLink link{"127.0.0.1", 0};
+  std::uint64_t tick = 0;
+  static constexpr double kDt = 1e-3;
+
+  Rig() {
+    wo.layout = icart::layout::load_layout(source() + "/garages/demo.json");
+    world = std::make_unique<icart::sim::GarageWorld>(wo);
+    world->setRobotPose(0, Vec3(5.0, 9.0, 0.0));
+    world->setRobotPose(1, Vec3(30.0, 9.0, 0.0));  // out of the way
+    const auto cfg = icart::experiment::defaultConfig();
+    params.controller = cfg.controller;
+    params.controller.dt = kDt;
+    params.tracker = cfg.tracker;
+    params.geometry = cfg.rig.geometry;
+    params.coupling_stiffness = cfg.rig.coupling.stiffness;
+    exec = std::make_unique<GarageExecutor>(params, world->basePose(0));
+  }
+  void submit(StepKind kind, std::vector<TrajPoint> traj, double start_s = -1) {
+    StepPlan* p = exec->acquire();
+    ASSERT_NE(p, nullptr);
+    p->job_id = 1;
+    p->step_id = {};
+    std::snprintf(p->step_id.data(), p->step_id.size(), "1:step");
+    p->kind = kind;
+    p->role = Role::kLeader;
+    p->traj = std::move(traj);
+    p->start_s = start_s;
+    exec->prepare(*p, params);
+    exec->submit(p);
+  }
+  CommandSample step(bool cancel = false) {
+    TickInput in;
+    in.sensor.tick = tick;
+    in.sensor.t = static_cast<double>(tick) * kDt;
+    in.sensor.encoders = world->encoders(0);
+    in.sensor.wrench = world->sensorWrench(0);
+    in.sensor.lifted = world->lifted(0);
+    in.cancel = cancel;
+    const CommandSample c = exec->step(in, link);
+    world->command(0, c.casters, c.lift);
+    world->command(1, world->encoders(1), icart::sim::hw::Lift::kKeep);
+    world->step(kDt);
+    ++tick;
+    return c;
+  }
+  double t() const { return static_cast<double>(tick) * kDt; }
+};
+
+}  // namespace
+
+TEST(GarageExecutor, CancelledPathStepSlowsDownAlongItsPathAtTheStopDeceleration) {
+  Rig rig;
+  const ArcPath path;
+  rig.submit(StepKind::kApproach, path.samples());
+  const double cancel_at = 5.0;  // cruising at 0.8 m/s since t = 2 s
+  // Speed of the true base, over 20 ms windows; acceleration over 20 ms of those.
+  std::vector<Vec3> poses;
+  std::vector<double> speed;
+  double max_off = 0.0, peak_decel = 0.0, speed_at_cancel = 0.0;
+  bool cancelled = false;
+  long stopping_ticks = 0;
+  std::optional<StepEvent> end;
+  double end_t = 0.0;
+  while (rig.t() < 30.0 && !end) {
+    const bool cancel = rig.t() >= cancel_at && !cancelled;
+    if (cancel) cancelled = true;
+    const CommandSample c = rig.step(cancel);
+    if (c.state == icart::sim::hw::AgentState::kStopping) ++stopping_ticks;
+    poses.push_back(rig.world->basePose(0));
+    const std::size_t n = poses.size();
+    if (n > 20) speed.push_back((poses[n - 1] - poses[n - 21]).head<2>().norm() / 0.02);
+    const std::size_t m = speed.size();
+    if (cancelled && m > 20) {
+      peak_decel = std::max(peak_decel, (speed[m - 21] - speed[m - 1]) / 0.02);
+    } else if (m > 0) {
+      speed_at_cancel = speed[m - 1];
+    }
+    max_off = std::max(max_off, path.offPath(rig.world->basePose(0)));
+    StepEvent e;
+    while (rig.exec->popEvent(e))
+      if (e.kind != StepEvent::kProgress) {
+        end = e;
+        end_t = rig.t();
+      }
+  }
+  ASSERT_TRUE(end.has_value());
+  EXPECT_EQ(end->kind, StepEvent::kFailed);
+  EXPECT_EQ(end->cause, StopCause::kCancel);
+  EXPECT_NEAR(speed_at_cancel, 0.8, 0.05);
+  // It slowed down over about v / a (1.6 s) plus the jerk ramp, not at once.
+  const double v = 0.8, a = rig.params.safety.decel;
+  EXPECT_GT(end_t - cancel_at, v / a);
+  EXPECT_LT(end_t - cancel_at, v / a + 1.0);
+  EXPECT_GT(stopping_ticks, 1500);
+  // The deceleration stays at the limit (the tracker adds a little).
+  EXPECT_LT(peak_decel, 1.1 * a) << "peak deceleration " << peak_decel;
+  EXPECT_GT(peak_decel, 0.8 * a);
+  // On its path all along, and still at the end, about v^2 / 2a past the cancel.
+  EXPECT_LT(max_off, 0.02) << "left its path by " << max_off << " m";
+  const Vec3 cancel_pose = path.at(path.length(cancel_at));
+  const Vec3 stop_pose = rig.world->basePose(0);
+  const double travelled = (stop_pose - cancel_pose).head<2>().norm();
+  EXPECT_GT(travelled, v * v / (2 * a));
+  EXPECT_LT(travelled, v * v / (2 * a) + v * GarageExecutor::kStopJerkTime + 0.1);
+  for (int k = 0; k < 1000; ++k) rig.step();
+  EXPECT_LT((rig.world->basePose(0) - stop_pose).head<2>().norm(), 0.005) << "it did not stay still";
+  std::cout << "cancel at 0.8 m/s: stopped after " << end_t - cancel_at << " s and " << travelled
+            << " m, peak deceleration " << peak_decel << " m/s^2, at most " << max_off * 1000
+            << " mm off the path\n";
+}
+
+TEST(GarageExecutor, AStepWithAStartInstantWaitsForIt) {
+  Rig rig;
+  ArcPath path;
+  path.duration = 4.0;
+  rig.submit(StepKind::kApproach, path.samples(), 2.0);
+  const Vec3 p0 = rig.world->basePose(0);
+  while (rig.t() < 1.99) rig.step();
+  EXPECT_LT((rig.world->basePose(0) - p0).head<2>().norm(), 1e-4) << "moved before its start";
+  std::optional<StepEvent> end;
+  while (rig.t() < 30.0 && !end) {
+    rig.step();
+    StepEvent e;
+    while (rig.exec->popEvent(e))
+      if (e.kind != StepEvent::kProgress) end = e;
+  }
+  ASSERT_TRUE(end.has_value());
+  EXPECT_EQ(end->kind, StepEvent::kCompleted);
+  EXPECT_GT(end->t, 2.0 + 4.0);  // the path ran from t = 2 s on the robot's clock
+  EXPECT_LT(end->t, 2.0 + 4.0 + 1.0);
+}
+
+TEST(GarageExecutor, ACancelWhileWaitingAtTheStartOfThePathStopsAtOnce) {
+  Rig rig;
+  ArcPath path;
+  path.wait = 3.0;  // a planned wait at the head of the trajectory
+  path.duration = 6.0;
+  rig.submit(StepKind::kApproach, path.samples());
+  const Vec3 p0 = rig.world->basePose(0);
+  while (rig.t() < 1.0) rig.step();
+  rig.step(true);
+  std::optional<StepEvent> end;
+  for (int k = 0; k < 100 && !end; ++k) {
+    rig.step();
+    StepEvent e;
+    while (rig.exec->popEvent(e))
+      if (e.kind != StepEvent::kProgress) end = e;
+  }
+  ASSERT_TRUE(end.has_value());
+  EXPECT_EQ(end->kind, StepEvent::kFailed);
+  EXPECT_EQ(end->cause, StopCause::kCancel);
+  for (int k = 0; k < 4000; ++k) rig.step();  // past where the path would have started
+  EXPECT_LT((rig.world->basePose(0) - p0).head<2>().norm(), 1e-3);
+}
