@@ -254,6 +254,8 @@ struct GarageServer::Impl {
         cars.push_back({{"id", world.carId(c)}, {"pose", pose(world.carPose(c))}, {"carried", world.carCarried(c)}});
     j["cars"] = cars;
     j["collisions"] = world.contacts().size();
+    const RobotClearance& rc = world.minRobotClearance();
+    if (rc.m >= 0) j["min_robot_clearance"] = {{"m", rc.m}, {"t", rc.t}, {"a", rc.a}, {"b", rc.b}};
     return j;
   }
 

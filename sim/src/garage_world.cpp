@@ -5,6 +5,7 @@
 #include <fcl/narrowphase/collision.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <random>
 #include <set>
@@ -34,7 +35,52 @@ struct Object {
   std::unique_ptr<fcl::CollisionObjectd> obj;
 };
 
+std::array<Eigen::Vector2d, 4> corners(const Vec3& p, double l, double w) {
+  const Eigen::Vector2d c(p.x(), p.y()), u(std::cos(p.z()), std::sin(p.z())), v(-u.y(), u.x());
+  return {c + 0.5 * l * u + 0.5 * w * v, c - 0.5 * l * u + 0.5 * w * v, c - 0.5 * l * u - 0.5 * w * v,
+          c + 0.5 * l * u - 0.5 * w * v};
+}
+
+double pointSegment(const Eigen::Vector2d& p, const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
+  const Eigen::Vector2d ab = b - a;
+  const double s = std::clamp((p - a).dot(ab) / std::max(ab.squaredNorm(), 1e-300), 0.0, 1.0);
+  return (a + s * ab - p).norm();
+}
+
+// Separating axis test for two convex quadrilaterals.
+bool overlap(const std::array<Eigen::Vector2d, 4>& A, const std::array<Eigen::Vector2d, 4>& B) {
+  for (const auto* P : {&A, &B}) {
+    for (std::size_t i = 0; i < 4; ++i) {
+      const Eigen::Vector2d e = (*P)[(i + 1) % 4] - (*P)[i];
+      const Eigen::Vector2d n(-e.y(), e.x());
+      double amin = 1e300, amax = -1e300, bmin = 1e300, bmax = -1e300;
+      for (const auto& q : A) {
+        amin = std::min(amin, n.dot(q));
+        amax = std::max(amax, n.dot(q));
+      }
+      for (const auto& q : B) {
+        bmin = std::min(bmin, n.dot(q));
+        bmax = std::max(bmax, n.dot(q));
+      }
+      if (amax < bmin || bmax < amin) return false;
+    }
+  }
+  return true;
+}
+
 }  // namespace
+
+double rectangleDistance(const Vec3& a, double la, double wa, const Vec3& b, double lb, double wb) noexcept {
+  const auto A = corners(a, la, wa), B = corners(b, lb, wb);
+  if (overlap(A, B)) return 0.0;
+  double d = 1e300;
+  for (std::size_t i = 0; i < 4; ++i)
+    for (std::size_t k = 0; k < 4; ++k) {
+      d = std::min(d, pointSegment(A[i], B[k], B[(k + 1) % 4]));
+      d = std::min(d, pointSegment(B[i], A[k], A[(k + 1) % 4]));
+    }
+  return d;
+}
 
 struct GarageWorld::Impl {
   GarageWorldOptions opt;
@@ -58,6 +104,7 @@ struct GarageWorld::Impl {
   std::vector<char> present;
   std::vector<layout::CarSpec> spec;
   std::vector<int> car_object;  // index in objects
+  RobotClearance clearance;
 
   void addObject(std::string name, int kind, int index, double len, double wid, const Vec3& pose) {
     Object ob;
@@ -154,6 +201,12 @@ struct GarageWorld::Impl {
       if (!touching.count(p)) contacts.push_back({t, a.name, b.name});
     }
     touching = std::move(now);
+    const double rl = opt.layout.robot.length, rw = opt.layout.robot.width;
+    for (std::size_t i = 0; i < bases.size(); ++i)
+      for (std::size_t k = i + 1; k < bases.size(); ++k) {
+        const double d = rectangleDistance(bases[i].pose(), rl, rw, bases[k].pose(), rl, rw);
+        if (clearance.m < 0 || d < clearance.m) clearance = {d, t, robot_ids[i], robot_ids[k]};
+      }
   }
 };
 
@@ -310,6 +363,7 @@ int GarageWorld::liftedCar(int r) const noexcept { return impl_->engaged[static_
 Vec3 GarageWorld::carPose(int c) const noexcept { return impl_->carPose(c); }
 bool GarageWorld::carCarried(int c) const noexcept { return impl_->carried[static_cast<std::size_t>(c)] != nullptr; }
 const std::vector<WorldContact>& GarageWorld::contacts() const noexcept { return impl_->contacts; }
+const RobotClearance& GarageWorld::minRobotClearance() const noexcept { return impl_->clearance; }
 
 CarPlacement parseCarPlacement(const std::string& text, const layout::Layout& L) {
   const auto at = text.find('@');

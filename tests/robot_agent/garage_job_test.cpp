@@ -1,7 +1,12 @@
 // The whole chain on 127.0.0.1: icart-server, icart-sim --garage (lockstep)
 // and two icart-agent in garage mode park a car from the entry bay and
 // retrieve it to the exit bay; the simulator's own record says where the
-// car is and that nothing touched. Skipped if icart-server is not built.
+// car is, that nothing touched and how close the robots came. The server
+// runs on the robots' clock (--plan-clock robots): every step starts at its
+// planned instant of simulated time, both robots on the same tick, so the
+// outcome does not depend on how fast the machine runs the lockstep; the
+// wall-clock waits below are hang guards only. Skipped if icart-server is
+// not built.
 #include "icart/layout/layout.hpp"
 #include "icart/sim/net.hpp"
 #include "icart/sim/process.hpp"
@@ -23,6 +28,8 @@ using icart::sim::ChildProcess;
 using nlohmann::json;
 
 namespace {
+
+constexpr double kMinRobotClearance = 0.10;  // m, footprint to footprint
 
 std::string bin(const std::string& n) {
   const char* b = std::getenv("ICART_BIN_DIR");
@@ -112,7 +119,10 @@ void runParkRetrieve(bool cancel_in_transport) {
   }
   ASSERT_FALSE(token.empty());
   ChildProcess server({bin("icart-server"), "--garage", src("garages/demo.json"), "--db", db, "--bind", "127.0.0.1",
-                       "--http", "0", "--tcp", "0", "--robots", "0", "--dispatch-early"},
+                       "--http", "0", "--tcp", "0", "--robots", "0", "--plan-clock", "robots",
+                       // Liveness is judged on the wall clock: under load a
+                       // lockstep agent may be starved for a moment.
+                       "--heartbeat-timeout-ms", "10000"},
                       (dir / "server.err").string());
   int tcp = 0, robots = 0;
   {
@@ -188,10 +198,19 @@ void runParkRetrieve(bool cancel_in_transport) {
     const std::string end = waitJob(tcp, token, id);
     EXPECT_TRUE(end.rfind("cancelled", 0) == 0 || end.rfind("failed", 0) == 0) << end;
     // Both robots stop under control; the car stays up and comes to rest.
-    std::this_thread::sleep_for(std::chrono::milliseconds(500));
-    const json a = status(control);
-    std::this_thread::sleep_for(std::chrono::milliseconds(300));
-    const json b = status(control);
+    // Judged in simulated time: 5 s after the job ended, then 1 s apart.
+    auto status_after = [&](long tick) {
+      json st = status(control);
+      const auto guard = std::chrono::steady_clock::now() + std::chrono::seconds(120);
+      while (st.value("tick", 0L) < tick && std::chrono::steady_clock::now() < guard) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(20));
+        st = status(control);
+      }
+      return st;
+    };
+    const json now = status(control);
+    const json a = status_after(now.value("tick", 0L) + 5000);
+    const json b = status_after(a.value("tick", 0L) + 1000);
     ASSERT_TRUE(a.contains("cars") && b.contains("cars"));
     EXPECT_TRUE(b["cars"][0]["carried"].get<bool>()) << b.dump();
     EXPECT_NEAR(a["cars"][0]["pose"][0].get<double>(), b["cars"][0]["pose"][0].get<double>(), 1e-3);
@@ -220,19 +239,19 @@ void runParkRetrieve(bool cancel_in_transport) {
   }
   const json rep = json::parse(last, nullptr, false);
   ASSERT_TRUE(rep.is_object()) << last;
-  // Nothing touched the cars, the walls or the pillars. Robot-robot contacts
-  // are printed, not failed: leaving home for the retrieve, R1 and R2 have
-  // been seen to overlap by ~1 cm at t = 76 s. The server re-bases each
-  // robot's trajectory on its own first sample (Engine::send_step), which
-  // drops any start offset the planner gave one partner over the other;
-  // reported to the server's owner (issue 5 report).
+  // Nothing touched: no car, wall, pillar or robot.
   int other = 0;
   for (const auto& c : rep["contacts"]) {
-    const std::string a = c["a"], b = c["b"];
-    if (a.rfind("robot", 0) == 0 && b.rfind("robot", 0) == 0) std::cout << "robot contact: " << c.dump() << "\n";
-    else ++other;
+    std::cout << "contact: " << c.dump() << "\n";
+    ++other;
   }
   EXPECT_EQ(other, 0) << rep.dump();
+  // The robots kept apart: the planner keeps reserved footprints 0.15 m
+  // apart (docs/planner.md); tracking takes a few centimetres of that.
+  ASSERT_TRUE(rep.contains("min_robot_clearance")) << rep.dump();
+  const json& mc = rep["min_robot_clearance"];
+  std::cout << "closest robots: " << mc.dump() << "\n";
+  EXPECT_GE(mc["m"].get<double>(), kMinRobotClearance) << mc.dump();
   const auto L = icart::layout::load_layout(src("garages/demo.json"));
   const auto* out = L.find_bay("OUT1");
   const auto& car = rep["cars"][0]["pose"];

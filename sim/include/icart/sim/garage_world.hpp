@@ -63,6 +63,18 @@ struct WorldContact {
   std::string a, b;  ///< "robot R1", "car C3", "pillar 4", "wall north", ...
 };
 
+/// The closest two robots came (footprint to footprint, 0 when they
+/// overlap), over the monitor's checks.
+struct RobotClearance {
+  double m = -1.0;  ///< < 0: fewer than two robots, nothing measured yet
+  double t = 0.0;   ///< when
+  std::string a, b; ///< robot ids
+};
+
+/// Distance between two rectangles (length along the heading x width) at
+/// poses a and b: 0 when they overlap.
+double rectangleDistance(const Vec3& a, double la, double wa, const Vec3& b, double lb, double wb) noexcept;
+
 class GarageWorld {
  public:
   /// Robots start at their homes. Throws std::invalid_argument on bad options.
@@ -103,6 +115,8 @@ class GarageWorld {
   Vec3 carPose(int car) const noexcept;
   bool carCarried(int car) const noexcept;
   const std::vector<WorldContact>& contacts() const noexcept;
+  /// The smallest robot-robot clearance seen by the monitor (every check).
+  const RobotClearance& minRobotClearance() const noexcept;
 
  private:
   struct Impl;
