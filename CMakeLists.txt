@@ -46,6 +46,9 @@ add_subdirectory(api)
 add_subdirectory(db)
 add_subdirectory(server)
 add_subdirectory(robot_agent)
+# Whole-garage tooling: the launcher and the demo start the programs above as processes.
+add_subdirectory(launch)
+add_subdirectory(demo)
 
 if(ICART_BUILD_TESTS)
   enable_testing()
