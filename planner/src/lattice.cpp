@@ -40,15 +40,19 @@ Lattice::Lattice(const FastWorld& world, Shape shape, double resolution, int hea
   target_.assign(N, 0);
   target_cost_.assign(N, 0);
   static_clearance_.resize(static_cast<std::size_t>(nx_ * ny_));
+  flood_stamp_.assign(static_cast<std::size_t>(nx_ * ny_), 0);
+  flood_mark_.assign(static_cast<std::size_t>(nx_ * ny_), 0);
   clearance_.resize(static_cast<std::size_t>(nx_ * ny_));
   roomy_clearance_.resize(static_cast<std::size_t>(nx_ * ny_));
   for (int j = 0; j < ny_; ++j)
     for (int i = 0; i < nx_; ++i) {
       const layout::Vec2 p{x0_ + i * res_, y0_ + j * res_};
       const auto k = static_cast<std::size_t>(j * nx_ + i);
-      static_clearance_[k] = static_cast<float>(world.clearance_static(p));
-      clearance_[k] = static_cast<float>(world.clearance_all_slots(p));
-      roomy_clearance_[k] = std::min(clearance_[k], static_cast<float>(world.clearance_all_slots_and_homes(p)));
+      const double st = world.clearance_static(p);
+      const double cl = std::min(st, world.clearance_slot_cars(p));
+      static_clearance_[k] = static_cast<float>(st);
+      clearance_[k] = static_cast<float>(cl);
+      roomy_clearance_[k] = static_cast<float>(std::min(cl, world.clearance_homes(p)));
     }
 }
 
@@ -219,6 +223,58 @@ std::vector<float> Lattice::dijkstra(const std::vector<Seed>& seeds, float need,
     }
   }
   return d;
+}
+
+bool Lattice::disc_separated(const std::vector<Seed>& a, const std::vector<Seed>& b, const Context& ctx,
+                             std::size_t budget) {
+  const double need = inscribed_ + margin_;
+  auto flood = [&](const std::vector<Seed>& from, const std::vector<Seed>& other) {
+    if (++flood_gen_ == 0) {
+      std::fill(flood_stamp_.begin(), flood_stamp_.end(), 0);
+      flood_gen_ = 1;
+    }
+    auto stamp = [&](int c, std::uint8_t m) {
+      flood_stamp_[static_cast<std::size_t>(c)] = flood_gen_;
+      flood_mark_[static_cast<std::size_t>(c)] = m;
+    };
+    auto mark = [&](int c) -> std::uint8_t {
+      return flood_stamp_[static_cast<std::size_t>(c)] == flood_gen_ ? flood_mark_[static_cast<std::size_t>(c)] : 0;
+    };
+    for (const auto& s : other) stamp(cell_of(s.state), 2);
+    std::vector<int> queue;
+    for (const auto& s : from) {
+      const int c = cell_of(s.state);
+      if (mark(c) == 2) return false;  // both ends share a cell
+      if (mark(c) == 0) {
+        stamp(c, 1);
+        queue.push_back(c);
+      }
+    }
+    for (std::size_t head = 0; head < queue.size(); ++head) {
+      if (queue.size() > budget) return false;  // unsure
+      const int c = queue[head];
+      const int i = c % nx_, j = c / nx_;
+      for (int m = 0; m < 8; ++m) {
+        const int ii = i + kDx[m], jj = j + kDy[m];
+        if (ii < 0 || jj < 0 || ii >= nx_ || jj >= ny_) continue;
+        const int cc = jj * nx_ + ii;
+        const std::uint8_t mk = mark(cc);
+        if (mk == 2) return false;  // met the other side
+        if (mk == 1) continue;
+        // (tolerance: blocked only where the disc surely meets something, so that this stays a
+        // relaxation of the states' exact checks)
+        if (static_clearance_[static_cast<std::size_t>(cc)] < static_cast<float>(need) - 1e-4f ||
+            !world_.disc_free_dynamic({x0_ + ii * res_, y0_ + jj * res_}, need, ctx)) {
+          stamp(cc, 3);  // blocked
+          continue;
+        }
+        stamp(cc, 1);
+        queue.push_back(cc);
+      }
+    }
+    return true;  // the flood ended without meeting the other side
+  };
+  return flood(b, a) || flood(a, b);
 }
 
 std::vector<layout::Vec2> Lattice::descend(int state, const std::vector<float>& h) const {

@@ -60,6 +60,14 @@ class Lattice {
                                          const std::vector<float>& h, const Context& ctx,
                                          std::chrono::steady_clock::time_point deadline, SearchStats& stats);
 
+  /// True when the footprint's inscribed disc (grown by the margin) provably cannot move
+  /// between a cell of `a` and a cell of `b`: the 8-connected flood of the cells where the
+  /// disc is clear of static obstacles, parked cars and the context, from either side, ends
+  /// within `budget` cells without meeting the other. Every valid lattice state has its disc
+  /// clear, so then search() would exhaust the lattice; this finds out at a fraction of the
+  /// cost (a robot walled into a home pocket by its partner). False when unsure.
+  bool disc_separated(const std::vector<Seed>& a, const std::vector<Seed>& b, const Context& ctx, std::size_t budget);
+
   /// Steepest descent on a distance_map from `state`'s cell to a seed cell: the 2D shortest
   /// path for the footprint's inscribed disc, as cell centres (x, y); empty if stuck.
   std::vector<layout::Vec2> descend(int state, const std::vector<float>& h) const;
@@ -98,6 +106,10 @@ class Lattice {
   std::vector<std::uint32_t> stamp_, closed_, target_;
   std::vector<double> target_cost_;
   std::uint32_t gen_ = 0;
+  // Flood scratch per cell (generation stamps): 1 = reached, 2 = a cell of the other side.
+  std::vector<std::uint32_t> flood_stamp_;
+  std::vector<std::uint8_t> flood_mark_;
+  std::uint32_t flood_gen_ = 0;
 };
 
 }  // namespace icart::planner::detail

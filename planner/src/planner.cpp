@@ -46,6 +46,10 @@ namespace {
 
 // Lattice expansions per search in plan_job's quick pass.
 constexpr std::uint64_t kQuickExpansions = 5000;
+// A search not done after this many expansions checks whether it is walled in
+// (Lattice::disc_separated), flooding up to kFloodBudget cells from each end.
+constexpr std::uint64_t kFloodAfter = 500;
+constexpr std::size_t kFloodBudget = 1500;
 
 double ms_since(Clock::time_point t) { return std::chrono::duration<double, std::milli>(Clock::now() - t).count(); }
 
@@ -240,14 +244,37 @@ struct Planner::Impl {
           }
         }
       }
+      // A search still going after a few hundred expansions may be walled in (say by the
+      // partner standing at its start, or held at home): then the lattice has no path and
+      // the A* would search all of it to find that out. A flood of the inscribed disc over
+      // the cells tells at a fraction of the cost; otherwise the search starts again in full.
       SearchStats st;
+      auto search = [&](std::uint64_t max_expansions) {
+        st = SearchStats{};
+        st.max_expansions = max_expansions;
+        return anchor_is_a ? lat->search(seeds_b, seeds_a, h, ctx, deadline, st)
+                           : lat->search(seeds_a, seeds_b, h, ctx, deadline, st);
+      };
       // The quick pass of plan_job gives up early (another order or side assignment of the
       // robots is tried next; the thorough pass comes back here without a limit).
-      if (!thorough) st.max_expansions = kQuickExpansions;
-      auto states = anchor_is_a ? lat->search(seeds_b, seeds_a, h, ctx, deadline, st)
-                                : lat->search(seeds_a, seeds_b, h, ctx, deadline, st);
+      const std::uint64_t cap = thorough ? ~std::uint64_t{0} : kQuickExpansions;
+      auto states = search(std::min<std::uint64_t>(cap, kFloodAfter));
+      bool separated = false;
+      if (!states && !st.exhausted && !st.timed_out && cap > kFloodAfter) {
+        const std::uint64_t first_checks = st.checks;
+        separated = opt.method == Method::Lattice && lat->disc_separated(seeds_a, seeds_b, ctx, kFloodBudget);
+        if (separated) {
+          st.exhausted = true;
+          if (std::getenv("ICART_PLANNER_DEBUG"))
+            std::fprintf(stderr, "segment: shape n=%d seeds %zu/%zu walled in (disc flood after %llu expansions)\n", shape.n,
+                         seeds_a.size(), seeds_b.size(), static_cast<unsigned long long>(kFloodAfter));
+        } else {
+          states = search(cap);
+          st.checks += first_checks;
+        }
+      }
       seg.checks += st.checks;
-      if (std::getenv("ICART_PLANNER_DEBUG"))
+      if (!separated && std::getenv("ICART_PLANNER_DEBUG"))
         std::fprintf(stderr, "segment: shape n=%d seeds %zu/%zu expansions %llu checks %llu %s\n", shape.n, seeds_a.size(),
                      seeds_b.size(), static_cast<unsigned long long>(st.expansions), static_cast<unsigned long long>(st.checks),
                      states ? "found" : "none");
@@ -712,6 +739,9 @@ JobPlan Planner::plan_job(const JobRequest& req, const ReservationTable& table) 
       sides[0] = a == 0 ? best_side0 : -best_side0;
       sides[1] = -sides[0];
       auto f = attempt(pass == 0);
+      if (std::getenv("ICART_PLANNER_DEBUG"))
+        std::fprintf(stderr, "job %s: %s pass, %s assignment: %s\n", req.job_id.c_str(), pass == 0 ? "quick" : "thorough",
+                     a == 0 ? "preferred" : "other", f ? f->why.c_str() : "found");
       if (!f) {
         found = true;
         break;

@@ -182,22 +182,38 @@ double point_box(const layout::Vec2& p, const Box& b) {
 }
 }  // namespace
 
-double FastWorld::clearance_all_slots_and_homes(const layout::Vec2& p) const {
-  double d = clearance_all_slots(p);
-  for (const auto& b : homes_) d = std::min(d, point_box(p, b));
-  return d;
-}
-
 double FastWorld::clearance_static(const layout::Vec2& p) const {
   double d = std::min({p.x - L_.outline_min.x, p.y - L_.outline_min.y, L_.outline_max.x - p.x, L_.outline_max.y - p.y});
   for (const auto& b : static_) d = std::min(d, point_box(p, b));
   return std::max(d, 0.0);
 }
 
-double FastWorld::clearance_all_slots(const layout::Vec2& p) const {
-  double d = clearance_static(p);
+double FastWorld::clearance_slot_cars(const layout::Vec2& p) const {
+  double d = std::numeric_limits<double>::infinity();
   for (const auto& b : max_cars_) d = std::min(d, point_box(p, b));
   return d;
+}
+
+double FastWorld::clearance_homes(const layout::Vec2& p) const {
+  double d = std::numeric_limits<double>::infinity();
+  for (const auto& b : homes_) d = std::min(d, point_box(p, b));
+  return d;
+}
+
+bool FastWorld::disc_free_dynamic(const layout::Vec2& p, double r, const Context& ctx) const {
+  constexpr double eps = 1e-6;
+  Obb q;
+  q.x = p.x;
+  q.y = p.y;
+  q.hl = q.hw = q.ex = q.ey = r;
+  if (car_grid_.any(q, [&](int id) {
+        const auto& c = cars_[static_cast<std::size_t>(id)];
+        return id != ctx.exclude_slot && c && point_box(p, *c) < r - eps;
+      }))
+    return false;
+  for (std::size_t i = 0; i < ctx.extra.size(); ++i)
+    if (static_cast<int>(i) != ctx.exclude_extra && point_box(p, ctx.extra[i]) < r - eps) return false;
+  return true;
 }
 
 // ---------------------------------------------------------------- FclWorld

@@ -64,10 +64,12 @@ class FastWorld {
   bool free(const Obb& b, const Context& ctx) const { return static_free(b) && dynamic_free(b, ctx); }
   /// Distance from p to the outline or the nearest static obstacle (for heuristics).
   double clearance_static(const layout::Vec2& p) const;
-  /// Distance from p to the nearest static obstacle or slot's largest car (for heuristics).
-  double clearance_all_slots(const layout::Vec2& p) const;
-  /// The same, also counting a robot standing on every home spot.
-  double clearance_all_slots_and_homes(const layout::Vec2& p) const;
+  /// Distance from p to the nearest slot's largest car (+inf without slots).
+  double clearance_slot_cars(const layout::Vec2& p) const;
+  /// Distance from p to the nearest robot standing on a home spot (+inf without homes).
+  double clearance_homes(const layout::Vec2& p) const;
+  /// Disc of radius r at p clear of the parked cars and the context's extras (touching is clear).
+  bool disc_free_dynamic(const layout::Vec2& p, double r, const Context& ctx) const;
   const layout::Layout& layout() const { return L_; }
 
  private:

@@ -5,6 +5,7 @@
 #include <cstdlib>
 
 #include "icart/planner/planner.hpp"
+#include "lattice.hpp"
 #include "world.hpp"
 
 using namespace icart;
@@ -120,4 +121,34 @@ TEST(Planner, WorldFollowsCarsComingAndGoing) {
   EXPECT_TRUE(p.footprint_free({at_slot}));
   EXPECT_THROW(p.park_car("nope", L.max_car), std::invalid_argument);
   EXPECT_THROW(p.park_car(L.slots[0].id, layout::CarSpec{9, 3, 5, 2}), std::invalid_argument);
+}
+
+TEST(Lattice, DiscFloodProvesAWalledInPocketAndOnlyThat) {
+  // Demo garage: home H3 lies in a pocket beside the ramp, behind H4. With a robot standing
+  // on H4 (grown by the reservation margin) a robot on H3 is walled in; without it, not.
+  const layout::Layout L = demo();
+  FastWorld fast(L);
+  Lattice lat(fast, Shape::robot(L.robot), 0.5, 16, 0.05, 1.5);
+  std::uint64_t checks = 0;
+  Context none;
+  auto seeds_near = [&](const layout::Pose2& q) {
+    std::vector<Lattice::Seed> out;
+    for (int s : lat.near(q))
+      if (lat.state_free(s, none, checks)) out.push_back({s, 0});
+    return out;
+  };
+  // H3 itself is not on the lattice's grid: seed from the pocket's lattice column above it.
+  const auto h3 = L.home_of("R3"), h4 = L.home_of("R4");
+  std::vector<Lattice::Seed> pocket;
+  for (double y = h3.y; y < h4.y - 1.3 && pocket.empty(); y += 0.25) pocket = seeds_near({h3.x, y, h3.theta});
+  ASSERT_FALSE(pocket.empty());
+  const auto aisle = seeds_near({30.25, 8.75, M_PI / 2});
+  ASSERT_FALSE(aisle.empty());
+  EXPECT_FALSE(lat.disc_separated(pocket, aisle, none, 100000));
+  Context walled;
+  walled.add(layout::inflated(layout::robot_box(L.robot, h4), 0.15));
+  EXPECT_TRUE(lat.disc_separated(pocket, aisle, walled, 1500));
+  EXPECT_TRUE(lat.disc_separated(aisle, pocket, walled, 1500));
+  // Unsure (budget spent on the open side before meeting) is never "separated".
+  EXPECT_FALSE(lat.disc_separated(aisle, seeds_near({5.25, 14.75, 0}), none, 10));
 }
