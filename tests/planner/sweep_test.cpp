@@ -23,16 +23,18 @@ layout::Layout load(const char* name) {
   return layout::load_layout(std::string(d ? d : ".") + "/garages/" + name);
 }
 
-// Plans a park into every slot; `every_pair`: each slot with each pair, else the pairs in
-// turn. The other slots hold a largest car with probability `occupancy` (drawn per job).
-void sweep_parks(const char* garage, double occupancy, bool every_pair, unsigned seed) {
+// Plans a park into (or a retrieve from) every slot; `every_pair`: each slot with each pair,
+// else the pairs in turn. The other slots hold a largest car with probability `occupancy`
+// (drawn per job); the entry (exit) bays are taken in turn.
+void sweep(const char* garage, planner::JobKind kind, double occupancy, bool every_pair, unsigned seed) {
+  const bool park = kind == planner::JobKind::Park;
   const layout::Layout L = load(garage);
   planner::Planner P(L);
   std::mt19937 rng(seed);
   std::uniform_real_distribution<double> u(0, 1);
   std::vector<const layout::Bay*> entries;
   for (const auto& b : L.bays)
-    if (b.kind != layout::Bay::Kind::Exit) entries.push_back(&b);
+    if (b.kind != (park ? layout::Bay::Kind::Exit : layout::Bay::Kind::Entry)) entries.push_back(&b);
   ASSERT_FALSE(entries.empty());
   std::vector<bool> parked(L.slots.size(), false);
   int jobs = 0, found = 0;
@@ -40,7 +42,7 @@ void sweep_parks(const char* garage, double occupancy, bool every_pair, unsigned
     for (std::size_t pi = 0; pi < L.pairs.size(); ++pi) {
       if (!every_pair && pi != si % L.pairs.size()) continue;
       for (std::size_t k = 0; k < L.slots.size(); ++k) {
-        const bool want = k != si && u(rng) < occupancy;
+        const bool want = k == si ? !park : u(rng) < occupancy;
         if (want != parked[k]) {
           if (want) P.park_car(L.slots[k].id, L.max_car);
           else P.remove_car(L.slots[k].id);
@@ -50,7 +52,7 @@ void sweep_parks(const char* garage, double occupancy, bool every_pair, unsigned
       const auto& pair = L.pairs[pi];
       planner::JobRequest req;
       req.job_id = "sweep";
-      req.kind = planner::JobKind::Park;
+      req.kind = kind;
       req.slot_id = L.slots[si].id;
       req.bay_id = entries[static_cast<std::size_t>(jobs) % entries.size()]->id;
       req.car = L.max_car;
@@ -66,8 +68,8 @@ void sweep_parks(const char* garage, double occupancy, bool every_pair, unsigned
       const auto plan = P.plan_job(req, table);
       ++jobs;
       found += plan.found();
-      EXPECT_TRUE(plan.found()) << garage << " occupancy " << occupancy << ": park into " << req.slot_id << " from "
-                                << req.bay_id << " with " << pair.id << ": " << planner::to_string(plan.status)
+      EXPECT_TRUE(plan.found()) << garage << " occupancy " << occupancy << (park ? ": park into " : ": retrieve from ")
+                                << req.slot_id << (park ? " from " : " to ") << req.bay_id << " with " << pair.id << ": " << planner::to_string(plan.status)
                                 << " in " << planner::to_string(plan.failed_part) << " (" << plan.failed_robot
                                 << "): " << plan.message;
       if (plan.found()) {
@@ -77,12 +79,20 @@ void sweep_parks(const char* garage, double occupancy, bool every_pair, unsigned
     }
   }
   EXPECT_EQ(found, jobs);
-  std::printf("%s occupancy %.2f: %d/%d jobs found\n", garage, occupancy, found, jobs);
+  std::printf("%s %s, occupancy %.2f: %d/%d jobs found\n", garage, park ? "park" : "retrieve", occupancy, found, jobs);
 }
 
 }  // namespace
 
-TEST(PlanSweep, DemoEverySlotEveryPairEmptyGarage) { sweep_parks("demo.json", 0.0, true, 1); }
-TEST(PlanSweep, DemoEverySlotEveryPairHalfFull) { sweep_parks("demo.json", 0.5, true, 2); }
-TEST(PlanSweep, LargeEverySlotEmptyGarage) { sweep_parks("large.json", 0.0, false, 3); }
-TEST(PlanSweep, LargeEverySlotHalfFull) { sweep_parks("large.json", 0.5, false, 4); }
+using planner::JobKind;
+TEST(PlanSweep, DemoEverySlotEveryPairEmptyGarage) {
+  sweep("demo.json", JobKind::Park, 0.0, true, 1);
+  sweep("demo.json", JobKind::Retrieve, 0.0, true, 5);
+}
+TEST(PlanSweep, DemoEverySlotEveryPairHalfFull) {
+  sweep("demo.json", JobKind::Park, 0.5, true, 2);
+  sweep("demo.json", JobKind::Retrieve, 0.5, true, 6);
+}
+TEST(PlanSweep, LargeEverySlotEmptyGarage) { sweep("large.json", JobKind::Park, 0.0, false, 3); }
+TEST(PlanSweep, LargeEverySlotHalfFull) { sweep("large.json", JobKind::Park, 0.5, false, 4); }
+TEST(PlanSweep, LargeEverySlotRetrieve) { sweep("large.json", JobKind::Retrieve, 0.5, false, 7); }
