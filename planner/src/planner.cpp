@@ -734,7 +734,9 @@ JobPlan Planner::plan_job(const JobRequest& req, const ReservationTable& table) 
   // reported is the thorough pass's on the preferred assignment.
   std::optional<Failure> failure;
   bool found = false;
-  for (int pass = 0; pass < 2 && !found; ++pass) {
+  // (The quick pass is the roadmap planner's: the baselines and the reference have no
+  // expansion cap to lift and would only repeat themselves.)
+  for (int pass = I.opt.method == Method::Lattice ? 0 : 1; pass < 2 && !found; ++pass) {
     for (int a = 0; a < 2 && !found; ++a) {
       sides[0] = a == 0 ? best_side0 : -best_side0;
       sides[1] = -sides[0];
