@@ -141,8 +141,11 @@ int main(int argc, char** argv) {
     auto hardware_if = ra::makeSimHardware(hw_ep.host, hw_ep.port, id, want, 10000, lost_ms, spin_us);
     ra::HardwareInfo info;
     if (hardware_if->configure(info) != ra::HwStatus::kOk) throw std::runtime_error("hardware refused configuration");
-    if (info.robot < 0 || info.robot > 1) throw std::runtime_error("hardware gave an unknown robot index");
-    p.base_in_car = cfg.rig.anchors[static_cast<std::size_t>(info.robot)];
+    // Rig: robot 0 or 1 of the paper's rig, each with its anchor on the car.
+    // Garage: any robot of the layout (index = its place in the garage file);
+    // the car-frame anchor then comes per job with the transport's dock offset.
+    if (info.robot < 0 || (!garage_mode && info.robot > 1)) throw std::runtime_error("hardware gave an unknown robot index");
+    p.base_in_car = cfg.rig.anchors[static_cast<std::size_t>(std::min(info.robot, 1))];
     if (std::abs(info.dt - p.controller.dt) > 1e-12) throw std::runtime_error("hardware period differs from the config's");
 
     const icart::control::QuinticMove move(icart::control::Vec3::Zero(), cfg.move, cfg.move_time, cfg.start_time);
