@@ -81,7 +81,8 @@ std::string_view type_name(const Message& m) {
                  [](const StepCompleted&) { return std::string_view("step_completed"); },
                  [](const StepFailed&) { return std::string_view("step_failed"); },
                  [](const Stop&) { return std::string_view("stop"); },
-                 [](const Stopped&) { return std::string_view("stopped"); }},
+                 [](const Stopped&) { return std::string_view("stopped"); },
+                 [](const Telemetry&) { return std::string_view("telemetry"); }},
       m);
 }
 
@@ -149,7 +150,17 @@ std::string encode(const Message& m) {
             return json{{"job_id", s.job_id}, {"step_id", s.step_id}, {"reason", s.reason}};
           },
           [](const Stop& s) { return json{{"job_id", s.job_id}, {"cause", s.cause}}; },
-          [](const Stopped& s) { return json{{"job_id", s.job_id}, {"cause", s.cause}}; }},
+          [](const Stopped& s) { return json{{"job_id", s.job_id}, {"cause", s.cause}}; },
+          [](const Telemetry& t) {
+            json smp = json::array();
+            for (const auto& p : t.samples) {
+              smp.push_back(json::array({p.clock_s, p.fx, p.fy, p.mz, p.x, p.y, p.theta}));
+            }
+            return json{{"job_id", t.job_id},
+                        {"step_id", t.step_id},
+                        {"role", to_string(t.role)},
+                        {"samples", std::move(smp)}};
+          }},
       m);
   o["type"] = type_name(m);
   return o.dump();
@@ -322,6 +333,46 @@ Parsed<Message> decode(std::string_view payload) {
     const auto cause = r.str("cause").value_or("");
     if (type == "stop") out = Stop{job, cause};
     else out = Stopped{job, cause};
+  } else if (type == "telemetry") {
+    if (!r.object({"type", "job_id", "step_id", "role", "samples"})) return failed<Message>(r.error());
+    Telemetry t;
+    t.job_id = r.integer("job_id").value_or(0);
+    t.step_id = r.str("step_id").value_or("");
+    if (auto ro = r.str("role")) {
+      if (auto rr = role_from(*ro)) t.role = *rr;
+      else r.fail(400, "invalid_value", "role", "must be leader or follower");
+    }
+    if (const json* arr = r.arr("samples")) {
+      if (arr->size() > kMaxTelemetrySamples) {
+        r.fail(400, "invalid_value", "samples", "too many samples");
+      } else {
+        t.samples.reserve(arr->size());
+        double last = -INFINITY;
+        for (std::size_t i = 0; i < arr->size() && !r.bad(); ++i) {
+          const json& e = (*arr)[i];
+          const std::string field = "samples[" + std::to_string(i) + "]";
+          if (!e.is_array() || e.size() != 7) {
+            r.fail(400, "wrong_type", field, "must be [clock_s, fx, fy, mz, x, y, theta]");
+            break;
+          }
+          TelemetrySample smp;
+          double* dst[7] = {&smp.clock_s, &smp.fx, &smp.fy, &smp.mz, &smp.x, &smp.y, &smp.theta};
+          for (std::size_t c = 0; c < 7; ++c) {
+            if (!e[c].is_number() || !std::isfinite(e[c].get<double>())) {
+              r.fail(400, "wrong_type", field, "samples must be finite numbers");
+              break;
+            }
+            *dst[c] = e[c].get<double>();
+          }
+          if (!r.bad() && (smp.clock_s < 0 || smp.clock_s < last)) {
+            r.fail(400, "invalid_value", field, "clock_s must be >= 0 and not decrease");
+          }
+          last = smp.clock_s;
+          t.samples.push_back(smp);
+        }
+      }
+    }
+    out = std::move(t);
   } else {
     r.fail(400, "invalid_value", "type", "unknown message type");
   }

@@ -441,7 +441,8 @@ class RobotSession : public RobotLink, public std::enable_shared_from_this<Robot
                                 std::holds_alternative<rp::StepProgress>(m) ||
                                 std::holds_alternative<rp::StepCompleted>(m) ||
                                 std::holds_alternative<rp::StepFailed>(m) ||
-                                std::holds_alternative<rp::Stopped>(m);
+                                std::holds_alternative<rp::Stopped>(m) ||
+                                std::holds_alternative<rp::Telemetry>(m);
         if (!from_robot) {
           return end("protocol error: unexpected " + std::string(rp::type_name(m)), false), false;
         }

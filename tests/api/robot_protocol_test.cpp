@@ -65,6 +65,39 @@ TEST(RobotProtocol, RejectsMalformedMessages) {
   EXPECT_FALSE(decode("[]").ok());
 }
 
+TEST(RobotProtocol, TelemetryRoundTripsAndIsValidated) {
+  Telemetry t;
+  t.job_id = 7;
+  t.step_id = "7:transport";
+  t.role = Role::follower;
+  t.samples = {{10.0, 1.5, -2.0, 0.25, 3.0, 4.0, 0.5}, {10.05, 1.6, -2.1, 0.2, 3.01, 4.0, 0.5}};
+  const std::string wire = encode(Message{t});
+  auto back = decode(wire);
+  ASSERT_TRUE(back.ok()) << wire << ": " << back.error.message;
+  EXPECT_EQ(type_name(*back.value), "telemetry");
+  const auto& b = std::get<Telemetry>(*back.value);
+  EXPECT_EQ(b.job_id, 7);
+  EXPECT_EQ(b.role, Role::follower);
+  ASSERT_EQ(b.samples.size(), 2u);
+  EXPECT_DOUBLE_EQ(b.samples[1].clock_s, 10.05);
+  EXPECT_DOUBLE_EQ(b.samples[0].mz, 0.25);
+  EXPECT_DOUBLE_EQ(b.samples[1].x, 3.01);
+  EXPECT_EQ(encode(*back.value), wire);
+  const char* head = R"({"type":"telemetry","job_id":1,"step_id":"1:transport","role":"leader","samples":)";
+  EXPECT_TRUE(decode(std::string(head) + "[]}").ok());
+  EXPECT_EQ(decode(std::string(head) + "[[1,2,3]]}").error.field, "samples[0]");          // 7 numbers
+  EXPECT_EQ(decode(std::string(head) + "[[2,0,0,0,0,0,0],[1,0,0,0,0,0,0]]}").error.field,  // clock goes back
+            "samples[1]");
+  EXPECT_EQ(decode(std::string(head) + "[[-1,0,0,0,0,0,0]]}").error.code, "invalid_value");
+  EXPECT_EQ(decode(std::string(head) + "[[1,0,0,0,0,0,\"x\"]]}").error.code, "wrong_type");
+  EXPECT_EQ(decode(R"({"type":"telemetry","job_id":1,"step_id":"a","role":"pilot","samples":[]})").error.field, "role");
+  std::string many = head;
+  many += "[";
+  for (std::size_t i = 0; i <= kMaxTelemetrySamples; ++i) many += (i ? ",[" : "[") + std::to_string(i) + ",0,0,0,0,0,0]";
+  many += "]}";
+  EXPECT_EQ(decode(many).error.field, "samples");
+}
+
 TEST(RobotProtocol, ChallengeMacBindsSecretRobotAndNonce) {
   const std::string mac = challenge_mac("s3cret", "R1", "abcd");
   EXPECT_EQ(mac, hmac_sha256_hex("s3cret", "icart-robot-auth-v1|R1|abcd"));

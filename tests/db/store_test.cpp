@@ -225,3 +225,27 @@ TEST(Store, CommittedWritesSurviveReopen) {
   db::Store s(t.path());
   EXPECT_EQ(s.unfinished_jobs().size(), 100u);
 }
+
+TEST(Store, TelemetryIsBoundedPerJobAndRobotAndIgnoresRepeats) {
+  TempDb t;
+  db::Store s(t.path());
+  seed_garage(s);
+  std::int64_t id = 0;
+  s.write([&](db::Tx& tx) { id = tx.insert_job(park("TEL-1")); });
+  std::vector<db::TelemetryRow> rows;
+  for (int i = 0; i < 8; ++i) rows.push_back({"", "", 0.05 * i, 1.0 * i, 2.0, 0.1, 3.0, 4.0, 0.5});
+  EXPECT_EQ(s.add_telemetry(id, "R1", "leader", rows, 5), 5u);       // the cap
+  EXPECT_EQ(s.add_telemetry(id, "R1", "leader", rows, 5), 0u);       // full
+  EXPECT_EQ(s.add_telemetry(id, "R2", "follower", {rows[0], rows[1]}, 5), 2u);  // per robot
+  EXPECT_EQ(s.add_telemetry(id, "R2", "follower", {rows[1], rows[2]}, 5), 1u);  // a repeat is ignored
+  EXPECT_THROW(s.add_telemetry(id, "R2", "pilot", rows, 5), db::StoreError);
+  const auto back = s.telemetry(id);
+  ASSERT_EQ(back.size(), 8u);
+  EXPECT_EQ(back[0].robot, "R1");
+  EXPECT_EQ(back[0].role, "leader");
+  EXPECT_DOUBLE_EQ(back[4].clock_s, 0.2);
+  EXPECT_DOUBLE_EQ(back[4].fx, 4.0);
+  EXPECT_EQ(back[5].robot, "R2");
+  EXPECT_EQ(count(t.path(), "SELECT COUNT(*) FROM job_telemetry"), 8);
+  EXPECT_TRUE(s.telemetry(id + 1).empty());
+}

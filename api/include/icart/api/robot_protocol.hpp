@@ -11,7 +11,7 @@
 //   server -> AuthResult{ok, reason, heartbeat_interval_ms, heartbeat_timeout_ms}
 //   then, both ways at any time:
 //   agent  -> Heartbeat, StateReport, StepProgress, StepCompleted, StepFailed,
-//             Stopped
+//             Stopped, Telemetry
 //   server -> RoleAssign, StepAssign, Stop, HeartbeatAck
 // The secret never crosses the wire. A robot that sends nothing for
 // heartbeat_timeout_ms is declared dead by the server and disconnected.
@@ -140,9 +140,33 @@ struct Stopped {
   std::string cause;
 };
 
+/// One telemetry sample of a transport. clock_s: the robot's time on the
+/// garage's shared clock (as in Heartbeat). fx, fy (N), mz (N m): the
+/// measured force at the car centre, world frame, as the controller uses it.
+/// x, y, theta (m, rad), world frame at the car centre: the leader's
+/// reference r (x_d, or x_d - c in improved mode), the follower's estimate
+/// x_ef of it. The estimation error is the follower's x_ef minus the
+/// leader's r at the same clock_s (docs/control.md).
+struct TelemetrySample {
+  double clock_s = 0;
+  double fx = 0, fy = 0, mz = 0;
+  double x = 0, y = 0, theta = 0;
+};
+/// Robot -> server, during a transport, a few times per second: the samples
+/// (10-20 Hz of the robot's clock) since the last message. On the wire each
+/// sample is [clock_s, fx, fy, mz, x, y, theta].
+struct Telemetry {
+  std::int64_t job_id = 0;
+  std::string step_id;
+  Role role = Role::leader;
+  std::vector<TelemetrySample> samples;  ///< at most kMaxTelemetrySamples, clock_s not decreasing
+};
+inline constexpr std::size_t kMaxTelemetrySamples = 1000;
+
 using Message = std::variant<Hello, Challenge, AuthResponse, AuthResult, Heartbeat,
                              HeartbeatAck, StateReport, RoleAssign, StepAssign,
-                             StepProgress, StepCompleted, StepFailed, Stop, Stopped>;
+                             StepProgress, StepCompleted, StepFailed, Stop, Stopped,
+                             Telemetry>;
 
 /// The "type" string of a message ("hello", "step_assign", ...).
 std::string_view type_name(const Message& m);
