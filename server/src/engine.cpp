@@ -428,6 +428,7 @@ void Engine::start_planning(JobRt& j, const std::string& slot, const std::string
     for (const auto& [rid, r] : robots_) {
       if (rid != leader && rid != follower && r.view.job_id == 0) in.standing_robots.push_back(r.view.pose);
     }
+    for (const auto& [car_plate, c] : stranded_) in.extra_cars.push_back(CarObstacle{c.car, c.pose});
     publish_robot(robots_.at(leader));
     publish_robot(robots_.at(follower));
   }
@@ -769,7 +770,35 @@ void Engine::end_job(JobRt& j, JobState to, const std::string& reason, const std
     }
     free_robot(rid, stop);
   }
+  if (api::car_is_carried(was)) note_stranded(j, was);
   active_.erase(j.view.id);
+}
+
+namespace {
+/// The car between a docked pair: the midpoint of the two robots (docked on
+/// either side at the same offset), heading theirs.
+api::Pose2 car_between(const api::Pose2& a, const api::Pose2& b) {
+  return api::Pose2{(a.x + b.x) / 2, (a.y + b.y) / 2, a.theta};
+}
+}  // namespace
+
+void Engine::note_stranded(const JobRt& j, JobState was) {
+  const bool park = j.view.kind == JobKind::park;
+  if (!park && was == JobState::lifting) return;  // still in its slot: the planner has it there
+  Stranded c;
+  c.car = j.view.car;
+  c.leader = j.view.leader;
+  c.follower = j.view.follower;
+  if (was == JobState::lifting) {
+    c.pose = garage_.bay(j.view.bay)->pose;  // not moved yet: still on the entry bay
+  } else {
+    std::lock_guard lk(rmu_);
+    const auto l = robots_.find(c.leader), f = robots_.find(c.follower);
+    if (l == robots_.end() || f == robots_.end()) return;
+    c.pose = car_between(l->second.view.pose, f->second.view.pose);
+  }
+  spdlog::info("car {} stranded at ({:.2f}, {:.2f}); an obstacle for later plans", j.view.plate, c.pose.x, c.pose.y);
+  stranded_[j.view.plate] = c;
 }
 
 void Engine::requeue(JobRt& j, const std::string& reason) {
@@ -931,6 +960,13 @@ void Engine::on_state(const std::string& id, const rp::StateReport& s) {
     std::lock_guard lk(rmu_);
     auto& r = robots_.at(id);
     r.view.pose = s.pose;
+    if (s.lifted) {  // a pair still holding a stranded car: it is where they are
+      for (auto& [car_plate, c] : stranded_) {
+        if (c.leader != id && c.follower != id) continue;
+        const auto l = robots_.find(c.leader), f = robots_.find(c.follower);
+        if (l != robots_.end() && f != robots_.end()) c.pose = car_between(l->second.view.pose, f->second.view.pose);
+      }
+    }
     const auto now = db::now_ms();
     if (now - r.last_pose_saved_ms > 2000) {
       r.last_pose_saved_ms = now;
@@ -1063,6 +1099,7 @@ void Engine::recover() {
       default:
         // docking .. lowering: the robots were at or under the car. Their
         // controllers stop on a lost server; an operator must check the car.
+        if (api::car_is_carried(v.state)) note_stranded(j, v.state);
         if (transition(j, JobState::failed,
                        "server restarted while the car was being " +
                            std::string(api::to_string(v.state)) + "; check the car before reuse",

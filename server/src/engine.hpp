@@ -159,6 +159,9 @@ class Engine {
   void publish_job(const JobRt& j);
   void publish_robot(const RobotRt& r);
   void recover();
+  /// The job ended (or was failed at restart) while its car was lifted: keep
+  /// the car as an obstacle for later plans where it stands.
+  void note_stranded(const JobRt& j, api::JobState was);
 
   boost::asio::io_context& io_;
   boost::asio::strand<boost::asio::io_context::executor_type> strand_;
@@ -186,6 +189,15 @@ class Engine {
   std::deque<std::int64_t> retrieve_q_, park_q_;
   bool planning_busy_ = false;
   boost::asio::thread_pool planner_pool_{1};
+
+  /// Cars left stranded (plate -> where), obstacles for every later plan;
+  /// their pose follows the pair still holding them while it reports lifted.
+  struct Stranded {
+    api::CarDims car;
+    api::Pose2 pose;
+    std::string leader, follower;
+  };
+  std::map<std::string, Stranded> stranded_;  ///< strand-only
 
   mutable std::mutex rmu_;  ///< guards robots_ (written on the strand, read anywhere)
   std::map<std::string, RobotRt> robots_;

@@ -3,6 +3,7 @@
 // of dispatched jobs, and the cars standing in slots.
 #include <chrono>
 #include <cmath>
+#include <map>
 
 #include "icart/planner/planner.hpp"
 #include "icart/server/server.hpp"
@@ -60,6 +61,7 @@ class PlannerAdapter final : public JobPlanner {
     rq.robots[1] = planner::RobotStart{in.follower_id, to_layout(in.follower_start), to_layout(in.follower_home)};
     rq.start_time = in.start_time_s;
     for (const auto& p : in.standing_robots) rq.standing_robots.push_back(to_layout(p));
+    for (const auto& c : in.extra_cars) rq.extra_cars.push_back(planner::CarObstacle{car_spec(c.car), to_layout(c.pose)});
     rq.deadline = std::chrono::steady_clock::now() +
                   std::chrono::microseconds(static_cast<std::int64_t>(in.time_limit_s * 1e6));
 
@@ -82,6 +84,7 @@ class PlannerAdapter final : public JobPlanner {
       out.reason = "plan conflicts with job " + c->job_id + " (" + c->label + ")";
       return out;
     }
+    planned_[rq.job_id] = jp.reservations;
     const double ins = layout_.robot.insertion;
     for (const auto& rpn : jp.robots) {
       const bool lead = rpn.robot_id == in.leader_id;
@@ -99,7 +102,49 @@ class PlannerAdapter final : public JobPlanner {
     return out;
   }
 
-  void release(std::int64_t job_id) override { table_.release(std::to_string(job_id)); }
+  void release(std::int64_t job_id) override {
+    table_.release(std::to_string(job_id));
+    planned_.erase(std::to_string(job_id));
+  }
+
+  // The job runs delay_s behind its plan from from_s on. Its reservations as
+  // planned are moved: those whose motion ended before from_s only hold their
+  // last pose longer; the others move later as a whole. hold_from stays, so
+  // the robots (and the car) are held where they stand until they move. The
+  // smallest delay >= delay_s (in steps of the planner's wait step) that is
+  // clear of every other job's reservations is committed in their place.
+  std::optional<double> retime(std::int64_t job_id, double from_s, double delay_s) override {
+    const std::string id = std::to_string(job_id);
+    const auto it = planned_.find(id);
+    if (it == planned_.end() || !std::isfinite(delay_s) || delay_s < 0) return std::nullopt;
+    const auto& base = it->second;
+    const double step = planner_.options().wait_step;
+    for (double d = delay_s; d <= delay_s + kMaxExtraWait + 1e-9; d += step) {
+      std::vector<planner::Reservation> moved = base;
+      for (auto& r : moved) {
+        if (r.trajectory.end_time() > from_s + 1e-9) r.trajectory = layout::shifted(r.trajectory, d);
+        if (std::isfinite(r.hold_until)) r.hold_until += d;
+      }
+      bool clear = true;
+      for (const auto& r : moved) {
+        if (table_.first_conflict(r, id)) {
+          clear = false;
+          break;
+        }
+      }
+      if (!clear) continue;
+      std::vector<planner::Reservation> before;
+      for (const auto& e : table_.entries())
+        if (e.job_id == id) before.push_back(e);
+      table_.release(id);
+      if (table_.commit(moved)) {  // cannot happen (checked above); keep what was there
+        (void)table_.commit(before);
+        return std::nullopt;
+      }
+      return d;
+    }
+    return std::nullopt;
+  }
 
   void set_parked(const std::string& slot, const std::optional<api::CarDims>& car) override {
     if (car) planner_.park_car(slot, car_spec(*car));
@@ -116,9 +161,14 @@ class PlannerAdapter final : public JobPlanner {
   }
   static layout::Pose2 to_layout(const api::Pose2& p) { return {p.x, p.y, p.theta}; }
 
+  /// Longest extra wait retime() looks for beyond the delay it is asked for (s).
+  static constexpr double kMaxExtraWait = 120.0;
+
   layout::Layout layout_;
   planner::Planner planner_;
   planner::ReservationTable table_;
+  /// Each committed job's reservations as planned (retime() moves from these).
+  std::map<std::string, std::vector<planner::Reservation>> planned_;
 };
 }  // namespace
 

@@ -11,7 +11,10 @@
 #include <iostream>
 #include <map>
 #include <mutex>
+#include <optional>
+#include <set>
 
+#include "icart/server/server.hpp"
 #include "robot_client.hpp"
 
 using namespace icart::test;
@@ -514,6 +517,164 @@ TEST_F(Flow, RobotClock_ALateStepShiftsTheRestOfTheJob) {
   const auto m = http(srv->http(), "GET", "/metrics", "");
   EXPECT_NE(m.body.find("icart_steps_late_total"), std::string::npos);
   EXPECT_EQ(m.body.find("icart_steps_late_total 0\n"), std::string::npos) << "no step was counted late";
+}
+
+
+// ------------------------------------------- the engine and its planner port
+
+/// The production adapter, with every call the engine makes recorded.
+class RecordingPlanner final : public icart::server::JobPlanner {
+ public:
+  struct Retime {
+    std::int64_t job;
+    double from, asked;
+    std::optional<double> got;
+  };
+  explicit RecordingPlanner(std::unique_ptr<icart::server::JobPlanner> real) : real_(std::move(real)) {}
+  icart::server::PlanOutput plan(const icart::server::PlanInput& in) override {
+    {
+      std::lock_guard lk(mu);
+      inputs.push_back(in);
+    }
+    return real_->plan(in);
+  }
+  void release(std::int64_t id) override { real_->release(id); }
+  void set_parked(const std::string& slot, const std::optional<icart::api::CarDims>& car) override {
+    real_->set_parked(slot, car);
+  }
+  std::optional<double> retime(std::int64_t id, double from, double delay) override {
+    auto got = real_->retime(id, from, delay);
+    std::lock_guard lk(mu);
+    retimes.push_back({id, from, delay, got});
+    return got;
+  }
+  std::mutex mu;
+  std::vector<icart::server::PlanInput> inputs;
+  std::vector<Retime> retimes;
+
+ private:
+  std::unique_ptr<icart::server::JobPlanner> real_;
+};
+
+/// icart-server in this process (so the test sees its planner port), on the
+/// robots' clock.
+struct InProcessServer {
+  TempDir dir;
+  RecordingPlanner* planner = nullptr;
+  std::unique_ptr<icart::server::Server> srv;
+  icart::server::BoundPorts ports;
+  std::thread runner;
+  std::string op;
+  InProcessServer() {
+    const std::string db = (dir.path / "garage.db").string();
+    for (const char* id : {"R1", "R2", "R3", "R4"}) icart::server::set_robot_secret(db, id, std::string(id) + "-secret-0123456789");
+    op = icart::server::create_token(db, "operator", "test");
+    icart::server::ServerOptions o;
+    o.garage_file = demo_garage();
+    o.db_path = db;
+    o.http_port = o.tcp_port = o.robots_port = 0;
+    o.heartbeat_interval = 100ms;
+    o.heartbeat_timeout = 2000ms;
+    o.robot_clock = true;
+    srv = std::make_unique<icart::server::Server>(o, [this](const icart::layout::Layout& l) {
+      auto p = std::make_unique<RecordingPlanner>(icart::server::make_planner_adapter(l));
+      planner = p.get();
+      return p;
+    });
+    ports = srv->start();
+    runner = std::thread([this] { srv->run(); });
+  }
+  ~InProcessServer() {
+    srv->stop();
+    runner.join();
+  }
+  json job(int64_t id) { return json::parse(http(ports.http, "GET", "/api/v1/jobs/" + std::to_string(id), op).body); }
+  json wait_state(int64_t id, const std::set<std::string>& states) {
+    const auto deadline = std::chrono::steady_clock::now() + 20s;
+    json j;
+    while (std::chrono::steady_clock::now() < deadline) {
+      j = job(id);
+      if (states.count(j["state"].get<std::string>())) return j;
+      std::this_thread::sleep_for(30ms);
+    }
+    ADD_FAILURE() << "job " << id << " stuck in " << j.dump();
+    return j;
+  }
+  int64_t submit(const std::string& body) {
+    auto r = http(ports.http, "POST", "/api/v1/jobs", op, body);
+    EXPECT_EQ(r.status, 201) << r.body;
+    return json::parse(r.body)["id"].get<int64_t>();
+  }
+  json homes() {
+    json out;
+    const json all = json::parse(http(ports.http, "GET", "/api/v1/robots", op).body);
+    for (const auto& r : all["robots"]) out[r["id"].get<std::string>()] = r["pose"];
+    return out;
+  }
+  std::unique_ptr<TestRobot> robot(const std::string& id, const json& h) {
+    return std::make_unique<TestRobot>(ports.robots, id, id + "-secret-0123456789", h[id], true);
+  }
+};
+
+// A job that runs late asks the planner to re-time its reservations, and
+// the adapter does: every late step is reserved at the delay it runs at.
+TEST(Engine, ALateJobHasItsReservationsReTimedByThePlanner) {
+  InProcessServer s;
+  const json h = s.homes();
+  auto r1 = s.robot("R1", h);
+  auto r2 = s.robot("R2", h);
+  r1->extra_s = 3.0;
+  r2->extra_s = 3.0;
+  const int64_t id = s.submit(R"({"kind":"park","plate":"RETIME-1","car":{"length_m":4.5,"width_m":1.8},"entry_bay":"IN1","slot":"A01"})");
+  const json j = s.wait_state(id, {"done", "failed"});
+  ASSERT_EQ(j["state"], "done") << j.dump();
+  std::lock_guard lk(s.planner->mu);
+  ASSERT_FALSE(s.planner->retimes.empty());
+  double last = 0;
+  for (const auto& r : s.planner->retimes) {
+    EXPECT_EQ(r.job, id);
+    ASSERT_TRUE(r.got.has_value()) << "the adapter could not re-time a delay of " << r.asked << " s";
+    EXPECT_GE(*r.got, r.asked);
+    EXPECT_GE(r.asked, last);  // the delay only grows
+    last = r.asked;
+  }
+  EXPECT_GT(last, 3.0);  // a path step 3 s late puts the rest of the job at least that late
+  const auto m = http(s.ports.http, "GET", "/metrics", "");
+  EXPECT_NE(m.body.find("icart_steps_late_unreserved_total 0\n"), std::string::npos) << m.body;
+}
+
+// A car left lifted by a stopped job is handed to every later plan as an
+// obstacle, where the pair holding it stands.
+TEST(Engine, AStrandedCarIsAnObstacleForLaterPlans) {
+  InProcessServer s;
+  const json h = s.homes();
+  auto r1 = s.robot("R1", h);
+  auto r2 = s.robot("R2", h);
+  r1->hold = r2->hold = "transport";
+  const int64_t id = s.submit(R"({"kind":"park","plate":"STRAND-1","car":{"length_m":4.5,"width_m":1.8},"entry_bay":"IN1"})");
+  s.wait_state(id, {"transporting"});
+  ASSERT_EQ(http(s.ports.http, "POST", "/api/v1/jobs/" + std::to_string(id) + "/cancel", s.op).status, 200);
+  auto r3 = s.robot("R3", h);
+  auto r4 = s.robot("R4", h);
+  const int64_t other = s.submit(R"({"kind":"park","plate":"STRAND-2","car":{"length_m":4.5,"width_m":1.8},"entry_bay":"IN1","slot":"B10"})");
+  s.wait_state(other, {"approaching", "done", "failed"});
+  std::lock_guard lk(s.planner->mu);
+  ASSERT_EQ(s.planner->inputs.size(), 2u);
+  EXPECT_TRUE(s.planner->inputs[0].extra_cars.empty());
+  const auto& in = s.planner->inputs[1];
+  ASSERT_EQ(in.extra_cars.size(), 1u);
+  // The car had not left the bay (the test robots stand docked there).
+  const json bay = json::parse(http(s.ports.http, "GET", "/api/v1/garage", s.op).body);
+  double bx = 0, by = 0;
+  for (const auto& b : bay["bays"])
+    if (b["id"] == "IN1") {
+      bx = b["pose"]["x"];
+      by = b["pose"]["y"];
+    }
+  EXPECT_NEAR(in.extra_cars[0].pose.x, bx, 0.05);
+  EXPECT_NEAR(in.extra_cars[0].pose.y, by, 0.05);
+  EXPECT_DOUBLE_EQ(in.extra_cars[0].car.length_m, 4.5);
+  EXPECT_DOUBLE_EQ(in.extra_cars[0].car.width_m, 1.8);
 }
 
 }  // namespace

@@ -12,6 +12,13 @@
 
 namespace icart::server {
 
+/// A car standing where the planner's slots do not say (stranded: its job
+/// stopped while the car was lifted), an obstacle for every part of a job.
+struct CarObstacle {
+  api::CarDims car;
+  api::Pose2 pose;  ///< its centre, theta along its long axis
+};
+
 /// Everything needed to plan one job for one robot pair.
 struct PlanInput {
   std::int64_t job_id = 0;
@@ -28,6 +35,8 @@ struct PlanInput {
   api::Pose2 follower_home;
   /// Idle robots of other pairs, to be treated as standing obstacles.
   std::vector<api::Pose2> standing_robots;
+  /// Cars outside the slots (stranded), to be treated as standing obstacles.
+  std::vector<CarObstacle> extra_cars;
   /// Now on the plan clock (s since the engine started); robots may leave from then.
   double start_time_s = 0.0;
   double time_limit_s = 5.0; ///< planning time bound (all segments together)
