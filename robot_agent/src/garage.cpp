@@ -182,8 +182,14 @@ CommandSample GarageExecutor::step(const TickInput& in, PartnerLink& link) noexc
       started_ = false;
     }
   }
-  // A step with a start instant waits for it (a late one starts at once).
-  if (active_ && !started_ && !(active_->start_s > t)) begin(t, link);
+  // A step with a start instant waits for it. One that arrives a little late
+  // runs from that instant all the same (it catches up the few centimetres a
+  // path moves from rest in that time), so both robots stay on one time base;
+  // one much later starts from now.
+  if (active_ && !started_ && !(active_->start_s > t)) {
+    const double s0 = active_->start_s;
+    begin(s0 >= 0 && t - s0 <= kLateStartCatchUp ? s0 : t, link);
+  }
   if (!active_) cancel_ = false;  // a cancel between steps cancels nothing
   else if (in.cancel) cancel_ = true;
   const double rel = t - start_t_;

@@ -210,6 +210,9 @@ void ServerLink::run() noexcept {
               plan->traj.push_back({smp.t, smp.x, smp.y, smp.theta, smp.vx, smp.vy, smp.omega});
             plan->partner = impl_->partner;
             plan->start_s = step->start_s;
+            if (step->start_s >= 0 && have_state && latest.t > step->start_s)  // both robots may not start on one tick
+              std::fprintf(stderr, "icart-agent: step %s arrived %.3f s after its start (clock %.3f)\n",
+                           step->step_id.c_str(), latest.t - step->start_s, latest.t);
             try {
               if (plan->kind == StepKind::kTransport) {
                 AgentParams p = executor_->params();

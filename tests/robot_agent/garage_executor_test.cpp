@@ -200,6 +200,27 @@ TEST(GarageExecutor, AStepWithAStartInstantWaitsForIt) {
   EXPECT_LT(end->t, 2.0 + 4.0 + 1.0);
 }
 
+TEST(GarageExecutor, AStepReceivedJustAfterItsStartRunsFromItsStartAllTheSame) {
+  Rig rig;
+  ArcPath path;
+  path.duration = 4.0;
+  while (rig.t() < 1.2) rig.step();
+  rig.submit(StepKind::kApproach, path.samples(), 1.0);  // 0.2 s late (a slow message)
+  std::optional<StepEvent> end;
+  double max_off = 0.0;
+  while (rig.t() < 30.0 && !end) {
+    rig.step();
+    max_off = std::max(max_off, path.offPath(rig.world->basePose(0)));
+    StepEvent e;
+    while (rig.exec->popEvent(e))
+      if (e.kind != StepEvent::kProgress) end = e;
+  }
+  ASSERT_TRUE(end.has_value());
+  EXPECT_EQ(end->kind, StepEvent::kCompleted);
+  EXPECT_LT(end->t, 1.0 + 4.0 + 0.1) << end->t;  // on the time base of its start (1.0 s), not of its arrival (1.2 s)
+  EXPECT_LT(max_off, 0.02);
+}
+
 TEST(GarageExecutor, ACancelWhileWaitingAtTheStartOfThePathStopsAtOnce) {
   Rig rig;
   ArcPath path;

@@ -237,6 +237,12 @@ void runParkRetrieve(bool cancel_in_transport) {
     last = line;
     if (std::getenv("ICART_TEST_STATUS")) std::cout << line << "\n";
   }
+  if (std::getenv("ICART_TEST_STATUS")) {  // the server's log of late steps and re-timing
+    server.kill(SIGTERM);
+    server_reader.join();
+    for (const auto& line : server.lines())
+      if (line.find("behind") != std::string::npos || line.find("re-timed") != std::string::npos) std::cout << line << "\n";
+  }
   const json rep = json::parse(last, nullptr, false);
   ASSERT_TRUE(rep.is_object()) << last;
   // Nothing touched: no car, wall, pillar or robot.

@@ -24,7 +24,8 @@
 ///    on it. A stop fails the step with its cause.
 ///  * A step with a start instant (StepAssign::start_s, on the robot's
 ///    clock: the sensor time) waits, holding still, until the clock reaches
-///    it, so both robots of a pair start on the same tick.
+///    it, so both robots of a pair start on the same tick; one received up
+///    to kLateStartCatchUp after it still runs from it.
 #include "icart/robot_agent/agent.hpp"
 #include "icart/robot_agent/rt.hpp"
 
@@ -108,6 +109,8 @@ class GarageExecutor {
   bool busy() const noexcept { return active_ != nullptr; }
   /// Jerk of a path step's stop: the deceleration reaches the limit in this time [s].
   static constexpr double kStopJerkTime = 0.2;
+  /// A step received up to this long after its start instant still runs from it [s].
+  static constexpr double kLateStartCatchUp = 0.5;
 
  private:
   void begin(double t, PartnerLink& link) noexcept;
