@@ -412,19 +412,20 @@ function renderTelemetry(t) {
 }
 
 async function loadJobPage(id) {
-  const d = await api(`/api/v1/jobs/${id}`);
-  renderJobFacts(d.job);
-  state.jobs.set(d.job.id, d.job);
+  const d = await api(`/api/v1/jobs/${id}`); // the job's fields and its events
+  const job = d.job || d;
+  renderJobFacts(job);
+  state.jobs.set(job.id, job);
   const ol = $('#job-events');
   ol.replaceChildren();
-  for (const e of d.events) {
+  for (const e of d.events || []) {
     const li = text(ol, 'li');
     text(li, 'time', fmtTime(e.at_ms));
     li.append(` ${e.from ? `${e.from} → ` : ''}${e.to}${e.reason ? `: ${e.reason}` : ''}`);
   }
   const t = await api(`/api/v1/jobs/${id}/telemetry`);
   renderTelemetry(t);
-  return d.job;
+  return job;
 }
 
 function showJob(id) {

@@ -446,6 +446,10 @@ class RobotSession : public RobotLink, public std::enable_shared_from_this<Robot
         if (!from_robot) {
           return end("protocol error: unexpected " + std::string(rp::type_name(m)), false), false;
         }
+        if (auto* t = std::get_if<rp::Telemetry>(&m)) {
+          if (ctx_->telemetry) ctx_->telemetry->push(id_, std::move(*t));
+          return true;
+        }
         ctx_->engine.robot_message(id_, std::move(m));
         return true;
       }

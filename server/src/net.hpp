@@ -15,6 +15,7 @@
 #include "metrics.hpp"
 #include "router.hpp"
 #include "static_files.hpp"
+#include "telemetry_writer.hpp"
 
 namespace icart::server {
 
@@ -43,6 +44,7 @@ struct ListenerCtx {
   db::Store& store;
   NetLimits limits;
   std::shared_ptr<const StaticFiles> web;  ///< the dashboard (HTTP listener); null = none
+  std::shared_ptr<TelemetryWriter> telemetry;  ///< robot gateway: where transport telemetry goes
   std::atomic<std::size_t> open{0};
   std::atomic<bool> stopping{false};
 };

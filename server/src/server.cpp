@@ -21,6 +21,7 @@ struct Server::Impl {
   ServerOptions opt;
   GarageModel garage;
   std::unique_ptr<db::Store> store;
+  std::shared_ptr<TelemetryWriter> telemetry;  ///< destroyed before the store
   std::unique_ptr<JobPlanner> planner;
   asio::io_context io{2};
   Metrics metrics;
@@ -45,6 +46,7 @@ struct Server::Impl {
     for (auto& l : listeners) l->stop();
     for (auto& ctx : ctxs) ctx->stopping = true;
     engine->stop();  // the transaction in progress completes; waiting submissions get 503
+    telemetry->stop();
     // Give queued responses a moment to go out, then stop the I/O threads.
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
     io.stop();
@@ -61,6 +63,7 @@ Server::Server(ServerOptions options, PlannerFactory planner) : impl_(std::make_
   m.garage = load_garage(m.opt.garage_file);
   m.store = std::make_unique<db::Store>(m.opt.db_path);
   m.store->sync_garage(m.garage.name, m.garage.slots, m.garage.bays);
+  m.telemetry = std::make_shared<TelemetryWriter>(*m.store);
   m.planner = planner(m.garage.layout);
   EngineOptions eo;
   eo.plan_time_limit_s = m.opt.plan_time_limit_s;
@@ -95,6 +98,7 @@ BoundPorts Server::start() {
   auto make = [&](Listener::Kind k, unsigned short port) {
     auto ctx = std::make_shared<ListenerCtx>(*m.router, m.hub, m.metrics, *m.engine, *m.store, lim);
     if (k == Listener::Kind::http) ctx->web = m.web;
+    if (k == Listener::Kind::robots) ctx->telemetry = m.telemetry;
     m.ctxs.push_back(ctx);
     m.listeners.push_back(std::make_unique<Listener>(m.io, k, asio::ip::tcp::endpoint(addr, port), ctx));
     return m.listeners.back()->port();
