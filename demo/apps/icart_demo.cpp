@@ -19,6 +19,7 @@
 
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <csignal>
 #include <cstdio>
 #include <filesystem>
@@ -72,7 +73,8 @@ int main(int argc, char** argv) {
   app.add_option("--svg-every", svg_every, "Rewrite the SVG map this often [s wall]")->capture_default_str();
   app.add_option("--timeout", timeout_s, "Give up after this long [s wall]")->capture_default_str();
   app.add_option("--bin-dir", bin_dir, "Where icart-server, icart-sim, icart-agent are (default: beside icart-demo)");
-  std::vector<std::string> server_extra;
+  std::vector<std::string> server_extra, agent_extra;
+  app.add_option("--agent-arg", agent_extra, "Extra option for every icart-agent (repeatable), e.g. --agent-arg=--spin-us=0");
   app.add_option("--server-arg", server_extra, "Extra option for icart-server (repeatable), e.g. --server-arg=--log-level=debug");
   app.add_flag("--json", as_json, "Print the summary as one JSON object (progress goes to stderr)");
   app.add_flag("--stay", stay, "Keep the garage running after the jobs until Ctrl-C (to look at the dashboard)");
@@ -108,6 +110,7 @@ int main(int argc, char** argv) {
   o.bin_dir = bin_dir;
   o.server_args = {"--heartbeat-timeout-ms", "5000"};  // wall-clock heartbeats: tolerate a loaded machine
   o.server_args.insert(o.server_args.end(), server_extra.begin(), server_extra.end());
+  o.agent_args = agent_extra;
   if (!pairs_csv.empty()) {
     std::stringstream ss(pairs_csv);
     for (std::string p; std::getline(ss, p, ',');)
@@ -150,9 +153,11 @@ int main(int argc, char** argv) {
 
   const launch::RestClient api = g->rest();
   double now_t = 0;
+  launch::SimStatus sim_now;
   auto sim_t = [&] {
     try {
-      now_t = g->sim_status().t;
+      sim_now = g->sim_status();
+      now_t = sim_now.t;
     } catch (const std::exception&) {
     }
     return now_t;
@@ -168,11 +173,13 @@ int main(int argc, char** argv) {
   };
 
   int submitted_parks = 0;
+  // A car drives into an entry bay once no car stands within a car length
+  // of the bay's centre (the previous one has been carried off), as the
+  // simulator sees it.
   auto bay_clear_for_park = [&](const std::string& bay) {
-    for (const Car& c : cars)
-      if (c.entry == bay && c.park_id != 0 && c.in_sim && !c.removed && c.park_end_t < 0 &&
-          launch::job_state_rank(c.park_state) < launch::job_state_rank("lowering"))
-        return false;
+    const auto* b = L.find_bay(bay);
+    for (const auto& c : sim_now.cars)
+      if (std::hypot(c.x - b->pose.x, c.y - b->pose.y) < std::max(6.0, L.max_car.length + 1.0)) return false;
     return true;
   };
   auto bay_clear_for_retrieve = [&](const std::string& bay) {
@@ -242,6 +249,7 @@ int main(int argc, char** argv) {
         break;
       }
       c.in_sim = true;
+      sim_t();  // the new car is now in the bay
       const launch::Submitted s = api.submit_park(c.plate, c.length, c.width, c.entry);
       if (s.status != 201 || !s.job) {
         log << "icart-demo: park " << c.plate << " refused: " << s.status << " " << s.body << "\n";

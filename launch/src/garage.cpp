@@ -244,6 +244,10 @@ struct Garage::Impl {
     }
     for (auto& [id, a] : agents)
       if (a.started() && a.wait(3s) < 0) a.stop(3s);
+    // Read every output file in full before the run dir may go (agent_lines() after stop()).
+    server.poll();
+    sim.poll();
+    for (auto& [id, a] : agents) a.poll();
     if (opt.remove_run_dir && !run_dir.empty()) {
       std::error_code ec;
       fs::remove_all(run_dir, ec);

@@ -8,6 +8,7 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <cstring>
 #include <nlohmann/json.hpp>
 #include <thread>
 
@@ -137,9 +138,18 @@ RestClient::RestClient(std::string host, int port, std::string token, std::chron
 
 HttpReply RestClient::raw(const std::string& bytes) const {
   const int fd = connect_to(host_, port_, static_cast<int>(timeout_.count()));
-  if (fd < 0) return {};
   HttpReply r;
-  if (send_all(fd, bytes)) r = read_reply(fd);
+  if (fd < 0) {
+    r.error = std::string("connect: ") + std::strerror(errno);
+    return r;
+  }
+  if (!send_all(fd, bytes)) {
+    r.error = std::string("send: ") + std::strerror(errno);
+  } else {
+    errno = 0;
+    r = read_reply(fd);
+    if (r.status == 0) r.error = errno ? std::string("receive: ") + std::strerror(errno) : "closed without a complete response";
+  }
   ::close(fd);
   return r;
 }

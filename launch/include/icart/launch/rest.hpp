@@ -14,6 +14,7 @@ namespace icart::launch {
 struct HttpReply {
   int status = 0;    ///< 0: no answer (connection refused, closed, timed out)
   std::string body;
+  std::string error; ///< why there was no answer (status 0)
   bool ok() const noexcept { return status >= 200 && status < 300; }
 };
 
@@ -35,7 +36,7 @@ struct Submitted {
 class RestClient {
  public:
   RestClient(std::string host, int port, std::string token,
-             std::chrono::milliseconds timeout = std::chrono::milliseconds(10000));
+             std::chrono::milliseconds timeout = std::chrono::milliseconds(30000));
 
   /// One request; `token` overrides the client's ("-" sends no Authorization).
   HttpReply request(const std::string& method, const std::string& target, const std::string& body = "",

@@ -1,0 +1,106 @@
+// Three pairs at once in the large garage, 30 parks through both entry
+// bays: the simulator's independent monitor records no contact at all, and
+// every car stands where the server's DB says, within 5 cm and 2 degrees of
+// its slot's centre and heading.
+#include "e2e.hpp"
+
+using namespace icart;
+using namespace icart::e2e;
+
+// DISABLED until pairs keep clear of each other: run on 2026-12-13 (server
+// and planner at f53eca3, agent at ea140d7) the simulator's monitor recorded
+// 13 contacts in the first 400 simulated seconds (robot-robot between pairs,
+// e.g. R1/R3 at t = 49 s, R3/R6 at 82 s; robot-car while docking, e.g.
+// R3/E2E-B3 at 51 s), job 8 failed planning ("blocked by reserved motion
+// 'R2 return' of job 6") and job 10 failed (robot R2 lost). It also needs
+// 8-10 minutes of wall time on this 2-core machine (lockstep ran at 2-3x
+// real time with six agents under the other engineers' load). Run it with
+// --gtest_also_run_disabled_tests.
+TEST(E2E, DISABLED_ThreePairsThirtyJobsNoCollisionEveryCarWhereTheDbSays) {
+  constexpr int kJobs = 30;
+  launch::Garage g(options("garages/large.json", {"P1", "P2", "P3"}));
+  const auto L = layout::load_layout(g.garage_file());
+  const auto api = g.rest();
+  const std::vector<std::string> bays = {"IN1", "IN2"};
+  struct Car {
+    std::string plate, bay;
+    std::int64_t id = 0;
+    std::string state;
+  };
+  std::vector<Car> cars(kJobs);
+  for (int i = 0; i < kJobs; ++i) {
+    cars[static_cast<std::size_t>(i)].plate = "E2E-B" + std::to_string(i + 1);
+    cars[static_cast<std::size_t>(i)].bay = bays[static_cast<std::size_t>(i) % bays.size()];
+  }
+  // A car drives into its bay once the previous car there has been carried
+  // at least a car length away (the simulator's poses).
+  auto bay_clear = [&](const launch::SimStatus& s, const std::string& bay) {
+    const auto* b = L.find_bay(bay);
+    for (const auto& c : s.cars)
+      if (std::hypot(c.x - b->pose.x, c.y - b->pose.y) < 6.0) return false;
+    return true;
+  };
+  std::set<std::string> leaders;
+  const auto deadline = std::chrono::steady_clock::now() + 1500s;  // hang guard
+  std::size_t next = 0;
+  int over = 0;
+  while (over < kJobs && std::chrono::steady_clock::now() < deadline) {
+    const auto s = g.sim_status();
+    for (std::size_t k = next; k < cars.size() && k < next + 2; ++k) {
+      Car& c = cars[k];
+      if (c.id != 0 || !bay_clear(s, c.bay)) continue;
+      c.id = arrive_and_park(g, c.plate, c.bay);
+      ASSERT_GT(c.id, 0);
+    }
+    while (next < cars.size() && cars[next].id != 0) ++next;
+    over = 0;
+    for (Car& c : cars) {
+      if (c.id == 0) continue;
+      if (c.state != "done" && c.state != "failed" && c.state != "cancelled") {
+        const auto j = api.job(c.id);
+        if (j) {
+          c.state = j->state;
+          if (!j->leader.empty()) leaders.insert(j->leader + "+" + j->follower);
+        }
+      }
+      if (c.state == "done" || c.state == "failed" || c.state == "cancelled") ++over;
+    }
+    std::this_thread::sleep_for(100ms);
+  }
+  ASSERT_EQ(over, kJobs) << "jobs did not all end in time";
+  int done = 0;
+  for (const Car& c : cars) {
+    EXPECT_EQ(c.state, "done") << c.plate << ": " << api.job(c.id)->reason;
+    done += c.state == "done";
+  }
+  EXPECT_EQ(done, kJobs);
+  std::set<std::string> pairs_used;
+  for (const auto& l : leaders) pairs_used.insert(l);
+  std::cout << "pairs (leader+follower) that worked: ";
+  for (const auto& p : pairs_used) std::cout << p << " ";
+  std::cout << "\n";
+  EXPECT_GE(pairs_used.size(), 3u) << "all three pairs must have carried cars";
+
+  // Every car where the DB says, checked against the simulator's truth.
+  const auto s = g.sim_status();
+  Db db(g.db_path());
+  const auto vehicles = db.query("select plate, state, slot from vehicles");
+  EXPECT_EQ(vehicles.size(), static_cast<std::size_t>(kJobs));
+  std::set<std::string> slots;
+  for (const auto& v : vehicles) {
+    EXPECT_EQ(col(v, "state"), "parked") << col(v, "plate");
+    const auto* sl = L.find_slot(col(v, "slot"));
+    ASSERT_NE(sl, nullptr) << col(v, "plate") << " in '" << col(v, "slot") << "'";
+    slots.insert(sl->id);
+    EXPECT_TRUE(car_at(s, col(v, "plate"), sl->pose, "slot " + sl->id));
+    const auto row = db.one("select state, plate from slots where id=" + q(sl->id));
+    EXPECT_EQ(col(row, "state"), "occupied");
+    EXPECT_EQ(col(row, "plate"), col(v, "plate"));
+  }
+  EXPECT_EQ(slots.size(), static_cast<std::size_t>(kJobs)) << "one car per slot";
+  EXPECT_EQ(col(db.one("select count(*) as n from slots where state!='free'"), "n"), std::to_string(kJobs));
+  std::cout << "simulated " << s.t << " s for " << kJobs << " parks\n";
+  const auto rep = g.stop();
+  ASSERT_TRUE(g.final_report().has_value());
+  EXPECT_EQ(rep.contacts.size(), 0u) << contacts_text(rep);
+}
