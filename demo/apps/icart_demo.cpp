@@ -17,6 +17,7 @@
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -347,6 +348,15 @@ int main(int argc, char** argv) {
       }
     }
   }
+  // Retrieve times (submission to done), for the throughput benchmark.
+  std::vector<double> rt;
+  for (const Car& c : cars)
+    if (c.retrieve_state == "done") rt.push_back(c.retrieve_end_t - c.retrieve_submit_t);
+  std::sort(rt.begin(), rt.end());
+  double rt_mean = 0;
+  for (double x : rt) rt_mean += x / static_cast<double>(rt.size());
+  // p95: nearest rank.
+  const double rt_p95 = rt.empty() ? 0.0 : rt[static_cast<std::size_t>(std::ceil(0.95 * static_cast<double>(rt.size()))) - 1];
   const double span = last_t - std::max(0.0, first_t);
   const double cph = done > 0 && span > 0 ? done * 3600.0 / span : 0.0;
   const double mean = done > 0 ? sum_job / done : 0.0;
@@ -356,6 +366,9 @@ int main(int argc, char** argv) {
            {"collisions", collisions},
            {"cars_per_hour", std::round(cph * 10) / 10},
            {"mean_job_s", std::round(mean * 10) / 10},
+           {"retrieves_done", rt.size()},
+           {"retrieve_mean_s", std::round(rt_mean * 10) / 10},
+           {"retrieve_p95_s", std::round(rt_p95 * 10) / 10},
            {"sim_s", std::round(end_t * 10) / 10},
            {"wall_s", std::round(wall * 10) / 10},
            {"pairs", g->pairs()},
