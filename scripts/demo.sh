@@ -24,4 +24,5 @@ if [[ "${1:-}" == "--experiment" ]]; then
   echo "figures: $out/*/experiment.svg"
   exit 0
 fi
-exec "$root/build/bin/icart-demo" --garage garages/demo.json --out "$root/out/demo" "$@"
+# icart-demo defaults: --garage garages/demo.json --out out/demo (relative to the repo root).
+exec "$root/build/bin/icart-demo" "$@"
