@@ -205,7 +205,8 @@ int main(int argc, char** argv) {
     }
   };
 
-  bool timed_out = false;
+  bool timed_out = false, stuck = false;
+  auto last_progress = std::chrono::steady_clock::now();
   for (;;) {
     if (g_interrupted.load()) break;
     if (std::chrono::steady_clock::now() - wall0 > std::chrono::duration<double>(timeout_s)) {
@@ -311,6 +312,16 @@ int main(int argc, char** argv) {
           << std::flush;
     }
     if (all_done) break;
+    // Nothing in flight and nothing submitted for a while: a failed job left
+    // its car in a bay, or no pair is idle any more. Stop instead of waiting.
+    int in_flight = 0;
+    for (const Car& c : cars) in_flight += (c.park_id > 0 && c.park_end_t < 0) + (c.retrieve_id > 0 && c.retrieve_end_t < 0);
+    if (in_flight > 0) last_progress = now;
+    if (now - last_progress > 30s) {
+      stuck = true;
+      log << "icart-demo: nothing has run for 30 s (a bay is blocked by a car a failed job left, or no pair is idle); stopping\n";
+      break;
+    }
     std::this_thread::sleep_for(100ms);
   }
   const double end_t = sim_t();
@@ -376,6 +387,7 @@ int main(int argc, char** argv) {
            {"dashboard", g->dashboard_url()},
            {"svg", svg_path}};
     if (timed_out) j["timed_out"] = true;
+    if (stuck) j["stuck"] = true;
     if (g_interrupted.load()) j["interrupted"] = true;
     std::cout << j.dump() << std::endl;
   } else {
@@ -394,6 +406,7 @@ int main(int argc, char** argv) {
     for (const auto& f : failures) std::cout << "  FAILED         " << f << "\n";
     for (const auto& c : rep.contacts) std::cout << "  CONTACT        t=" << fmt(0, 2, c.t) << " s " << c.a << " / " << c.b << "\n";
     if (timed_out) std::cout << "  TIMED OUT after " << timeout_s << " s\n";
+    if (stuck) std::cout << "  STUCK          nothing could run any more\n";
     if (g_interrupted.load()) std::cout << "  INTERRUPTED\n";
   }
   if (g_interrupted.load()) return 130;
