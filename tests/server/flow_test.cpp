@@ -677,4 +677,36 @@ TEST(Engine, AStrandedCarIsAnObstacleForLaterPlans) {
   EXPECT_DOUBLE_EQ(in.extra_cars[0].car.width_m, 1.8);
 }
 
+// A park's car stands in its entry bay until its pair lifts it, and nothing
+// reserves it there: every other pair's plan gets it as an obstacle (the
+// 3-pair end-to-end run had robots of other pairs drive into such cars).
+TEST(Engine, ACarWaitingInItsEntryBayIsAnObstacleForOtherPairsPlans) {
+  InProcessServer s;
+  const json h = s.homes();
+  auto r1 = s.robot("R1", h);
+  auto r2 = s.robot("R2", h);
+  const int64_t a = s.submit(R"({"kind":"park","plate":"BAY-1","car":{"length_m":4.5,"width_m":1.8},"entry_bay":"IN1","slot":"A01"})");
+  ASSERT_EQ(s.wait_state(a, {"done", "failed"})["state"], "done");
+  r1->hold = r2->hold = "approach";  // the pair never gets under the next car
+  const int64_t b = s.submit(R"({"kind":"park","plate":"BAY-2","car":{"length_m":4.2,"width_m":1.7},"entry_bay":"IN1","slot":"B10"})");
+  s.wait_state(b, {"approaching"});
+  auto r3 = s.robot("R3", h);
+  auto r4 = s.robot("R4", h);
+  const int64_t c = s.submit(R"({"kind":"retrieve","plate":"BAY-1","exit_bay":"OUT1"})");
+  s.wait_state(c, {"approaching", "done", "failed"});
+  std::lock_guard lk(s.planner->mu);
+  ASSERT_EQ(s.planner->inputs.size(), 3u);
+  EXPECT_TRUE(s.planner->inputs[1].extra_cars.empty());  // its own car is not an extra one
+  const auto& in = s.planner->inputs[2];
+  ASSERT_EQ(in.extra_cars.size(), 1u);
+  const json g = json::parse(http(s.ports.http, "GET", "/api/v1/garage", s.op).body);
+  for (const auto& bay : g["bays"])
+    if (bay["id"] == "IN1") {
+      EXPECT_NEAR(in.extra_cars[0].pose.x, bay["pose"]["x"].get<double>(), 1e-9);
+      EXPECT_NEAR(in.extra_cars[0].pose.y, bay["pose"]["y"].get<double>(), 1e-9);
+    }
+  EXPECT_DOUBLE_EQ(in.extra_cars[0].car.length_m, 4.2);
+  EXPECT_DOUBLE_EQ(in.extra_cars[0].car.width_m, 1.7);
+}
+
 }  // namespace
