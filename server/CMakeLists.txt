@@ -14,6 +14,7 @@ icart_add_library(server
     src/static_files.cpp
     src/telemetry.cpp
     src/telemetry_writer.cpp
+    src/plan_view.cpp
   PUBLIC_DEPS icart::api icart::db icart::layout
   PRIVATE_DEPS icart::asio spdlog::spdlog nlohmann_json::nlohmann_json)
 

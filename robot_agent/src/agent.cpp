@@ -131,6 +131,7 @@ TickOutput AgentCore::step(const TickInput& in) noexcept {
     target = s;
   }
   out.stopped_now = was_running && state_ != AgentState::kRunning;
+  out.wrench = m.wrench;
 
   if (static_cast<long>(k % static_cast<std::uint64_t>(link_period_)) == 0) {
     out.send_link = true;

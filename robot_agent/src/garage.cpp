@@ -202,6 +202,17 @@ CommandSample GarageExecutor::step(const TickInput& in, PartnerLink& link) noexc
     const TickOutput out = core.step(tin);
     if (out.send_link) (void)link.send(out.link);
     c = out.command;
+    if (t >= next_telemetry_) {
+      next_telemetry_ = t + kTelemetryPeriod;
+      TelemetryPoint tp;
+      tp.job_id = p.job_id;
+      tp.step_id = p.step_id;
+      tp.role = p.role;
+      tp.t = t;
+      tp.force = out.wrench;
+      tp.estimate = out.command.estimate;
+      (void)telemetry_.push(tp);
+    }
     c.lift = lift_;
     if (core.state() != AgentState::kRunning) {
       if (out.stopped_now) finish(StepEvent::kFailed, core.cause(), sim::hw::toString(core.cause()).data());

@@ -118,6 +118,16 @@ void ServerLink::run() noexcept {
     sim::hw::AgentState last_mode = sim::hw::AgentState::kIdle;
     bool last_busy = false;
     double last_report_t = -1e300;
+    // Transport telemetry, batched: up to 10 samples (0.5 s of the robot's
+    // clock) or 0.5 s of wall time per message, sent before step events so
+    // the last batch arrives while the step still runs.
+    rp::Telemetry tele;
+    auto tele_since = Clock::now();
+    auto flush_telemetry = [&] {
+      if (tele.samples.empty()) return;
+      if (!impl_->send(tele)) throw std::runtime_error("cannot write to the server");
+      tele.samples.clear();
+    };
     while (!quit_.load()) {
       PublishedState s;
       while (states_.pop(s)) {
@@ -151,6 +161,19 @@ void ServerLink::run() noexcept {
         next_report = now + std::chrono::milliseconds(200);
       }
       if (executor_) {
+        TelemetryPoint tp;
+        while (executor_->popTelemetry(tp)) {
+          const std::string tsid(tp.step_id.data(), ::strnlen(tp.step_id.data(), tp.step_id.size()));
+          if (!tele.samples.empty() && (tele.job_id != tp.job_id || tele.step_id != tsid)) flush_telemetry();
+          if (tele.samples.empty()) tele_since = now;
+          tele.job_id = tp.job_id;
+          tele.step_id = tsid;
+          tele.role = tp.role == Role::kLeader ? rp::Role::leader : rp::Role::follower;
+          tele.samples.push_back({tp.t, tp.force.x(), tp.force.y(), tp.force.z(), tp.estimate.x(), tp.estimate.y(),
+                                  tp.estimate.z()});
+          if (tele.samples.size() >= 10) flush_telemetry();
+        }
+        if (now - tele_since >= std::chrono::milliseconds(500)) flush_telemetry();
         StepEvent ev;
         while (executor_->popEvent(ev)) {
           const std::string sid(ev.step_id.data(), ::strnlen(ev.step_id.data(), ev.step_id.size()));

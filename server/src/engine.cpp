@@ -1,5 +1,7 @@
 #include "engine.hpp"
 
+#include "plan_view.hpp"
+
 #include <boost/asio/post.hpp>
 #include <spdlog/spdlog.h>
 
@@ -971,6 +973,12 @@ void Engine::on_state(const std::string& id, const rp::StateReport& s) {
     std::lock_guard lk(rmu_);
     auto& r = robots_.at(id);
     r.view.pose = s.pose;
+    // Moving robots are events too (the dashboard's map): each report that
+    // moved the robot by 1 cm or 0.5 deg since the last event.
+    if (std::hypot(s.pose.x - r.published_pose.x, s.pose.y - r.published_pose.y) > 0.01 ||
+        std::abs(std::remainder(s.pose.theta - r.published_pose.theta, 2 * M_PI)) > 0.0087) {
+      publish_robot(r);
+    }
     if (s.lifted) {  // a pair still holding a stranded car: it is where they are
       for (auto& [car_plate, c] : stranded_) {
         if (c.leader != id && c.follower != id) continue;
@@ -1058,11 +1066,24 @@ void Engine::publish_job(const JobRt& j) {
   hub_.publish("job", api::encode(e));
 }
 void Engine::publish_robot(const RobotRt& r) {
+  r.published_pose = r.view.pose;
   if (hub_.subscribers() == 0) return;
   api::ChangeEvent e;
   e.type = "robot";
   e.robot = r.view;
   hub_.publish("robot", api::encode(e));
+}
+
+void Engine::plan(std::int64_t job_id, Reply reply) {
+  asio::post(strand_, [this, job_id, reply = std::move(reply)] {
+    auto it = active_.find(job_id);
+    if (it == active_.end() || !it->second.plan) {
+      return reply(404, api::encode(api::ApiError{404, "no_plan", "id",
+                                                  "job " + std::to_string(job_id) +
+                                                      " has no plan now (queued, planning, or ended)"}));
+    }
+    reply(200, plan_json(it->second.view, *it->second.plan));
+  });
 }
 
 std::vector<api::RobotView> Engine::robots() const {

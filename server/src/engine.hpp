@@ -95,6 +95,10 @@ class Engine {
   void robot_offline(const std::string& id, const std::string& reason, bool dead,
                      const RobotLink* link);
 
+  /// GET /api/v1/jobs/{id}/plan: the planned paths of a job under way (its
+  /// plan is kept from planning to its end); 404 otherwise. Any thread.
+  void plan(std::int64_t job_id, Reply reply);
+
   /// Snapshot for GET /api/v1/robots (thread-safe).
   std::vector<api::RobotView> robots() const;
   /// True once start() ran and until stop().
@@ -111,6 +115,7 @@ class Engine {
     std::string link_address;
     std::shared_ptr<RobotLink> link;
     std::int64_t last_pose_saved_ms = 0;
+    mutable api::Pose2 published_pose;  ///< the pose of the last robot event
   };
   struct JobRt {
     api::JobView view;

@@ -47,6 +47,7 @@ const std::vector<RouteInfo>& routes() {
       {"GET", "/api/v1/jobs/{id}", "viewer"},
       {"POST", "/api/v1/jobs/{id}/cancel", "operator"},
       {"GET", "/api/v1/jobs/{id}/telemetry", "viewer"},
+      {"GET", "/api/v1/jobs/{id}/plan", "viewer"},
       {"GET", "/api/v1/slots", "viewer"},
       {"GET", "/api/v1/vehicles/{plate}", "viewer"},
       {"GET", "/api/v1/robots", "viewer"},
@@ -191,7 +192,8 @@ void Router::handle(const ApiRequest& r, Reply done) {
     auto id = parse_int(seg[3]);
     const bool cancel = seg.size() == 5 && seg[4] == "cancel";
     const bool telemetry = seg.size() == 5 && seg[4] == "telemetry";
-    if (seg.size() == 5 && !cancel && !telemetry) {
+    const bool plan = seg.size() == 5 && seg[4] == "plan";
+    if (seg.size() == 5 && !cancel && !telemetry && !plan) {
       return done(404, err(404, "not_found", "", "no such route: " + std::string(target)));
     }
     if (!cancel && !get) return method_not_allowed();
@@ -199,6 +201,10 @@ void Router::handle(const ApiRequest& r, Reply done) {
     if (!need(cancel ? Role::operator_ : Role::viewer) || !only_params({})) return;
     if (!id || *id <= 0) return done(400, err(400, "invalid_value", "id", "job id must be a positive integer"));
     if (cancel) return engine_.cancel(*id, std::move(done));
+    if (plan) {
+      if (!store_.job(*id)) return done(404, err(404, "job_not_found", "id", "no job " + std::to_string(*id)));
+      return engine_.plan(*id, std::move(done));
+    }
     if (telemetry) {
       if (!store_.job(*id)) return done(404, err(404, "job_not_found", "id", "no job " + std::to_string(*id)));
       return done(200, telemetry_json(*id, store_.telemetry(*id)));

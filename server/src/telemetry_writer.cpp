@@ -57,8 +57,12 @@ void TelemetryWriter::write(const std::string& robot, const rp::Telemetry& t) {
   const auto job = store_.job(t.job_id);
   const bool role_ok = job && ((t.role == rp::Role::leader && job->leader == robot) ||
                                (t.role == rp::Role::follower && job->follower == robot));
-  // Lifting to lowering, and the return (the last batch can arrive after the lowering).
-  if (!role_ok || !(api::car_is_carried(job->state) || job->state == api::JobState::returning)) {
+  // From the lift on: the queue may be behind, so the job may have moved on
+  // (or ended) since the robot sent it; before the lift there is no transport.
+  const auto st = job ? job->state : api::JobState::queued;
+  const bool before_lift = st == api::JobState::queued || st == api::JobState::planning ||
+                           st == api::JobState::approaching || st == api::JobState::docking;
+  if (!role_ok || before_lift) {
     ++refused;
     dropped += t.samples.size();
     return;

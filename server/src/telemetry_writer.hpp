@@ -2,8 +2,8 @@
 // Stores the telemetry robots send during transports (api::robot::Telemetry)
 // off the I/O threads and the engine strand: the gateway hands each message
 // to push(), a worker thread checks it against the job as stored (the robot
-// is the job's leader or follower in that role, the car is on the robots:
-// lifting, transporting or lowering) and writes it in one transaction,
+// is the job's leader or follower in that role, and the job got to its lift:
+// it may have moved on since, the queue can be behind) and writes it in one transaction,
 // at most kMaxTelemetryPerRobot rows per job and robot. The queue is bounded;
 // what does not fit is dropped and counted (telemetry is a diagnostic, never
 // a reason to slow the robots' session down).

@@ -13,6 +13,11 @@ set(ICART_BROWSER_ENV
     "ICART_BIN_DIR=${CMAKE_BINARY_DIR}/bin"
     "ICART_ARTIFACT_DIR=${ICART_BROWSER_ARTIFACTS}")
 
+# The garage the browser test drives, brought up by the launcher.
+icart_add_executable(icart-browser-garage
+  SOURCES garage_up.cpp
+  DEPS icart::launch nlohmann_json::nlohmann_json)
+
 # npm ci once per lock file (a fixture the browser tests need).
 add_test(NAME browser.npm_ci COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/npm-ci.sh)
 set_tests_properties(browser.npm_ci PROPERTIES LABELS browser TIMEOUT 300 FIXTURES_SETUP icart_browser_deps)
@@ -21,4 +26,9 @@ add_test(NAME browser.static_files
   COMMAND ${ICART_NODE} --test --test-reporter=spec ${CMAKE_CURRENT_SOURCE_DIR}/static.test.mjs
   WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
 set_tests_properties(browser.static_files PROPERTIES LABELS browser TIMEOUT 120
+  FIXTURES_REQUIRED icart_browser_deps ENVIRONMENT "${ICART_BROWSER_ENV}")
+add_test(NAME browser.dashboard
+  COMMAND ${ICART_NODE} --test --test-reporter=spec --test-timeout=600000 ${CMAKE_CURRENT_SOURCE_DIR}/dashboard.test.mjs
+  WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
+set_tests_properties(browser.dashboard PROPERTIES LABELS browser TIMEOUT 660
   FIXTURES_REQUIRED icart_browser_deps ENVIRONMENT "${ICART_BROWSER_ENV}")

@@ -10,7 +10,7 @@ import os from 'node:os';
 import path from 'node:path';
 import { test, after } from 'node:test';
 import { chromium } from 'playwright-core';
-import { startGarage, stopAll } from './garage.mjs';
+import { startGarage, stopGarage, stopAll } from './garage.mjs';
 
 const CHROMIUM = process.env.ICART_CHROMIUM || '/usr/bin/chromium';
 const ARTIFACTS = process.env.ICART_ARTIFACT_DIR || path.join(os.tmpdir(), 'icart-artifacts');
@@ -121,5 +121,8 @@ test('park a car through the dashboard and watch it happen', { timeout: 600000 }
   assert.ok(polylines.every((n) => n > 5), `polylines ${polylines}`);
   await page.screenshot({ path: path.join(ARTIFACTS, 'dashboard-job.png'), fullPage: true });
   assert.deepEqual(consoleErrors, [], 'no errors in the page');
+  const report = await stopGarage(g);
+  log('simulator end report', JSON.stringify(report));
+  assert.ok(report, 'the garage stopped in order');
   log(`screenshots in ${ARTIFACTS}; total ${((Date.now() - t0) / 1000).toFixed(1)} s`);
 });

@@ -114,22 +114,56 @@ export async function startServer({ extraArgs = [], robots = [], role = 'operato
   return { http: Number(m[1]), tcp: Number(m[2]), robots: Number(m[3]), token, dir, server };
 }
 
-/** Server + simulator (lockstep, a car at IN1) + one agent per robot. */
+/**
+ * The demo garage through the launcher (icart-browser-garage, over
+ * icart::launch::Garage): server (--plan-clock robots), simulator (lockstep,
+ * a car at IN1) and one agent per robot, every robot idle. Returns
+ * {http, token, viewerToken, robotIds, url, proc}; closing the helper's
+ * stdin (or this process ending) stops the garage.
+ */
 export async function startGarage({ car = 'C1@IN1' } = {}) {
-  const garage = JSON.parse(fs.readFileSync(path.join(SRC, 'garages/demo.json'), 'utf8'));
-  // Every robot of the garage, or those named in ICART_TEST_ROBOTS (e.g. "R1,R2").
-  const ids = process.env.ICART_TEST_ROBOTS ? process.env.ICART_TEST_ROBOTS.split(',') : garage.robots.map((r) => r.id);
-  const s = await startServer({ extraArgs: ['--plan-clock', 'robots'], robots: ids, tag: 'dashboard' });
-  const sim = start(bin('icart-sim'), ['--garage', path.join(SRC, 'garages/demo.json'), '--car', car, '--status-every', '0'],
-    path.join(s.dir, 'sim.err'));
-  const lm = await sim.waitLine(/^\{.*"event"\s*:\s*"listening".*$/, 15000);
-  const ev = JSON.parse(lm[0]);
-  const agents = ids.map((id) => start(bin('icart-agent'), [
-    '--id', id, '--hardware', `sim://127.0.0.1:${ev.port}`, '--server', `127.0.0.1:${s.robots}`,
-    '--secret-file', path.join(s.dir, `${id}.secret`),
-  ], path.join(s.dir, `${id}.err`)));
-  await Promise.all(agents.map((a) => a.waitLine(/configured/, 20000)));
-  return { ...s, sim, agents, robotIds: ids, simPort: ev.port, simControl: ev.control_port };
+  const dir = tempDir('dashboard');
+  const err = fs.openSync(path.join(dir, 'garage.err'), 'w');
+  const proc = spawn(bin('icart-browser-garage'), [path.join(SRC, 'garages/demo.json'), '--car', car],
+    { stdio: ['pipe', 'pipe', err] });
+  children.add(proc);
+  proc.on('exit', () => children.delete(proc));
+  const rl = readline.createInterface({ input: proc.stdout });
+  const ready = await new Promise((resolve, reject) => {
+    const timer = setTimeout(() => reject(new Error(`the garage was not up within 120 s; see ${dir}/garage.err`)), 120000);
+    rl.on('line', (line) => {
+      let j = null;
+      try {
+        j = JSON.parse(line);
+      } catch {
+        return;
+      }
+      if (j.event === 'ready') {
+        clearTimeout(timer);
+        resolve(j);
+      } else if (j.event === 'end') {
+        proc.endReport = j;
+      }
+    });
+    proc.on('exit', (code) => {
+      clearTimeout(timer);
+      reject(new Error(`icart-browser-garage exited (${code}); see ${dir}/garage.err`));
+    });
+  });
+  return { http: ready.http, token: ready.operator_token, viewerToken: ready.viewer_token, robotIds: ready.robots,
+    url: ready.url, runDir: ready.run_dir, proc };
+}
+
+/** Stops a garage from startGarage in order; resolves with the simulator's end report. */
+export function stopGarage(g, ms = 30000) {
+  return new Promise((resolve) => {
+    const timer = setTimeout(() => resolve(null), ms);
+    g.proc.on('exit', () => {
+      clearTimeout(timer);
+      resolve(g.proc.endReport || null);
+    });
+    g.proc.stdin.end();
+  });
 }
 
 export function stopAll() {

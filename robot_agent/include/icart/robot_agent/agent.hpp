@@ -89,6 +89,7 @@ struct TickOutput {
   bool send_link = false;
   LinkMessage link;
   bool stopped_now = false;  ///< a stop was triggered in this period
+  Vec3 wrench = Vec3::Zero();  ///< the measured force the controller used (at the control point)
 };
 
 class AgentCore {

@@ -79,6 +79,17 @@ struct StepEvent {
   std::array<char, 96> reason{};
 };
 
+/// One transport telemetry sample for the server (api::robot::Telemetry),
+/// taken every GarageExecutor::kTelemetryPeriod of the robot's clock.
+struct TelemetryPoint {
+  std::int64_t job_id = 0;
+  std::array<char, 64> step_id{};
+  Role role = Role::kLeader;
+  double t = 0.0;                  ///< the robot's clock (sensor time)
+  Vec3 force = Vec3::Zero();       ///< measured, at the car centre (what the controller uses)
+  Vec3 estimate = Vec3::Zero();    ///< leader: its reference r; follower: its estimate x_ef
+};
+
 class GarageExecutor {
  public:
   static constexpr std::size_t kPool = 4;
@@ -97,6 +108,9 @@ class GarageExecutor {
   void release(StepPlan* plan) noexcept { (void)free_.push(plan); }
   void submit(StepPlan* plan) noexcept;
   bool popEvent(StepEvent& e) noexcept { return events_.pop(e); }
+  /// Transport telemetry (dropped, not waited for, when nobody reads it).
+  bool popTelemetry(TelemetryPoint& p) noexcept { return telemetry_.pop(p); }
+  static constexpr double kTelemetryPeriod = 0.05;  ///< 20 Hz of the robot's clock
   const AgentParams& params() const noexcept { return params_; }
 
   // Control loop (real-time safe).
@@ -126,6 +140,8 @@ class GarageExecutor {
   std::array<StepPlan, kPool> pool_;
   SpscQueue<StepPlan*, 8> free_, ready_;
   SpscQueue<StepEvent, 64> events_;
+  SpscQueue<TelemetryPoint, 256> telemetry_;
+  double next_telemetry_ = 0.0;
   StepPlan* active_ = nullptr;
   bool first_ = true;
   double start_t_ = 0.0, next_progress_ = 0.0, end_t_ = 0.0;
