@@ -119,31 +119,53 @@ class PlannerAdapter final : public JobPlanner {
     if (it == planned_.end() || !std::isfinite(delay_s) || delay_s < 0) return std::nullopt;
     const auto& base = it->second;
     const double step = planner_.options().wait_step;
-    for (double d = delay_s; d <= delay_s + kMaxExtraWait + 1e-9; d += step) {
+    auto moved_by = [&](double d) {
       std::vector<planner::Reservation> moved = base;
       for (auto& r : moved) {
         if (r.trajectory.end_time() > from_s + 1e-9) r.trajectory = layout::shifted(r.trajectory, d);
         if (std::isfinite(r.hold_until)) r.hold_until += d;
       }
-      bool clear = true;
-      for (const auto& r : moved) {
-        if (table_.first_conflict(r, id)) {
-          clear = false;
-          break;
-        }
-      }
-      if (!clear) continue;
-      std::vector<planner::Reservation> before;
-      for (const auto& e : table_.entries())
-        if (e.job_id == id) before.push_back(e);
-      table_.release(id);
-      if (table_.commit(moved)) {  // cannot happen (checked above); keep what was there
-        (void)table_.commit(before);
-        return std::nullopt;
-      }
-      return d;
+      return moved;
+    };
+    auto clear = [&](const std::vector<planner::Reservation>& moved) {
+      for (const auto& r : moved)
+        if (table_.first_conflict(r, id)) return false;
+      return true;
+    };
+    // Prefer a delay that stays clear when this job, or the job it is placed
+    // next to, runs up to kSlack later still: every step of a job ends a
+    // little late (lift and lower are not in the plan), and a delay chosen
+    // flush against another job's motion (e.g. passing right behind a pair
+    // that is about to leave a bay) has no clear re-timing at all once either
+    // job is a few tenths of a second later (the 3-pair run: job 3's transport
+    // 0.67 s late after job 1's return had been re-timed to pass behind it).
+    // Only the first kSlackSearch seconds after the first clear delay are
+    // searched for one with slack; else the first clear delay is taken.
+    std::optional<double> first_clear;
+    for (double d = delay_s; d <= delay_s + kMaxExtraWait + 1e-9; d += step) {
+      if (first_clear && d > *first_clear + kSlackSearch + 1e-9) break;
+      std::vector<planner::Reservation> moved = moved_by(d);
+      if (!clear(moved)) continue;
+      if (!first_clear) first_clear = d;
+      bool robust = true;
+      for (double s = -kSlack; s <= kSlack + 1e-9 && robust; s += step)
+        if (std::abs(s) > 1e-9 && !clear(moved_by(d + s))) robust = false;
+      if (robust) return commit_retimed(id, moved, d);
     }
+    if (first_clear) return commit_retimed(id, moved_by(*first_clear), *first_clear);
     return std::nullopt;
+  }
+
+  std::optional<double> commit_retimed(const std::string& id, const std::vector<planner::Reservation>& moved, double d) {
+    std::vector<planner::Reservation> before;
+    for (const auto& e : table_.entries())
+      if (e.job_id == id) before.push_back(e);
+    table_.release(id);
+    if (table_.commit(moved)) {  // cannot happen (checked before); keep what was there
+      (void)table_.commit(before);
+      return std::nullopt;
+    }
+    return d;
   }
 
   void set_parked(const std::string& slot, const std::optional<api::CarDims>& car) override {
@@ -163,6 +185,10 @@ class PlannerAdapter final : public JobPlanner {
 
   /// Longest extra wait retime() looks for beyond the delay it is asked for (s).
   static constexpr double kMaxExtraWait = 120.0;
+  /// Relative lateness (s) a re-timed job should tolerate against its neighbours.
+  static constexpr double kSlack = 2.0;
+  /// How far beyond the first clear delay retime() looks for one with that slack (s).
+  static constexpr double kSlackSearch = 10.0;
 
   layout::Layout layout_;
   planner::Planner planner_;
