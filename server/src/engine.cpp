@@ -329,6 +329,13 @@ void Engine::schedule() {
     const auto& park = active_.at(park_q_.front()).view;
     if (db::now_ms() - park.created_ms > opt_.park_max_wait.count()) q = &park_q_;
   }
+  // A retrieve waits while another unfinished retrieve delivers to its exit
+  // bay: that car stands there (reserved for good) until its job is done, so
+  // planning now could only fail ("the transport: its goal is blocked").
+  if (q == &retrieve_q_ && exit_bay_busy(active_.at(q->front()))) {
+    if (park_q_.empty()) return;  // schedule() runs again when a job ends
+    q = &park_q_;
+  }
   JobRt& j = active_.at(q->front());
 
   // The car's pose now.
@@ -390,6 +397,15 @@ void Engine::schedule() {
   }
   q->pop_front();
   start_planning(j, slot, leader, follower);
+}
+
+bool Engine::exit_bay_busy(const JobRt& j) const {
+  if (j.view.kind != JobKind::retrieve) return false;
+  for (const auto& [oid, other] : active_)
+    if (oid != j.view.id && other.view.kind == JobKind::retrieve && other.view.bay == j.view.bay &&
+        other.view.state != JobState::queued)
+      return true;
+  return false;
 }
 
 void Engine::start_planning(JobRt& j, const std::string& slot, const std::string& leader,

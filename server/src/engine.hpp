@@ -143,6 +143,8 @@ class Engine {
   void start_planning(JobRt& j, const std::string& slot, const std::string& leader,
                       const std::string& follower);
   void on_planned(std::int64_t id, PlanOutput out);
+  /// Another unfinished retrieve (past queued) delivers to this retrieve's exit bay.
+  bool exit_bay_busy(const JobRt& j) const;
   void dispatch_step(JobRt& j);
   void on_step_completed(const std::string& robot, const api::robot::StepCompleted& m);
   void on_step_progress(const std::string& robot, const api::robot::StepProgress& m);

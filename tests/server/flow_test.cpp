@@ -709,4 +709,28 @@ TEST(Engine, ACarWaitingInItsEntryBayIsAnObstacleForOtherPairsPlans) {
   EXPECT_DOUBLE_EQ(in.extra_cars[0].car.width_m, 1.7);
 }
 
+// A retrieve to an exit bay that another unfinished retrieve is delivering
+// to waits in the queue (that car stands in the bay until its job is done)
+// instead of being planned at once and failing ("its goal is blocked").
+TEST(Engine, ARetrieveWaitsWhileAnotherDeliversToItsExitBay) {
+  InProcessServer s;
+  const json h = s.homes();
+  auto r1 = s.robot("R1", h);
+  auto r2 = s.robot("R2", h);
+  const int64_t a = s.submit(R"({"kind":"park","plate":"OUT-1","car":{"length_m":4.5,"width_m":1.8},"entry_bay":"IN1","slot":"A01"})");
+  ASSERT_EQ(s.wait_state(a, {"done", "failed"})["state"], "done");
+  const int64_t b = s.submit(R"({"kind":"park","plate":"OUT-2","car":{"length_m":4.5,"width_m":1.8},"entry_bay":"IN1","slot":"B10"})");
+  ASSERT_EQ(s.wait_state(b, {"done", "failed"})["state"], "done");
+  r1->hold = r2->hold = "return";  // the first retrieve stays unfinished
+  const int64_t c = s.submit(R"({"kind":"retrieve","plate":"OUT-1","exit_bay":"OUT1"})");
+  s.wait_state(c, {"returning"});
+  auto r3 = s.robot("R3", h);
+  auto r4 = s.robot("R4", h);
+  const int64_t d = s.submit(R"({"kind":"retrieve","plate":"OUT-2","exit_bay":"OUT1"})");
+  std::this_thread::sleep_for(1500ms);  // an idle pair (R3, R4) is there all along
+  EXPECT_EQ(s.job(d)["state"], "queued") << s.job(d).dump();
+  std::lock_guard lk(s.planner->mu);
+  EXPECT_EQ(s.planner->inputs.size(), 3u);
+}
+
 }  // namespace
