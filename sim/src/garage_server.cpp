@@ -211,11 +211,26 @@ struct GarageServer::Impl {
         continue;
       }
       if (st != hw::FrameReader::Status::kNeedMore) return false;
-      const ssize_t n = ::recv(a.fd.get(), a.reader.space(), a.reader.spaceSize(), 0);
+      // Wait for the agent in short slices and answer the control channel in
+      // between: a slow agent (a loaded machine) must not leave the control
+      // channel's clients without an answer (the launcher gives up after
+      // 10 s, well before it could see why: the contacts, the lost robot).
+      const auto deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(opt.agent_timeout_ms);
+      for (;;) {
+        pollfd p{a.fd.get(), POLLIN, 0};
+        const int r = ::poll(&p, 1, kControlSliceMs);
+        if (r > 0) break;
+        if (r < 0 && errno != EINTR) return false;
+        if (std::chrono::steady_clock::now() >= deadline) return false;  // timed out
+        serviceControl();
+      }
+      const ssize_t n = ::recv(a.fd.get(), a.reader.space(), a.reader.spaceSize(), MSG_DONTWAIT);
       if (n > 0) a.reader.commit(static_cast<std::size_t>(n));
-      else if (!(n < 0 && errno == EINTR)) return false;
+      else if (!(n < 0 && (errno == EINTR || errno == EAGAIN || errno == EWOULDBLOCK))) return false;
     }
   }
+  /// How long awaitCommand() waits for an agent before it services the control channel (ms).
+  static constexpr int kControlSliceMs = 50;
 
   bool drainCommands(Agent& a) {
     hw::Frame f;

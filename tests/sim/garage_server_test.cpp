@@ -151,3 +151,44 @@ TEST(GarageServer, ControlChannelPlacesAndRemovesCars) {
   EXPECT_EQ(ask(R"({"cmd":"fly"})")["ok"], false);
   EXPECT_EQ(ask("not json")["ok"], false);
 }
+
+// In lockstep the simulator waits for every agent's command each tick; while
+// it waits for a slow agent it still answers the control channel (before,
+// a client asking for the status got nothing until the agent answered or
+// was dropped, which the launcher reported as "no answer on the
+// simulator's control channel").
+TEST(GarageServer, ControlChannelAnswersWhileWaitingForASlowAgent) {
+  ChildProcess sim({bin(), "--garage", garage(), "--agents", "1", "--agent-timeout-ms", "8000"});
+  int port = 0, control = 0;
+  std::string line;
+  while (sim.readLine(line, 10000)) {
+    const auto j = json::parse(line, nullptr, false);
+    if (j.is_object() && j.value("event", "") == "listening") {
+      port = j["port"];
+      control = j["control_port"];
+      break;
+    }
+  }
+  ASSERT_GT(port, 0);
+  hw::FrameReader r;
+  hw::Frame f;
+  auto fd = hello(port, "R1", r, f);
+  ASSERT_EQ(f.type, hw::MsgType::kWelcome);
+  ASSERT_TRUE(next(fd.get(), r, f));  // the first tick's sensor, not answered
+  ASSERT_EQ(f.type, hw::MsgType::kSensor);
+  auto cfd = icart::sim::net::connectTcp("127.0.0.1", control, 5000);
+  icart::sim::net::setRecvTimeout(cfd.get(), 3000);  // well under the agent timeout
+  const std::string req = "{\"cmd\":\"status\"}\n";
+  ASSERT_TRUE(icart::sim::net::sendAll(cfd.get(), req.data(), req.size()));
+  std::string in;
+  char buf[8192];
+  while (in.find('\n') == std::string::npos) {
+    const ssize_t n = ::recv(cfd.get(), buf, sizeof buf, 0);
+    if (n <= 0) break;
+    in.append(buf, static_cast<std::size_t>(n));
+  }
+  ASSERT_NE(in.find('\n'), std::string::npos) << "no answer while the agent was slow";
+  const json st = json::parse(in.substr(0, in.find('\n')), nullptr, false);
+  EXPECT_EQ(st["ok"], true);
+  EXPECT_EQ(st["tick"], 0);  // time stood still meanwhile (lockstep)
+}
