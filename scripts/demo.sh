@@ -5,8 +5,9 @@
 # summary are printed, the live map goes to out/demo/garage.svg and the DB
 # stays in out/demo/run/ (see docs/e2e.md).
 #
-#   scripts/demo.sh                 the garage demo (extra options go to icart-demo,
-#                                   e.g. --cars 10, --json, --stay)
+#   scripts/demo.sh                 the garage demo, pair P1 (extra options go to
+#                                   icart-demo, e.g. --cars 10, --json, --stay,
+#                                   --pairs P1,P2)
 #   scripts/demo.sh --experiment    the paper's experiment in its three controller
 #                                   modes instead (figures and CSVs in out/experiment/)
 set -euo pipefail
@@ -25,4 +26,8 @@ if [[ "${1:-}" == "--experiment" ]]; then
   exit 0
 fi
 # icart-demo defaults: --garage garages/demo.json --out out/demo (relative to the repo root).
-exec "$root/build/bin/icart-demo" "$@"
+# One pair unless --pairs is given: with both pairs of the demo garage, pairs
+# still come into contact (README, "Known problems"; docs/e2e.md).
+args=("$@")
+if [[ " $* " != *" --pairs"* ]]; then args=(--pairs P1 "${args[@]}"); fi
+exec "$root/build/bin/icart-demo" "${args[@]}"
