@@ -16,6 +16,16 @@ using namespace icart::e2e;
 // 8-10 minutes of wall time on this 2-core machine (lockstep ran at 2-3x
 // real time with six agents under the other engineers' load). Run it with
 // --gtest_also_run_disabled_tests.
+// Since then (fee6d9c, c29db14, f250760, 9f31f1c): a park's car waiting in
+// its bay is an obstacle for other plans, a late job's re-timing keeps 2 s of
+// slack, a retrieve waits for its exit bay, and the simulator answers its
+// control channel while it waits for a slow agent. Rerun 2026-12-13 03:22
+// (killed after 9 jobs done): job 5's re-timing still failed ("did not
+// re-time", its robots docked in a bay another job's return was planned to
+// cross right after their planned departure: find_wait plans new motions
+// flush against others, no slack), job 8 failed planning ("the transport:
+// blocked by reserved motion 'R2 return' of job 6") and left its car in
+// its bay, so the test could not go on; job 11 failed "tracking error limit".
 TEST(E2E, DISABLED_ThreePairsThirtyJobsNoCollisionEveryCarWhereTheDbSays) {
   constexpr int kJobs = 30;
   launch::Garage g(options("garages/large.json", {"P1", "P2", "P3"}));
