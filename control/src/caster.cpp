@@ -1,6 +1,7 @@
 #include "icart/control/caster.hpp"
 
 #include <Eigen/Dense>
+#include <cmath>
 #include <stdexcept>
 
 namespace icart::control {
@@ -24,22 +25,24 @@ CasterState CasterKinematics::inverse(const Vec3& t, const std::array<double, 2>
   for (std::size_t i = 0; i < 2; ++i) {
     const Vec2& r = geom_.positions[i];
     const Vec2 v(t.x() - t.z() * r.y(), t.y() + t.z() * r.x());
-    const double speed = v.norm();
-    if (speed > geom_.hold_speed) {
-      // Along the velocity the wheel turns at |v|/R; reversed if the caster flips.
-      double steer = std::atan2(v.y(), v.x());
-      double sign = 1.0;
-      if (std::abs(wrapAngle(steer - current[i])) > 0.5 * kPi) {
-        steer = wrapAngle(steer + kPi);
-        sign = -1.0;
-      }
-      out.steer[i] = steer;
-      out.wheel_rate[i] = sign * speed / geom_.wheel_radius;
-    } else {
-      // Held: drive only the part of v along where the caster points.
-      out.steer[i] = current[i];
-      out.wheel_rate[i] = (v.x() * std::cos(current[i]) + v.y() * std::sin(current[i])) / geom_.wheel_radius;
+    // The caster turns to the direction of v, or to the opposite one (wheel
+    // reversed) if that is nearer by more than kFlipMargin: with no margin a
+    // caster at right angles to v (a sideways docking followed by a forward
+    // transport) had its target swap sides from one period to the next and
+    // never turned. Below hold_speed it keeps its angle.
+    double steer = current[i];
+    if (v.norm() > geom_.hold_speed) {
+      steer = std::atan2(v.y(), v.x());
+      if (std::abs(wrapAngle(steer - current[i])) > 0.5 * kPi + kFlipMargin) steer = wrapAngle(steer + kPi);
     }
+    out.steer[i] = steer;
+    // The wheel drives only the part of v along where the caster points now
+    // (|v| cos of the steering error): while it is still turning, full speed
+    // in a wrong direction pushes the base off its target, and with the
+    // steering-rate limit a force-driven follower then chases its own error
+    // (in a turn in place the pair went unstable within seconds). Once
+    // turned this is |v|, signed for the chosen wheel direction.
+    out.wheel_rate[i] = (v.x() * std::cos(current[i]) + v.y() * std::sin(current[i])) / geom_.wheel_radius;
   }
   return out;
 }

@@ -3,30 +3,34 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 
 using namespace icart::control;
 
-TEST(CasterKinematics, TwistRoundTripsThroughCasters) {
+TEST(CasterKinematics, TwistRoundTripsOnceTheCastersHaveTurned) {
   const CasterKinematics kin(CasterGeometry{});
   std::mt19937 rng(7);
   std::uniform_real_distribution<double> u(-1.0, 1.0);
   for (int i = 0; i < 1000; ++i) {
     const Vec3 t(u(rng), u(rng), u(rng));
-    const CasterState c = kin.inverse(t, {u(rng) * 3.0, u(rng) * 3.0});
+    const CasterState turning = kin.inverse(t, {u(rng) * 3.0, u(rng) * 3.0});
+    const CasterState c = kin.inverse(t, turning.steer);  // the casters are where they were sent
+    EXPECT_EQ(c.steer, turning.steer);
     EXPECT_LT((kin.forward(c) - t).norm(), 1e-12) << t.transpose();
   }
 }
 
-TEST(CasterKinematics, NoCasterTurnsMoreThanAQuarterTurn) {
+TEST(CasterKinematics, NoCasterTurnsMoreThanAQuarterTurnPlusTheMargin) {
   const CasterKinematics kin(CasterGeometry{});
   std::mt19937 rng(3);
   std::uniform_real_distribution<double> u(-1.0, 1.0);
   for (int i = 0; i < 1000; ++i) {
     const std::array<double, 2> cur{u(rng) * 3.1, u(rng) * 3.1};
     const CasterState c = kin.inverse(Vec3(u(rng), u(rng), u(rng)), cur);
-    for (std::size_t j = 0; j < 2; ++j) EXPECT_LE(std::abs(wrapAngle(c.steer[j] - cur[j])), M_PI / 2 + 1e-12);
+    for (std::size_t j = 0; j < 2; ++j)
+      EXPECT_LE(std::abs(wrapAngle(c.steer[j] - cur[j])), M_PI / 2 + CasterKinematics::kFlipMargin + 1e-12);
   }
 }
 
@@ -35,7 +39,26 @@ TEST(CasterKinematics, SidewaysMotionSteersBothCastersTo90Degrees) {
   const CasterState c = kin.inverse(Vec3(0.0, 0.5, 0.0), {1.0, 1.0});
   EXPECT_NEAR(c.steer[0], M_PI / 2, 1e-12);
   EXPECT_NEAR(c.steer[1], M_PI / 2, 1e-12);
-  EXPECT_NEAR(c.wheel_rate[0], 5.0, 1e-12);  // 0.5 m/s on a 0.1 m wheel
+  // Still turning: the wheel drives the part of 0.5 m/s along the caster (0.1 m wheel).
+  EXPECT_NEAR(c.wheel_rate[0], 5.0 * std::cos(M_PI / 2 - 1.0), 1e-12);
+  const CasterState turned = kin.inverse(Vec3(0.0, 0.5, 0.0), c.steer);
+  EXPECT_NEAR(turned.wheel_rate[0], 5.0, 1e-12);
+}
+
+TEST(CasterKinematics, ACasterAtRightAnglesToItsVelocityTurnsOneWay) {
+  // Docked sideways (casters along body y), then sent forward along body x:
+  // the caster must keep turning the same way from one period to the next,
+  // even with the velocity's direction jittering about 90 degrees off.
+  const CasterKinematics kin(CasterGeometry{});
+  std::array<double, 2> cur{M_PI / 2, M_PI / 2};
+  const double max_step = 3.0 * 1e-3;  // 3 rad/s steering at 1 kHz
+  for (int k = 0; k < 1000; ++k) {
+    const double jitter = (k % 2 ? 1e-6 : -1e-6);
+    const CasterState c = kin.inverse(Vec3(0.2, jitter, 0.0), cur);
+    for (std::size_t j = 0; j < 2; ++j)
+      cur[j] += std::clamp(wrapAngle(c.steer[j] - cur[j]), -max_step, max_step);
+  }
+  for (std::size_t j = 0; j < 2; ++j) EXPECT_LT(std::abs(wrapAngle(cur[j])), 1e-5) << cur[j];
 }
 
 TEST(CasterKinematics, NearZeroVelocityKeepsTheSteeringAngle) {

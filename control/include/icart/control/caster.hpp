@@ -5,7 +5,8 @@
 /// axis (no offset), at body position r_i. For a body twist (vx, vy, w) in
 /// the body frame the contact point must move with
 ///   v_i = (vx - w r_iy, vy + w r_ix),
-/// so the caster steers to atan2(v_i) and its wheel turns at |v_i| / R.
+/// so the caster steers to atan2(v_i) and its wheel turns at |v_i| / R
+/// (times the cosine of the steering error while the caster is still turning).
 /// The base is non-holonomic but omnidirectional once the casters have
 /// turned. Going back, the measured steering angles and wheel rates give
 /// one velocity per caster; the body twist is their least-squares fit
@@ -37,11 +38,16 @@ class CasterKinematics {
   /// Throws std::invalid_argument if the two casters coincide or R <= 0.
   explicit CasterKinematics(const CasterGeometry& geometry);
 
+  /// Hysteresis of the wheel-reversal choice in inverse() [rad].
+  static constexpr double kFlipMargin = 0.1;
+
   /// Caster targets for a body twist. Each caster turns to the direction of
-  /// its contact-point velocity, or to the opposite direction with the wheel
-  /// reversed, whichever is nearer its current angle (so no caster ever
-  /// turns more than 90 degrees). The wheel rate is signed for the returned
-  /// steering angle.
+  /// its contact-point velocity v, or, when that is more than 90 degrees plus
+  /// kFlipMargin from its current angle, to the opposite direction with the
+  /// wheel reversed (so no caster turns more than 90 degrees plus the margin,
+  /// and one at right angles to v turns one way, not back and forth). The
+  /// wheel rate is the part of v along the caster's current direction: |v|
+  /// once it has turned, less while it is still turning.
   CasterState inverse(const Vec3& body_twist, const std::array<double, 2>& current_steer) const noexcept;
 
   /// Least-squares body twist from measured steering angles and wheel rates.
