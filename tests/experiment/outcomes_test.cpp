@@ -63,7 +63,9 @@ TEST(Experiment, WithCompensationEachRobotCarriesHalfAndTheEstimateSettles) {
 TEST(Experiment, ImprovedModeRemovesTheShortfallAndStillSharesTheLoad) {
   const Summary& s = summary(Compensation::kImproved);
   ASSERT_TRUE(s.converged) << s.abort_reason;
-  EXPECT_LT(s.final_error_mm, 1.0);
+  // ~1.7 mm with the estimator gains a = b = 2 (0.5 mm with 4, 4), against
+  // the 43 mm compliance offset F/K that the other modes leave.
+  EXPECT_LT(s.final_error_mm, 2.5);
   EXPECT_NEAR(s.leader_force_N, -F() / 2, 0.1 * F());
   EXPECT_NEAR(s.follower_force_N, -F() / 2, 0.1 * F());
   // The leader's reference was shifted by about each robot's share F/(2K).
@@ -121,7 +123,7 @@ TEST(Experiment, OutcomesHoldAcrossNoiseSeeds) {
     EXPECT_NEAR(off.shortfall_mm, FoverK_mm(), 0.15 * FoverK_mm()) << seed;
     EXPECT_NEAR(on.shortfall_mm, FoverK_mm() / 2, 0.15 * FoverK_mm()) << seed;
     EXPECT_LT(on.final_estimation_error_mm, 0.1 * FoverK_mm()) << seed;
-    EXPECT_LT(imp.final_error_mm, 1.0) << seed;
+    EXPECT_LT(imp.final_error_mm, 2.5) << seed;
     EXPECT_NEAR(imp.follower_force_N, -F() / 2, 0.1 * F()) << seed;
   }
 }
@@ -138,5 +140,5 @@ TEST(Experiment, EveryModeStaysStableThroughALongRest) {
     EXPECT_LT(s.max_internal_force_N, F()) << s.mode;
     EXPECT_LT(s.final_estimation_error_mm, 1.15 * FoverK_mm()) << s.mode;
   }
-  EXPECT_LT(run(c, Compensation::kImproved, false).summary.final_error_mm, 1.0);
+  EXPECT_LT(run(c, Compensation::kImproved, false).summary.final_error_mm, 2.5);
 }

@@ -7,9 +7,13 @@ namespace icart::control {
 
 /// Gains of G(s) = (a s + b) / s^2; the closed loop from x_d to x_ef is
 /// H(s) = (a s + b) / (s^2 + a s + b), stable for a > 0, b > 0.
+/// The paper gives no values. a = b = 4 tracked the paper's move best but,
+/// with the casters' steering-rate limit, left the pair unstable in 30 of 64
+/// sample moves (docs/control.md, "Estimator gains"); a = b = 2 is stable in
+/// 61 of 64 and keeps the paper's pattern.
 struct EstimatorGains {
-  double a = 4.0;
-  double b = 4.0;
+  double a = 2.0;
+  double b = 2.0;
 };
 
 /// The double integrator G = (a s + b)/s^2 in a form that needs no
