@@ -92,10 +92,18 @@ class Timeline {
     }
     return a;
   }
-  // Footprint at t as fast boxes grown by margin; returns how many.
+  double motion_start() const { return ts_; }
+  double motion_end() const { return te_; }
+  // Footprint at t as fast boxes grown by margin (none while the reservation is absent);
+  // returns how many.
   int at(double t, double margin, std::array<Obb, 3>& out) const {
     if (t < begin() || t > end()) return 0;
-    const auto s = layout::sample(r_.trajectory, t);
+    return pose_at(t, margin, out);
+  }
+  // Footprint where the trajectory is at tau (its first / last pose outside its motion),
+  // present or not.
+  int pose_at(double tau, double margin, std::array<Obb, 3>& out) const {
+    const auto s = layout::sample(r_.trajectory, tau);
     const double c = std::cos(s.pose.theta), sn = std::sin(s.pose.theta);
     int n = 0;
     for (const auto& b : r_.footprint) {
@@ -127,39 +135,100 @@ class Timeline {
 
 }  // namespace
 
-std::optional<Conflict> ReservationTable::first_conflict(const Reservation& c, const std::string& ignore_job) const {
+namespace {
+bool any_overlap(const std::array<Obb, 3>& a, int na, const std::array<Obb, 3>& b, int nb) {
+  for (int i = 0; i < na; ++i)
+    for (int j = 0; j < nb; ++j)
+      if (detail::overlap(a[static_cast<std::size_t>(i)], b[static_cast<std::size_t>(j)])) return true;
+  return false;
+}
+}  // namespace
+
+std::optional<Conflict> ReservationTable::first_conflict(const Reservation& c, const std::string& ignore_job,
+                                                         double clearance) const {
+  if (!(clearance >= 0) || !std::isfinite(clearance))
+    throw std::invalid_argument("ReservationTable::first_conflict: time_clearance must be finite and >= 0");
   if (c.trajectory.empty()) return std::nullopt;
   const Timeline ct(c);
+  const double c_start = c.trajectory.start_time();
+  // The window [t - clearance, t + clearance] in check steps.
+  const long J = static_cast<long>(std::ceil(clearance / dt_ - 1e-9));
+  const long bin_steps = std::max(1L, std::lround(Timeline::kBin / dt_));
   std::optional<Conflict> first;
-  std::array<Obb, 3> mine{}, theirs{};
+  std::array<Obb, 3> mine{}, theirs{}, their_last{};
+  // Their footprint per window step of the current time bin, computed once.
+  std::vector<std::array<Obb, 3>> cache;
+  std::vector<signed char> cached_n;
   for (const auto& e : entries_) {
     if (!ignore_job.empty() && e.job_id == ignore_job) continue;
-    if (e.trajectory.empty() || e.begin() > c.end() || c.begin() > e.end()) continue;
+    if (e.trajectory.empty()) continue;
+    // Moved later by up to the clearance, a finite hold ends up to that much later.
+    const double e_gone = e.end() + clearance;
+    if (e.begin() > c.end() || c.begin() > e_gone) continue;
     const Timeline et(e);
     if (!ct.all().meets(et.all(), margin_)) continue;  // the extents hold the holds too
     const double a = std::max(c.begin(), e.begin());
-    double b = std::min(c.end(), e.end());
-    // Past both trajectories' ends nothing moves: one more check suffices.
-    const double last_motion = std::max(c.trajectory.end_time(), e.trajectory.end_time());
+    double b = std::min(c.end(), e_gone);
+    // Once both trajectories' ends (theirs moved by the clearance) are past, nothing moves:
+    // one more check suffices.
+    const double last_motion = std::max(c.trajectory.end_time(), e.trajectory.end_time() + clearance);
     b = std::min(b, std::max(a, last_motion) + dt_);
-    for (double tb = a; tb <= b + 1e-9; tb += Timeline::kBin) {
+    const long kmax = static_cast<long>(std::floor((b - a) / dt_ + 1e-9));
+    const double ets = et.motion_start(), ete = et.motion_end();
+    long base = 0;  // cache index 0 is window step k0 - J of the current bin
+    auto theirs_at = [&](long step, double tau) -> int {
+      const auto idx = static_cast<std::size_t>(step - base);
+      auto& n = cached_n[idx];
+      if (n < 0) n = static_cast<signed char>(et.pose_at(tau, 0.0, cache[idx]));
+      theirs = cache[idx];
+      return n;
+    };
+    for (long k0 = 0; k0 <= kmax; k0 += bin_steps) {
+      const double tb = a + static_cast<double>(k0) * dt_;
       if (first && tb >= first->time) break;
-      const double tbe = std::min(b, tb + Timeline::kBin);
-      if (!ct.over(tb, tbe).meets(et.over(tb, tbe), margin_)) continue;
+      const long k1 = std::min(kmax, k0 + bin_steps);
+      const double tbe = a + static_cast<double>(k1) * dt_;
+      if (!ct.over(tb, tbe).meets(et.over(tb - clearance, tbe + clearance), margin_)) continue;
+      if (J > 0) {
+        base = k0 - J;
+        cache.resize(static_cast<std::size_t>(k1 - k0 + 2 * J + 1));
+        cached_n.assign(cache.size(), -1);
+      }
       bool hit = false;
-      double t = tb;
-      for (; t <= tbe + 1e-9; t += dt_) {
-        const int nm = ct.at(t, margin_, mine), nt = et.at(t, 0.0, theirs);
-        for (int i = 0; i < nm && !hit; ++i)
-          for (int j = 0; j < nt && !hit; ++j)
-            hit = detail::overlap(mine[static_cast<std::size_t>(i)], theirs[static_cast<std::size_t>(j)]);
-        if (hit) break;
+      long k = k0;
+      for (; k <= k1 && !hit; ++k) {
+        const double t = a + static_cast<double>(k) * dt_;
+        const int nm = ct.at(t, margin_, mine);
+        if (nm == 0) continue;
+        if (J == 0 || t <= c_start + 1e-9) {
+          // Waiting at its first pose (or no clearance): the same instant only.
+          hit = any_overlap(mine, nm, theirs, et.at(t, 0.0, theirs));
+          continue;
+        }
+        // Their trajectory anywhere in the window, as long as they are there: moved by s,
+        // they hold their last pose until hold_until + s, i.e. tau = t - s <= hold_until.
+        bool done_first = false;
+        for (long j = -J; j <= J && !hit; ++j) {
+          const double tau = a + static_cast<double>(k + j) * dt_;
+          if (tau > e.end() + 1e-9) break;
+          if (tau <= ets) {  // their first pose: once
+            if (done_first) continue;
+            done_first = true;
+          }
+          hit = any_overlap(mine, nm, theirs, theirs_at(k + j, tau));
+          if (tau >= ete) break;  // their last pose from here on
+        }
       }
       if (hit) {
+        const double t = a + static_cast<double>(k - 1) * dt_;
         if (!first || t < first->time) {
-          const bool they_stay = !std::isfinite(e.end()) && t >= e.trajectory.end_time();
-          const bool we_stay = (t >= c.trajectory.end_time() && !std::isfinite(c.end())) || t <= c.trajectory.start_time();
-          first = Conflict{e.job_id, e.label, t, they_stay && we_stay};
+          // Delaying the candidate cannot help while it waits at its start (hold_from stays,
+          // so it waits there in every later timing too), nor where it stays for good on a
+          // place they hold for good.
+          bool permanent = t <= c_start + 1e-9;
+          if (!permanent && t >= c.trajectory.end_time() && !std::isfinite(c.end()) && !std::isfinite(e.end()))
+            permanent = any_overlap(mine, ct.at(t, margin_, mine), their_last, et.pose_at(ete, 0.0, their_last));
+          first = Conflict{e.job_id, e.label, t, permanent};
         }
         break;
       }

@@ -69,3 +69,88 @@ TEST(Reservations, StandingBeforeTheStartCounts) {
   EXPECT_TRUE(t.first_conflict(Reservation{"b", "b1", b, kRobot, 0, 55}).has_value());
   EXPECT_FALSE(t.first_conflict(Reservation{"b", "b1", b, kRobot, 50, 55}).has_value());
 }
+
+TEST(Reservations, TimeClearanceFindsWhatAShiftedMotionWouldHit) {
+  ReservationTable t;
+  // a drives along y = 0 from x = 0 to 10 during [0, 10] and then leaves the table.
+  ASSERT_FALSE(t.commit({Reservation{"a", "a1", run(0, 0, 0, 10), kRobot, 0, 10}}).has_value());
+  // b crosses a's lane at x = 5 going north (1 m/s, along y from -5 to 5, starting at t0).
+  // The bodies (one grown by 0.15 m) overlap there while a is in t (3.2, 6.8) and b in
+  // (t0 + 3.2, t0 + 6.8). From t0 = 6 on, b comes 2.4 s after a: clear with 2 s of slack.
+  auto north = [](double t0) {
+    layout::Trajectory tr = run(0, 0, t0, 10);
+    for (auto& s : tr.samples) {
+      s.y = s.x - 5;
+      s.x = 5;
+      s.theta = M_PI / 2;
+      s.vx = 0;
+      s.vy = 1;
+    }
+    return tr;
+  };
+  auto b = [&](double t0) { return Reservation{"b", "b1", north(t0), kRobot, t0, t0 + 10}; };
+  EXPECT_FALSE(t.first_conflict(b(6.0)).has_value());
+  EXPECT_FALSE(t.first_conflict(b(6.0), "", 2.0).has_value());
+  EXPECT_TRUE(t.first_conflict(b(1.0)).has_value());
+  // 0.7 s behind a: clear at the same instant, but a 1 s late (or b 1 s early) meets it.
+  const double t_close = 4.3;
+  EXPECT_FALSE(t.first_conflict(b(t_close)).has_value());
+  const auto c = t.first_conflict(b(t_close), "", 2.0);
+  ASSERT_TRUE(c.has_value());
+  EXPECT_EQ(c->job_id, "a");
+  EXPECT_FALSE(c->permanent);
+  // That is the conflict with a moved 1 s later, which the plain check finds too.
+  ReservationTable late;
+  auto a_late = Reservation{"a", "a1", layout::shifted(run(0, 0, 0, 10), 1.0), kRobot, 0, 11};
+  ASSERT_FALSE(late.commit({a_late}).has_value());
+  EXPECT_TRUE(late.first_conflict(b(t_close)).has_value());
+  // a's finite hold counts up to the clearance after it: b leaving from a's last pose
+  // (x = 10) 1.5 s after a's hold ends conflicts with 2 s of slack, not with 1 s.
+  ReservationTable h;
+  ASSERT_FALSE(h.commit({Reservation{"a", "a1", run(0, 0, 0, 10), kRobot, 0, 12}}).has_value());
+  layout::Trajectory away = run(10, 0, 13.5, 5);
+  for (auto& s : away.samples) {
+    s.y = s.x - 10;
+    s.x = 10;
+  }
+  EXPECT_FALSE(h.first_conflict(Reservation{"b", "b1", away, kRobot, 13.5, 20}).has_value());
+  EXPECT_TRUE(h.first_conflict(Reservation{"b", "b1", away, kRobot, 13.5, 20}, "", 2.0).has_value());
+  EXPECT_FALSE(h.first_conflict(Reservation{"b", "b1", away, kRobot, 13.5, 20}, "", 1.0).has_value());
+  // Bad clearances are misuse.
+  EXPECT_THROW((void)t.first_conflict(b(3.0), "", -1.0), std::invalid_argument);
+  EXPECT_THROW((void)t.first_conflict(b(3.0), "", std::numeric_limits<double>::infinity()), std::invalid_argument);
+}
+
+TEST(Reservations, WaitingAtTheStartIsCheckedAtTheSameInstantAndCannotBeWaitedOut) {
+  ReservationTable t;
+  // a drives along y = 0 through x = 5 at t = 5 (the 2.3 m bodies, one grown by 0.15 m,
+  // overlap while |x_a - 5| < 2.45, i.e. t in (2.55, 7.45)).
+  ASSERT_FALSE(t.commit({Reservation{"a", "a1", run(0, 0, 0, 10), kRobot, 0, 10}}).has_value());
+  // b stands on a's lane at x = 5 from hold_from and leaves northwards at t = 50.
+  layout::Trajectory b = run(0, 0, 50, 5);
+  for (auto& s : b.samples) {
+    s.y = s.x;
+    s.x = 5;
+    s.vx = 0;
+    s.vy = 1;
+  }
+  // Standing there from t = 8: clear, even with 2 s of slack. Its wait is checked at the
+  // same instant only: b stands there anyway, a's timing does not change that.
+  EXPECT_FALSE(t.first_conflict(Reservation{"b", "b1", b, kRobot, 8.0, 55}, "", 2.0).has_value());
+  // From t = 4: it stands where a is passing, which no later start of b can resolve.
+  const auto c = t.first_conflict(Reservation{"b", "b1", b, kRobot, 4.0, 55}, "", 2.0);
+  ASSERT_TRUE(c.has_value());
+  EXPECT_TRUE(c->permanent);
+  EXPECT_NEAR(c->time, 4.0, 1e-9);
+  // Once it moves the slack applies: leaving a's last pose (x = 10, held until 10) at 11
+  // conflicts with a 2 s late, not at the same instant.
+  layout::Trajectory off = run(0, 0, 11, 5);
+  for (auto& s : off.samples) {
+    s.y = s.x;
+    s.x = 10;
+    s.vx = 0;
+    s.vy = 1;
+  }
+  EXPECT_FALSE(t.first_conflict(Reservation{"b", "b1", off, kRobot, 11, 16}).has_value());
+  EXPECT_TRUE(t.first_conflict(Reservation{"b", "b1", off, kRobot, 11, 16}, "", 2.0).has_value());
+}

@@ -31,15 +31,30 @@ struct Reservation {
 struct Conflict {
   std::string job_id;  ///< owner of the reservation that is in the way
   std::string label;
-  double time = 0.0;
-  /// The other footprint stands still for good from then on and so does the candidate (its
-  /// final hold, or its wait before starting): delaying the candidate cannot resolve it.
+  double time = 0.0;  ///< when the candidate is in the way
+  /// Delaying the candidate cannot resolve it: the candidate is waiting at its first pose
+  /// then (its hold_from stays, so it waits there in every later timing too), or it stands
+  /// still for good on a place the other reservation holds for good.
   bool permanent = false;
 };
 
 /// The set of reservations of all committed jobs. Not thread-safe: the owner serialises
 /// planning and commits. Overlap is judged by sampling both motions every `check_dt`
 /// seconds with footprints grown by `margin` (defaults cover two robots at 1 m/s).
+///
+/// Time clearance. Jobs run late (lift and lower are not in the plans' timing, each step
+/// ends a few tenths of a second late), and the server then moves a job's reservations
+/// later as a whole (trajectories and finite holds later, hold_from kept). A check with a
+/// `time_clearance` of c seconds finds every conflict the candidate would have with any
+/// other reservation moved that way by any s in [-c, +c] (so: either job up to c seconds
+/// later than the other): the candidate's footprint at t is checked against the other's
+/// trajectory anywhere in [t - c, t + c] (its first / last pose outside its motion),
+/// while the other is present (from its hold_from to c after its hold_until). While the
+/// candidate waits at its first pose before its trajectory starts, it is checked at the
+/// same instant only: it stands there anyway (since before its hold_from), so another
+/// motion's timing cannot make or avoid that overlap; the clearance applies once it moves.
+/// commit() checks with no clearance (an exact overlap only); the planner plans new jobs
+/// with PlannerOptions::time_clearance (default 2 s).
 class ReservationTable {
  public:
   /// Time step (s) and footprint margin (m) used in every check.
@@ -49,8 +64,11 @@ class ReservationTable {
   [[nodiscard]] std::optional<Conflict> commit(const std::vector<Reservation>& job);
   /// Removes every reservation of `job_id` (job done, cancelled or failed); returns how many.
   std::size_t release(const std::string& job_id);
-  /// First conflict of `candidate` with any reservation (optionally ignoring one job).
-  std::optional<Conflict> first_conflict(const Reservation& candidate, const std::string& ignore_job = {}) const;
+  /// First conflict of `candidate` with any reservation (optionally ignoring one job),
+  /// with `time_clearance` seconds of slack either way (see above; 0: the same instant).
+  /// Throws std::invalid_argument for a negative or non-finite clearance.
+  std::optional<Conflict> first_conflict(const Reservation& candidate, const std::string& ignore_job = {},
+                                         double time_clearance = 0.0) const;
   const std::vector<Reservation>& entries() const { return entries_; }
   double check_dt() const { return dt_; }
   double margin() const { return margin_; }
