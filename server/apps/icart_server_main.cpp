@@ -35,6 +35,19 @@ int main(int argc, char** argv) {
   app.add_option("--plan-time-limit", o.plan_time_limit_s, "s per job")->capture_default_str();
   app.add_option("--park-max-wait-s", park_wait_s, "a park older than this goes before retrieves")
       ->capture_default_str();
+  std::int64_t replan_backoff_ms = 1000;
+  double replan_max_wait_s = 600;
+  app.add_option("--replan-backoff-ms", replan_backoff_ms,
+                 "a plan blocked by other jobs: wait this long before planning again (doubled each time, "
+                 "at most 30 s; another job's end cuts it short)")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_option("--replan-max-tries", o.replan_max_tries, "blocked plans before the job fails")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_option("--replan-max-wait-s", replan_max_wait_s, "s after its first blocked plan before the job fails")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
   bool dispatch_early = false;
   app.add_flag("--dispatch-early", dispatch_early,
                "send each step when the previous one completes instead of at its planned time "
@@ -98,6 +111,8 @@ int main(int argc, char** argv) {
     o.heartbeat_timeout = std::chrono::milliseconds(hb_timeout);
     o.park_max_wait = std::chrono::milliseconds(park_wait_s * 1000);
     o.dispatch_at_plan_time = !dispatch_early;
+    o.replan_backoff = std::chrono::milliseconds(replan_backoff_ms);
+    o.replan_max_wait = std::chrono::milliseconds(static_cast<std::int64_t>(replan_max_wait_s * 1000));
     o.robot_clock = plan_clock == "robots";
     if (no_web) o.web_root.clear();
     else if (o.web_root.empty()) o.web_root = server::default_web_root();

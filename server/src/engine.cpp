@@ -49,6 +49,7 @@ std::string_view to_string(PlanOutput::Status s) {
     case PlanOutput::Status::no_path: return "no_path";
     case PlanOutput::Status::timeout: return "timeout";
     case PlanOutput::Status::invalid_input: return "invalid_input";
+    case PlanOutput::Status::blocked: return "blocked";
   }
   return "invalid_input";
 }
@@ -311,6 +312,35 @@ void Engine::schedule() {
   clean(park_q_);
   if (retrieve_q_.empty() && park_q_.empty()) return;
 
+  // The first job of each queue that may be planned now: queued, not backing
+  // off after a blocked plan, and (a retrieve) not waiting for its exit bay.
+  // A retrieve waits while another unfinished retrieve delivers to its exit
+  // bay: that car stands there (reserved for good) until its job is done, so
+  // planning now could only fail ("the transport: its goal is blocked").
+  const auto now = std::chrono::steady_clock::now();
+  std::optional<std::chrono::steady_clock::time_point> next_retry;
+  auto pick = [&](std::deque<std::int64_t>& q) {
+    for (auto it = q.begin(); it != q.end(); ++it) {
+      const auto jt = active_.find(*it);
+      if (jt == active_.end() || jt->second.view.state != JobState::queued) continue;
+      if (jt->second.not_before > now) {
+        if (!next_retry || jt->second.not_before < *next_retry) next_retry = jt->second.not_before;
+        continue;
+      }
+      if (exit_bay_busy(jt->second)) continue;  // schedule() runs again when a job ends
+      return it;
+    }
+    return q.end();
+  };
+  const auto ri = pick(retrieve_q_), pi = pick(park_q_);
+  if (next_retry) {
+    retry_timer_.expires_at(*next_retry);
+    retry_timer_.async_wait([this](const boost::system::error_code& ec) {
+      if (!ec) schedule();
+    });
+  }
+  if (ri == retrieve_q_.end() && pi == park_q_.end()) return;
+
   std::vector<std::string> idle;
   {
     std::lock_guard lk(rmu_);
@@ -323,20 +353,13 @@ void Engine::schedule() {
   // A waiting retrieve goes before a waiting park, unless the oldest park has
   // waited longer than park_max_wait (so parks are never starved).
   std::deque<std::int64_t>* q = &retrieve_q_;
-  if (retrieve_q_.empty()) {
+  auto pos = ri;
+  if (ri == retrieve_q_.end() ||
+      (pi != park_q_.end() && db::now_ms() - active_.at(*pi).view.created_ms > opt_.park_max_wait.count())) {
     q = &park_q_;
-  } else if (!park_q_.empty()) {
-    const auto& park = active_.at(park_q_.front()).view;
-    if (db::now_ms() - park.created_ms > opt_.park_max_wait.count()) q = &park_q_;
+    pos = pi;
   }
-  // A retrieve waits while another unfinished retrieve delivers to its exit
-  // bay: that car stands there (reserved for good) until its job is done, so
-  // planning now could only fail ("the transport: its goal is blocked").
-  if (q == &retrieve_q_ && exit_bay_busy(active_.at(q->front()))) {
-    if (park_q_.empty()) return;  // schedule() runs again when a job ends
-    q = &park_q_;
-  }
-  JobRt& j = active_.at(q->front());
+  JobRt& j = active_.at(*pos);
 
   // The car's pose now.
   api::Pose2 car_at;
@@ -389,13 +412,13 @@ void Engine::schedule() {
       }
     }
     if (slot.empty()) {
-      q->pop_front();
+      q->erase(pos);
       end_job(j, JobState::failed, "no free slot fits the car", "");
       asio::post(strand_, [this] { schedule(); });
       return;
     }
   }
-  q->pop_front();
+  q->erase(pos);
   start_planning(j, slot, leader, follower);
 }
 
@@ -456,7 +479,7 @@ void Engine::start_planning(JobRt& j, const std::string& slot, const std::string
       const auto st = other.view.state;
       if (st != JobState::queued && st != JobState::planning && st != JobState::approaching && st != JobState::docking)
         continue;
-      if (const auto* b = garage_.bay(other.view.bay)) in.extra_cars.push_back(CarObstacle{other.view.car, b->pose});
+      if (const auto* b = garage_.bay(other.view.bay)) in.waiting_cars.push_back(CarObstacle{other.view.car, b->pose});
     }
     publish_robot(robots_.at(leader));
     publish_robot(robots_.at(follower));
@@ -490,6 +513,11 @@ void Engine::on_planned(std::int64_t id, PlanOutput out) {
     return;
   }
   JobRt& j = it->second;
+  if (out.status == PlanOutput::Status::blocked) {
+    on_blocked(j, out);
+    schedule();
+    return;
+  }
   if (out.status != PlanOutput::Status::ok) {
     ++metrics_.plans_failed;
     end_job(j, JobState::failed,
@@ -520,6 +548,41 @@ void Engine::on_planned(std::int64_t id, PlanOutput out) {
   fl->send(rp::RoleAssign{id, rp::Role::follower, j.view.leader, la});
   dispatch_step(j);
   schedule();
+}
+
+void Engine::on_blocked(JobRt& j, const PlanOutput& out) {
+  ++metrics_.plans_blocked;
+  const auto now = std::chrono::steady_clock::now();
+  if (j.blocked_plans++ == 0) j.first_blocked = now;
+  const auto waited = std::chrono::duration_cast<std::chrono::milliseconds>(now - j.first_blocked);
+  if (j.blocked_plans >= opt_.replan_max_tries || waited >= opt_.replan_max_wait) {
+    ++metrics_.plans_failed;
+    end_job(j, JobState::failed,
+            "planning failed (blocked): other jobs held the way at each of " + std::to_string(j.blocked_plans) +
+                " plans over " + std::to_string(waited.count() / 1000) + " s; last: " + out.reason,
+            "");
+    return;
+  }
+  // Back off: the first wait, doubled each time, bounded; another job's end
+  // (its reservations released) or lift (its waiting car gone) cuts it short.
+  auto backoff = opt_.replan_backoff;
+  for (int k = 1; k < j.blocked_plans && backoff < opt_.replan_backoff_max; ++k) backoff *= 2;
+  backoff = std::min(backoff, opt_.replan_backoff_max);
+  requeue(j, "blocked by other jobs (" + out.reason + "); waiting to plan again (plan " +
+                 std::to_string(j.blocked_plans) + " of at most " + std::to_string(opt_.replan_max_tries) + ")");
+  j.not_before = now + backoff;
+}
+
+void Engine::wake_blocked() {
+  const auto now = std::chrono::steady_clock::now();
+  bool any = false;
+  for (auto& [id, j] : active_) {
+    if (j.view.state == JobState::queued && j.not_before > now) {
+      j.not_before = now;
+      any = true;
+    }
+  }
+  if (any) asio::post(strand_, [this] { schedule(); });
 }
 
 // ------------------------------------------------------------ step timing
@@ -699,6 +762,8 @@ void Engine::planner_release(std::int64_t id) {
       spdlog::warn("planner release of job {}: {}", id, e.what());
     }
   });
+  // A plan posted from now on sees the table without this job's reservations.
+  wake_blocked();
 }
 
 void Engine::planner_parked(const std::string& slot, std::optional<api::CarDims> car) {
@@ -736,6 +801,7 @@ bool Engine::transition(JobRt& j, JobState to, const std::string& reason,
   j.view.reason = reason;
   j.view.progress = j.saved_progress = progress;
   j.view.updated_ms = db::now_ms();
+  if (to == JobState::lifting && j.view.kind == JobKind::park) wake_blocked();  // its car no longer waits in the bay
   spdlog::info("job {} {} -> {}{}{}", j.view.id, api::to_string(from), api::to_string(to),
                reason.empty() ? "" : ": ", reason);
   publish_job(j);

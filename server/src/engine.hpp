@@ -66,6 +66,15 @@ struct EngineOptions {
   /// robot_clock: a step is sent as soon as it may go, with its start
   /// (start_s) at least this far ahead of the robots' clock.
   double start_lead_s = 0.25;
+  /// A plan blocked by other jobs (PlanOutput::Status::blocked) puts the job
+  /// back in the queue; it is planned again when another job releases its
+  /// reservations or lifts its waiting car, or after a back-off (this, doubled
+  /// each time, at most replan_backoff_max). It fails after replan_max_tries
+  /// blocked plans or replan_max_wait since its first one.
+  std::chrono::milliseconds replan_backoff{1000};
+  std::chrono::milliseconds replan_backoff_max{30000};
+  int replan_max_tries = 20;
+  std::chrono::milliseconds replan_max_wait{600000};
 };
 
 class Engine {
@@ -130,6 +139,9 @@ class Engine {
     double delay_s = 0;     ///< how far the job runs behind its plan (only grows)
     double reserved_delay_s = 0;  ///< the delay its reservations were re-timed to
     int retimes = 0;        ///< re-timing requests for the current step
+    int blocked_plans = 0;  ///< plans blocked by other jobs so far
+    std::chrono::steady_clock::time_point first_blocked{};
+    std::chrono::steady_clock::time_point not_before{};  ///< back-off: not planned before
   };
 
   void committer_loop();
@@ -143,6 +155,10 @@ class Engine {
   void start_planning(JobRt& j, const std::string& slot, const std::string& leader,
                       const std::string& follower);
   void on_planned(std::int64_t id, PlanOutput out);
+  /// The plan was blocked by other jobs: back to the queue, or failed past the bounds.
+  void on_blocked(JobRt& j, const PlanOutput& out);
+  /// Something that held the way moved on: blocked jobs may be planned at once.
+  void wake_blocked();
   /// Another unfinished retrieve (past queued) delivers to this retrieve's exit bay.
   bool exit_bay_busy(const JobRt& j) const;
   void dispatch_step(JobRt& j);
@@ -195,6 +211,7 @@ class Engine {
   std::map<std::int64_t, JobRt> active_;
   std::deque<std::int64_t> retrieve_q_, park_q_;
   bool planning_busy_ = false;
+  boost::asio::steady_timer retry_timer_{strand_};  ///< the next blocked job's back-off end
   boost::asio::thread_pool planner_pool_{1};
 
   /// Cars left stranded (plate -> where), obstacles for every later plan;

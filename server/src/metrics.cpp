@@ -36,6 +36,7 @@ std::string Metrics::render(db::Store& store) const {
   gauge("icart_sse_clients", "Open event streams.", sse_clients);
   counter("icart_plans_ok_total", "Jobs planned.", plans_ok);
   counter("icart_plans_failed_total", "Jobs whose planning failed.", plans_failed);
+  counter("icart_plans_blocked_total", "Plans blocked by other jobs (the job waited and was planned again).", plans_blocked);
   counter("icart_steps_late_total", "Steps that started behind their plan (job re-timed).", steps_late);
   counter("icart_steps_late_unreserved_total",
           "Late steps whose reservations the planner could not re-time.", steps_late_unreserved);

@@ -28,6 +28,7 @@ struct Metrics {
   std::atomic<std::uint64_t> robot_auth_failures{0};
   std::atomic<std::uint64_t> sse_clients{0};
   std::atomic<std::uint64_t> plans_ok{0}, plans_failed{0};
+  std::atomic<std::uint64_t> plans_blocked{0};  ///< plans blocked by other jobs (the job waits)
   std::atomic<std::uint64_t> steps_late{0};             ///< steps that started behind their plan
   std::atomic<std::uint64_t> steps_late_unreserved{0};  ///< ... whose reservations were not re-timed
   std::array<std::atomic<std::uint64_t>, kBucketsMs.size() + 1> latency{};

@@ -35,6 +35,14 @@ std::size_t dock_split(const layout::Trajectory& t, double insertion) {
   return k > 0 ? k - 1 : 0;
 }
 
+std::string describe(const planner::JobPlan& jp) {
+  return std::string(planner::to_string(jp.status)) +
+         (jp.failed_part != planner::Part::None ? std::string(" in ") + planner::to_string(jp.failed_part)
+                                                : std::string()) +
+         (jp.failed_robot.empty() ? "" : " (" + jp.failed_robot + ")") +
+         (jp.message.empty() ? "" : ": " + jp.message);
+}
+
 PlanOutput::Status map_status(planner::Status s) {
   switch (s) {
     case planner::Status::Found: return PlanOutput::Status::ok;
@@ -65,22 +73,34 @@ class PlannerAdapter final : public JobPlanner {
     rq.deadline = std::chrono::steady_clock::now() +
                   std::chrono::microseconds(static_cast<std::int64_t>(in.time_limit_s * 1e6));
 
+    const std::size_t own_extra = rq.extra_cars.size();
+    for (const auto& c : in.waiting_cars) rq.extra_cars.push_back(planner::CarObstacle{car_spec(c.car), to_layout(c.pose)});
+
     PlanOutput out;
     // The planner tries both side assignments and both orders of the pair
     // itself; its answer does not depend on which robot is listed first.
     const planner::JobPlan jp = planner_.plan_job(rq, table_);
     if (!jp.found()) {
       out.status = map_status(jp.status);
-      out.reason = std::string(planner::to_string(jp.status)) +
-                   (jp.failed_part != planner::Part::None
-                        ? std::string(" in ") + planner::to_string(jp.failed_part)
-                        : std::string()) +
-                   (jp.failed_robot.empty() ? "" : " (" + jp.failed_robot + ")") +
-                   (jp.message.empty() ? "" : ": " + jp.message);
+      out.reason = describe(jp);
+      // The planner's statuses do not say whether other jobs are what is in
+      // the way (a reserved motion or place, a car waiting for its pair): ask
+      // it again without them. A plan then means waiting may clear the way.
+      if (!table_.entries().empty() || !in.waiting_cars.empty()) {
+        planner::JobRequest alone = rq;
+        alone.extra_cars.resize(own_extra);
+        alone.deadline = std::chrono::steady_clock::now() +
+                         std::chrono::microseconds(static_cast<std::int64_t>(in.time_limit_s * 1e6));
+        const planner::ReservationTable none(table_.check_dt(), table_.margin());
+        if (planner_.plan_job(alone, none).found()) {
+          out.status = PlanOutput::Status::blocked;
+          out.reason = "the way is taken by other jobs: " + out.reason;
+        }
+      }
       return out;
     }
-    if (auto c = table_.commit(jp.reservations)) {
-      out.status = PlanOutput::Status::no_path;
+    if (auto c = table_.commit(jp.reservations)) {  // found against these very reservations: not expected
+      out.status = PlanOutput::Status::blocked;
       out.reason = "plan conflicts with job " + c->job_id + " (" + c->label + ")";
       return out;
     }

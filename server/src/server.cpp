@@ -70,6 +70,10 @@ Server::Server(ServerOptions options, PlannerFactory planner) : impl_(std::make_
   eo.park_max_wait = m.opt.park_max_wait;
   eo.dispatch_at_plan_time = m.opt.dispatch_at_plan_time;
   eo.robot_clock = m.opt.robot_clock;
+  eo.replan_backoff = m.opt.replan_backoff;
+  eo.replan_backoff_max = std::max(m.opt.replan_backoff, eo.replan_backoff_max);
+  eo.replan_max_tries = m.opt.replan_max_tries;
+  eo.replan_max_wait = m.opt.replan_max_wait;
   m.engine = std::make_unique<Engine>(m.io, *m.store, m.garage, *m.planner, m.hub, m.metrics, m.cache, eo);
   m.auth = std::make_unique<TokenAuth>(*m.store);
   m.router = std::make_unique<Router>(*m.store, m.garage, *m.engine, m.metrics, *m.auth, m.cache);

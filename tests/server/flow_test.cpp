@@ -565,7 +565,7 @@ struct InProcessServer {
   icart::server::BoundPorts ports;
   std::thread runner;
   std::string op;
-  InProcessServer() {
+  explicit InProcessServer(const std::function<void(icart::server::ServerOptions&)>& tweak = {}) {
     const std::string db = (dir.path / "garage.db").string();
     for (const char* id : {"R1", "R2", "R3", "R4"}) icart::server::set_robot_secret(db, id, std::string(id) + "-secret-0123456789");
     op = icart::server::create_token(db, "operator", "test");
@@ -576,6 +576,7 @@ struct InProcessServer {
     o.heartbeat_interval = 100ms;
     o.heartbeat_timeout = 2000ms;
     o.robot_clock = true;
+    if (tweak) tweak(o);
     srv = std::make_unique<icart::server::Server>(o, [this](const icart::layout::Layout& l) {
       auto p = std::make_unique<RecordingPlanner>(icart::server::make_planner_adapter(l));
       planner = p.get();
@@ -696,17 +697,18 @@ TEST(Engine, ACarWaitingInItsEntryBayIsAnObstacleForOtherPairsPlans) {
   s.wait_state(c, {"approaching", "done", "failed"});
   std::lock_guard lk(s.planner->mu);
   ASSERT_EQ(s.planner->inputs.size(), 3u);
-  EXPECT_TRUE(s.planner->inputs[1].extra_cars.empty());  // its own car is not an extra one
+  EXPECT_TRUE(s.planner->inputs[1].waiting_cars.empty());  // its own car is not a waiting one
   const auto& in = s.planner->inputs[2];
-  ASSERT_EQ(in.extra_cars.size(), 1u);
+  EXPECT_TRUE(in.extra_cars.empty());
+  ASSERT_EQ(in.waiting_cars.size(), 1u);
   const json g = json::parse(http(s.ports.http, "GET", "/api/v1/garage", s.op).body);
   for (const auto& bay : g["bays"])
     if (bay["id"] == "IN1") {
-      EXPECT_NEAR(in.extra_cars[0].pose.x, bay["pose"]["x"].get<double>(), 1e-9);
-      EXPECT_NEAR(in.extra_cars[0].pose.y, bay["pose"]["y"].get<double>(), 1e-9);
+      EXPECT_NEAR(in.waiting_cars[0].pose.x, bay["pose"]["x"].get<double>(), 1e-9);
+      EXPECT_NEAR(in.waiting_cars[0].pose.y, bay["pose"]["y"].get<double>(), 1e-9);
     }
-  EXPECT_DOUBLE_EQ(in.extra_cars[0].car.length_m, 4.2);
-  EXPECT_DOUBLE_EQ(in.extra_cars[0].car.width_m, 1.7);
+  EXPECT_DOUBLE_EQ(in.waiting_cars[0].car.length_m, 4.2);
+  EXPECT_DOUBLE_EQ(in.waiting_cars[0].car.width_m, 1.7);
 }
 
 // A retrieve to an exit bay that another unfinished retrieve is delivering
@@ -731,6 +733,150 @@ TEST(Engine, ARetrieveWaitsWhileAnotherDeliversToItsExitBay) {
   EXPECT_EQ(s.job(d)["state"], "queued") << s.job(d).dump();
   std::lock_guard lk(s.planner->mu);
   EXPECT_EQ(s.planner->inputs.size(), 3u);
+}
+
+// ------------------------------------------------ plans blocked by other jobs
+//
+// tests/server/garages/gate.json is the demo garage with a wall across its
+// east end and one gate in it, where the exit bay OUT1 now lies: a car
+// standing in OUT1 plugs the gate. P2's homes (R3, R4) are east of the wall,
+// R1's west, R2's east (so P1 can deliver to OUT1 and both its robots still
+// get home).
+
+std::string gate_garage() { return (source_dir() / "tests" / "server" / "garages" / "gate.json").string(); }
+
+std::size_t plans_of(icart::server::JobPlanner* p, int64_t job) {
+  auto* rp = static_cast<RecordingPlanner*>(p);
+  std::lock_guard lk(rp->mu);
+  std::size_t n = 0;
+  for (const auto& in : rp->inputs) n += in.job_id == job;
+  return n;
+}
+std::uint64_t metric(unsigned short port, const std::string& name) {
+  const std::string body = http(port, "GET", "/metrics", "").body;
+  const auto p = body.find("\n" + name + " ");
+  if (p == std::string::npos) throw std::runtime_error("no metric " + name);
+  return std::stoull(body.substr(p + name.size() + 2));
+}
+
+/// The gate garage with a car retrieved by P1 to OUT1 and its job held in
+/// its return (unfinished: the car in the gate stays reserved there), P2
+/// connected. Returns the retrieve's id.
+int64_t plug_the_gate(InProcessServer& s, const json& h, std::unique_ptr<TestRobot>& r1,
+                      std::unique_ptr<TestRobot>& r2) {
+  r1 = s.robot("R1", h);
+  r2 = s.robot("R2", h);
+  const int64_t in = s.submit(R"({"kind":"park","plate":"GATE-1","car":{"length_m":4.5,"width_m":1.8},"entry_bay":"IN1","slot":"A09"})");
+  EXPECT_EQ(s.wait_state(in, {"done", "failed"})["state"], "done");
+  r1->hold = r2->hold = "return";
+  const int64_t out = s.submit(R"({"kind":"retrieve","plate":"GATE-1","exit_bay":"OUT1"})");
+  EXPECT_EQ(s.wait_state(out, {"returning", "failed"})["state"], "returning");
+  return out;
+}
+
+json wait_requeued(InProcessServer& s, int64_t id) {
+  const auto deadline = std::chrono::steady_clock::now() + 20s;
+  json j;
+  while (std::chrono::steady_clock::now() < deadline) {
+    j = s.job(id);
+    const auto st = states_of(j);
+    if (st.size() >= 3 || j["state"] == "failed") return j;
+    std::this_thread::sleep_for(30ms);
+  }
+  ADD_FAILURE() << "job " << id << " was not re-queued: " << j.dump();
+  return j;
+}
+
+// A park whose way is taken by another job (P2 cannot get through the gate
+// while the retrieve's car stands in it) goes back to the queue instead of
+// failing, and is planned again as soon as that job ends (the back-off is a
+// minute here: only the other job's end can have woken it), then finishes.
+TEST(Engine, APlanBlockedByAnotherJobWaitsAndIsPlannedAgainWhenThatJobEnds) {
+  InProcessServer s([](icart::server::ServerOptions& o) {
+    o.garage_file = gate_garage();
+    o.replan_backoff = 60s;
+  });
+  const json h = s.homes();
+  std::unique_ptr<TestRobot> r1, r2;
+  const int64_t plug = plug_the_gate(s, h, r1, r2);
+  auto r3 = s.robot("R3", h);
+  auto r4 = s.robot("R4", h);
+  const int64_t b = s.submit(R"({"kind":"park","plate":"GATE-2","car":{"length_m":4.5,"width_m":1.8},"entry_bay":"IN1","slot":"A01"})");
+  json j = wait_requeued(s, b);
+  ASSERT_EQ(states_of(j), (std::vector<std::string>{"queued", "planning", "queued"})) << j.dump();
+  EXPECT_EQ(j["state"], "queued");
+  EXPECT_NE(j["reason"].get<std::string>().find("blocked by other jobs"), std::string::npos) << j.dump();
+  EXPECT_NE(j["reason"].get<std::string>().find("plan 1 of at most 20"), std::string::npos) << j.dump();
+  EXPECT_EQ(j["leader"], "");  // the pair is free for other jobs meanwhile
+  EXPECT_EQ(metric(s.ports.http, "icart_plans_blocked_total"), 1u);
+  std::this_thread::sleep_for(500ms);
+  EXPECT_EQ(s.job(b)["state"], "queued");  // backing off: not planned again
+  EXPECT_EQ(plans_of(s.planner, b), 1u);
+
+  ASSERT_EQ(http(s.ports.http, "POST", "/api/v1/jobs/" + std::to_string(plug) + "/cancel", s.op).status, 200);
+  j = s.wait_state(b, {"done", "failed"});
+  ASSERT_EQ(j["state"], "done") << j.dump();
+  const auto st = states_of(j);
+  ASSERT_GE(st.size(), 4u);
+  EXPECT_EQ(std::vector<std::string>(st.begin(), st.begin() + 4),
+            (std::vector<std::string>{"queued", "planning", "queued", "planning"}));
+  EXPECT_EQ(plans_of(s.planner, b), 2u);
+  EXPECT_EQ(metric(s.ports.http, "icart_plans_failed_total"), 0u);
+}
+
+// While the way stays taken, the job is planned again after each back-off
+// and fails, with a reason that says so, after its bounded number of plans.
+TEST(Engine, APlanBlockedTooOftenFailsWithAReason) {
+  InProcessServer s([](icart::server::ServerOptions& o) {
+    o.garage_file = gate_garage();
+    o.replan_backoff = 100ms;
+    o.replan_max_tries = 3;
+  });
+  const json h = s.homes();
+  std::unique_ptr<TestRobot> r1, r2;
+  plug_the_gate(s, h, r1, r2);
+  auto r3 = s.robot("R3", h);
+  auto r4 = s.robot("R4", h);
+  const int64_t b = s.submit(R"({"kind":"park","plate":"GATE-3","car":{"length_m":4.5,"width_m":1.8},"entry_bay":"IN1","slot":"A01"})");
+  const json j = s.wait_state(b, {"failed", "done"});
+  ASSERT_EQ(j["state"], "failed") << j.dump();
+  EXPECT_EQ(states_of(j), (std::vector<std::string>{"queued", "planning", "queued", "planning", "queued", "planning",
+                                                    "failed"}));
+  const std::string why = j["reason"];
+  EXPECT_NE(why.find("planning failed (blocked)"), std::string::npos) << why;
+  EXPECT_NE(why.find("each of 3 plans"), std::string::npos) << why;
+  EXPECT_NE(why.find("the way is taken by other jobs"), std::string::npos) << why;
+  EXPECT_EQ(plans_of(s.planner, b), 3u);
+  EXPECT_EQ(metric(s.ports.http, "icart_plans_blocked_total"), 3u);
+  // Nothing of it is left behind: its slot is free again, its car not in the garage.
+  EXPECT_EQ(http(s.ports.http, "GET", "/api/v1/vehicles/GATE-3", s.op).status, 404);
+}
+
+// A job that cannot be done even with no other job in the garage fails at
+// its first plan, as before: a retrieve to OUT1 by P2, whose homes are east
+// of the gate, leaves the robot that docked west of the car cut off from its
+// home by that very car.
+TEST(Engine, AJobImpossibleWithoutOtherTrafficFailsAtOnce) {
+  InProcessServer s([](icart::server::ServerOptions& o) {
+    o.garage_file = gate_garage();
+    o.replan_backoff = 100ms;
+  });
+  const json h = s.homes();
+  auto r3 = s.robot("R3", h);
+  auto r4 = s.robot("R4", h);
+  const int64_t in = s.submit(R"({"kind":"park","plate":"GATE-4","car":{"length_m":4.5,"width_m":1.8},"entry_bay":"IN1","slot":"A09"})");
+  ASSERT_EQ(s.wait_state(in, {"done", "failed"})["state"], "done");
+  const int64_t out = s.submit(R"({"kind":"retrieve","plate":"GATE-4","exit_bay":"OUT1"})");
+  const json j = s.wait_state(out, {"failed", "done"});
+  ASSERT_EQ(j["state"], "failed") << j.dump();
+  EXPECT_EQ(states_of(j), (std::vector<std::string>{"queued", "planning", "failed"}));
+  const std::string why = j["reason"];
+  EXPECT_NE(why.find("planning failed (no_path)"), std::string::npos) << why;
+  EXPECT_EQ(why.find("blocked"), std::string::npos) << why;
+  EXPECT_EQ(plans_of(s.planner, out), 1u);
+  EXPECT_EQ(metric(s.ports.http, "icart_plans_blocked_total"), 0u);
+  // The car stays parked where it was.
+  EXPECT_EQ(json::parse(http(s.ports.http, "GET", "/api/v1/vehicles/GATE-4", s.op).body)["state"], "parked");
 }
 
 }  // namespace

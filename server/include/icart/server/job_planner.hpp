@@ -37,6 +37,10 @@ struct PlanInput {
   std::vector<api::Pose2> standing_robots;
   /// Cars outside the slots (stranded), to be treated as standing obstacles.
   std::vector<CarObstacle> extra_cars;
+  /// Cars of other jobs waiting to be moved by them (a park's car in its
+  /// entry bay until its pair lifts it): obstacles now, gone once their job
+  /// has taken them, so a plan they block is `blocked`, not impossible.
+  std::vector<CarObstacle> waiting_cars;
   /// Now on the plan clock (s since the engine started); robots may leave from then.
   double start_time_s = 0.0;
   double time_limit_s = 5.0; ///< planning time bound (all segments together)
@@ -46,7 +50,11 @@ struct PlanInput {
 /// Sample times are on the plan clock (the engine sends each step relative to
 /// its planned instant, common to both robots; docs/server.md, step timing).
 struct PlanOutput {
-  enum class Status { ok, no_path, timeout, invalid_input };
+  /// blocked: no plan now, but one without the other jobs' reservations and
+  /// waiting cars: the way is taken, not impossible; planning again once they
+  /// have moved on may succeed. The others: the job cannot be planned as the
+  /// garage stands (static obstacles, parked and stranded cars, idle robots).
+  enum class Status { ok, no_path, timeout, invalid_input, blocked };
   Status status = Status::invalid_input;
   std::string reason;        ///< for anything but ok
   std::vector<api::robot::Sample> leader_approach, follower_approach;

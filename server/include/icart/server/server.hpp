@@ -28,6 +28,11 @@ struct ServerOptions {
   std::chrono::milliseconds park_max_wait{120000};
   bool dispatch_at_plan_time = true;   ///< see EngineOptions in docs/server.md
   bool robot_clock = false;            ///< plan clock = robots' reported clock_s
+  /// A plan blocked by other jobs: first back-off (doubled each time, at most 30 s),
+  /// how many blocked plans and how long before the job fails (EngineOptions and docs/server.md "Blocked plans").
+  std::chrono::milliseconds replan_backoff{1000};
+  int replan_max_tries = 20;
+  std::chrono::milliseconds replan_max_wait{600000};
   /// The dashboard's folder, served at / on the HTTP port; "" serves none.
   std::string web_root;
 };
