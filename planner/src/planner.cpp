@@ -78,8 +78,10 @@ struct Planner::Impl {
   Impl(layout::Layout layout, PlannerOptions o)
       : L(std::move(layout)), opt(o), fast(L), fcl(L), cars(L.slots.size()), robot_shape(Shape::robot(L.robot)) {
     if (!(opt.safety_margin >= 0) || !(opt.validation_step > 0) || !(opt.lattice_resolution > 0) ||
-        opt.lattice_headings < 4 || !(opt.dt > 0) || !(opt.wait_step > 0) || !(opt.max_wait >= 0))
-      throw std::invalid_argument("PlannerOptions: margins >= 0, steps > 0 and at least 4 headings are required");
+        opt.lattice_headings < 4 || !(opt.dt > 0) || !(opt.wait_step > 0) || !(opt.max_wait >= 0) ||
+        !(opt.time_clearance >= 0) || !std::isfinite(opt.time_clearance))
+      throw std::invalid_argument(
+          "PlannerOptions: margins >= 0, steps > 0, a finite time_clearance >= 0 and at least 4 headings are required");
     if (opt.method == Method::Lattice || opt.method == Method::Reference) {
       const double res = opt.method == Method::Reference ? 0.25 : opt.lattice_resolution;
       const int K = opt.method == Method::Reference ? 32 : opt.lattice_headings;
@@ -311,15 +313,20 @@ struct Planner::Impl {
   }
 
   // Smallest wait (multiple of wait_step) before `traj` such that it, and standing at its
-  // start from `hold_from`, conflict with nothing reserved.
+  // start from `hold_from`, conflict with nothing reserved: other jobs' reservations with
+  // the time clearance, this job's own (`own`) without. `tails` follow the segment and are
+  // delayed with it (hold_from and a finite hold_until too): what the segment leaves behind,
+  // such as the car set down at the transport's drop-off; they are checked against the
+  // other jobs only. w.tail names the tail that conflicted last, if one did.
   struct Wait {
     std::optional<double> delay;
     std::optional<Conflict> conflict;
+    std::string tail;
     bool timed_out = false;
   };
   Wait find_wait(const layout::Trajectory& traj, const std::vector<Box>& fp, double hold_from, double hold_after,
                  const ReservationTable& others, const ReservationTable& own, const std::string& job,
-                 Clock::time_point deadline) {
+                 Clock::time_point deadline, const std::vector<Reservation>& tails = {}) {
     Wait w;
     for (double d = 0; d <= opt.max_wait + 1e-9; d += opt.wait_step) {
       if (Clock::now() >= deadline) {
@@ -328,8 +335,17 @@ struct Planner::Impl {
       }
       Reservation cand{job, "candidate", layout::shifted(traj, d), fp, hold_from, 0};
       cand.hold_until = std::isfinite(hold_after) ? cand.trajectory.end_time() + hold_after : hold_after;
-      auto c = others.first_conflict(cand, job);
+      auto c = others.first_conflict(cand, job, opt.time_clearance);
       if (!c) c = own.first_conflict(cand);
+      w.tail.clear();
+      for (std::size_t i = 0; i < tails.size() && !c; ++i) {
+        Reservation t = tails[i];
+        t.trajectory = layout::shifted(t.trajectory, d);
+        t.hold_from += d;
+        if (std::isfinite(t.hold_until)) t.hold_until += d;
+        c = others.first_conflict(t, job, opt.time_clearance);
+        if (c) w.tail = t.label;
+      }
       if (!c) {
         w.delay = d;
         return w;
@@ -533,7 +549,7 @@ JobPlan Planner::plan_job(const JobRequest& req, const ReservationTable& table) 
                  bool anchor_a, Context ctx, const std::vector<Pose2>& prefix, const std::vector<Pose2>& suffix,
                  const Context& ins_ctx, const Limits& lim, double t_ready, double hold_after,
                  const ReservationTable& own_tbl, std::optional<Timed>& res, Status& st, std::string& why,
-                 bool thorough) {
+                 bool thorough, const std::vector<Reservation>& tails_at_ready = {}) {
     const auto t0 = Clock::now();
     SegmentReport rep;
     rep.part = part;
@@ -611,7 +627,15 @@ JobPlan Planner::plan_job(const JobRequest& req, const ReservationTable& table) 
       rep.collision_checks += bchk.checks + fc;
       layout::Trajectory traj = tp->sampled(t_ready, dt);
       const auto fp = footprint_of(shape);
-      Impl::Wait w = I.find_wait(traj, fp, t_ready, hold_after, table, own_tbl, req.job_id, req.deadline);
+      // Tails are given as if the segment ended at t_ready: they start where it ends.
+      std::vector<Reservation> tails = tails_at_ready;
+      for (auto& tl : tails) {
+        const double end = traj.end_time() - t_ready;
+        tl.trajectory = layout::shifted(tl.trajectory, end);
+        tl.hold_from += end;
+        if (std::isfinite(tl.hold_until)) tl.hold_until += end;
+      }
+      Impl::Wait w = I.find_wait(traj, fp, t_ready, hold_after, table, own_tbl, req.job_id, req.deadline, tails);
       if (w.timed_out) {
         st = Status::Timeout;
         why = what + ": deadline reached while waiting for reserved motions";
@@ -639,7 +663,8 @@ JobPlan Planner::plan_job(const JobRequest& req, const ReservationTable& table) 
               }
             }
       st = Status::NoPath;
-      why = what + ": blocked by reserved motion '" + (w.conflict ? w.conflict->label : std::string("?")) + "' of job " +
+      why = what + (w.tail.empty() ? std::string() : " (" + w.tail + ")") + ": blocked by reserved motion '" +
+            (w.conflict ? w.conflict->label : std::string("?")) + "' of job " +
             (w.conflict ? w.conflict->job_id : std::string("?"));
       if (!added || attempt == 1) break;
     }
@@ -658,6 +683,7 @@ JobPlan Planner::plan_job(const JobRequest& req, const ReservationTable& table) 
     std::vector<SegmentReport> segments;
   };
   const double inf = std::numeric_limits<double>::infinity();
+  const std::string car_label = "car at " + (park ? "slot " + slot->id : "bay " + bay->id);
   std::optional<Timed> app[2], tr, ret[2];  // per canonical robot
   double T2 = 0;
   auto attempt = [&](bool quick) -> std::optional<Failure> {
@@ -698,8 +724,14 @@ JobPlan Planner::plan_job(const JobRequest& req, const ReservationTable& table) 
     const double T1 = std::max(app[0]->traj.end_time(), app[1]->traj.end_time());
     tr.reset();
     ReservationTable none(table.check_dt(), table.margin());
-    run(Part::Transport, "", car_from, car_to, asm_shape, I.asm_lat.get(), park, ctx_tr, {}, {}, ctx_tr, tlim, T1, 0.0,
-        none, tr, st, why, true);
+    // What the transport leaves at its drop-off is checked with it, so that it waits (or
+    // fails naming it) rather than commit refusing the plan: the car, set down there for
+    // good, and the assembly held there a little longer while the robots lower and undock
+    // (their returns, planned next, check the rest).
+    const std::vector<Reservation> drop_off{
+        {req.job_id, car_label, standing(car_to, T1, dt), footprint_of(Shape::car(car)), T1, inf}};
+    run(Part::Transport, "", car_from, car_to, asm_shape, I.asm_lat.get(), park, ctx_tr, {}, {}, ctx_tr, tlim, T1,
+        I.opt.time_clearance, none, tr, st, why, true, drop_off);
     if (!tr) return fail(Part::Transport, "");
     T2 = tr->traj.end_time();
     // 3. Returns: straight out sideways, then home; the second keeps clear of the first
@@ -784,8 +816,7 @@ JobPlan Planner::plan_job(const JobRequest& req, const ReservationTable& table) 
     const auto& rp = out.robots[static_cast<std::size_t>(i)];
     out.reservations.push_back({req.job_id, rp.robot_id + " return", rp.ret, rfp, T2, std::numeric_limits<double>::infinity()});
   }
-  out.reservations.push_back({req.job_id, "car at " + (park ? "slot " + slot->id : "bay " + bay->id),
-                              standing(car_to, T2, dt), footprint_of(Shape::car(car)), T2,
+  out.reservations.push_back({req.job_id, car_label, standing(car_to, T2, dt), footprint_of(Shape::car(car)), T2,
                               std::numeric_limits<double>::infinity()});
   return finish(Status::Found, Part::None, "", "");
 }

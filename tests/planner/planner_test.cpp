@@ -517,3 +517,101 @@ TEST(PlanJob, ExtraCarsAreObstaclesForEveryPart) {
   bad.extra_cars = {{{0.0, 1.8, 2.7, 1.5}, {30, 8, 0}}};
   EXPECT_EQ(P.plan_job(bad, table).status, planner::Status::InvalidStart);
 }
+
+namespace {
+// A job's reservations as the server's re-timing moves them when the job runs `s` seconds
+// late (s < 0: early): trajectories later as a whole, finite holds with them, hold_from kept.
+std::vector<planner::Reservation> shifted_by(std::vector<planner::Reservation> job, double s) {
+  for (auto& r : job) {
+    r.trajectory = layout::shifted(r.trajectory, s);
+    if (std::isfinite(r.hold_until)) r.hold_until += s;
+  }
+  return job;
+}
+}  // namespace
+
+TEST(PlanJob, NewPlanStaysClearOfReservationsShiftedByTheTimeClearance) {
+  // Job A (P1) parks into A10 at the east end; job B (P2, homes in the east) parks from
+  // the west bay into B01 and has to pass A's returns in the aisle. Flush against A's
+  // motions, B's plan conflicted with A running 1 s late (R2's return, t ~ 110 s).
+  const auto& L = demo();
+  planner::Planner P(L);
+  ASSERT_EQ(P.options().time_clearance, 2.0);
+  std::vector<std::string> parked{"A04", "B05"};
+  for (const auto& s : parked) P.park_car(s, L.max_car);
+  planner::ReservationTable table;
+  const auto pa = P.plan_job(job(L, "A", planner::JobKind::Park, "A10", "IN1", L.pairs[0]), table);
+  ASSERT_TRUE(pa.found()) << pa.message;
+  ASSERT_FALSE(table.commit(pa.reservations).has_value());
+  auto b = job(L, "B", planner::JobKind::Park, "B01", "IN1", L.pairs[1]);
+  const auto pb = P.plan_job(b, table);
+  expect_valid(P, b, pb, parked);
+  ASSERT_TRUE(pb.found());
+  // A late or early by up to the clearance: B's plan still commits against it.
+  for (double s = -2.0; s <= 2.0 + 1e-9; s += 0.5) {
+    planner::ReservationTable moved;
+    ASSERT_FALSE(moved.commit(shifted_by(pa.reservations, s)).has_value());
+    const auto c = moved.commit(pb.reservations);
+    EXPECT_FALSE(c.has_value()) << "A shifted by " << s << " s: conflict with " << c->label << " at " << c->time;
+  }
+  // The table's own check with the clearance agrees, and without it B is clear too.
+  for (const auto& r : pb.reservations) {
+    EXPECT_FALSE(table.first_conflict(r, "", 2.0).has_value()) << r.label;
+    EXPECT_FALSE(table.first_conflict(r).has_value()) << r.label;
+  }
+  // With no clearance asked for, the planner places B flush again (and that plan fails
+  // against A 1 s late: the gap this option closes).
+  planner::PlannerOptions flush;
+  flush.time_clearance = 0;
+  planner::Planner Q(L, flush);
+  for (const auto& s : parked) Q.park_car(s, L.max_car);
+  const auto pf = Q.plan_job(b, table);
+  ASSERT_TRUE(pf.found());
+  bool conflicts = false;
+  for (double s : {-1.0, 1.0}) {
+    planner::ReservationTable moved;
+    ASSERT_FALSE(moved.commit(shifted_by(pa.reservations, s)).has_value());
+    conflicts = conflicts || moved.commit(pf.reservations).has_value();
+  }
+  EXPECT_TRUE(conflicts);
+}
+
+TEST(PlanJob, CarAtItsDropOffIsCheckedWhilePlanningNotOnlyAtCommit) {
+  // Job A (P2, homes in the east) parks from the west bay into A10; its returns run east
+  // through the exit bay's end of the aisle. Job B (P1) fetches the car in B04 to the exit
+  // bay OUT1: its car, set down there before A's robots have passed, stays in their way.
+  // Checked only at commit, B was "found" and then refused ("conflicts with job A (R3 return)").
+  const auto& L = demo();
+  planner::Planner P(L);
+  std::vector<std::string> parked{"A04", "B05", "B04"};
+  for (const auto& s : parked) P.park_car(s, L.max_car);
+  planner::ReservationTable table;
+  const auto pa = P.plan_job(job(L, "A", planner::JobKind::Park, "A10", "IN1", L.pairs[1]), table);
+  ASSERT_TRUE(pa.found()) << pa.message;
+  ASSERT_FALSE(table.commit(pa.reservations).has_value());
+  auto b = job(L, "B", planner::JobKind::Retrieve, "B04", "OUT1", L.pairs[0]);
+  b.car = L.max_car;
+  const auto pb = P.plan_job(b, table);
+  ASSERT_TRUE(pb.found()) << pb.message;
+  expect_valid(P, b, pb, parked);
+  // The plan commits as planned: the car at OUT1 arrives once A's robots are through.
+  const auto c = planner::ReservationTable(table).commit(pb.reservations);
+  EXPECT_FALSE(c.has_value()) << "conflicts with job " << c->job_id << " (" << c->label << ")";
+  double last_a_pass = 0;  // A's robots leave the bay's surroundings for good
+  const auto car_at = pb.reservations.back();
+  ASSERT_EQ(car_at.label, "car at bay OUT1");
+  for (const auto& r : pa.reservations) {
+    for (const auto& smp : r.trajectory.samples) {
+      for (const auto& x : r.at(smp.t))
+        for (const auto& y : car_at.at(std::max(smp.t, car_at.begin())))
+          if (layout::overlaps(layout::inflated(x, 0.15), y)) last_a_pass = std::max(last_a_pass, smp.t);
+    }
+  }
+  EXPECT_GT(last_a_pass, 0.0);  // the premise: A's robots do cross the car's place in OUT1
+  EXPECT_GT(pb.transport.end_time(), last_a_pass + 2.0 - 1e-6);
+  // Nothing for the transport to wait for: it does not.
+  planner::ReservationTable empty;
+  const auto free_plan = P.plan_job(b, empty);
+  ASSERT_TRUE(free_plan.found());
+  EXPECT_LT(free_plan.transport.end_time(), last_a_pass);
+}

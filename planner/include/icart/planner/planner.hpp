@@ -122,6 +122,14 @@ struct PlannerOptions {
   int lattice_headings = 16;
   double max_wait = 300.0;            ///< longest wait for reserved motions, per segment (s)
   double wait_step = 0.5;             ///< wait granularity (s)
+  /// Time slack (s) every new plan keeps against other jobs' reservations: each segment
+  /// (and what follows the transport: the car set down at its drop-off for good) stays clear
+  /// of every committed reservation moved by up to this much either way, as the server's
+  /// re-timing moves a late job (see ReservationTable). 2 s matches the slack the server's
+  /// re-timing keeps and covers a lift or a lower (1.5-2 s each, not in the plans' timing).
+  /// 0 places plans flush against other jobs' motions. Within the job (a robot against its
+  /// partner) no slack is added.
+  double time_clearance = 2.0;
   double dt = 0.1;                    ///< trajectory sample step (s)
   double fallback_budget = 0.25;      ///< s of OMPL RRTConnect after the lattice found nothing
 };
