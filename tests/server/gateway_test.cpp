@@ -135,6 +135,12 @@ TEST_F(Gateway, ProtocolErrorsCloseTheSession) {
   EXPECT_EQ(http(srv->http(), "GET", "/healthz").status, 200);
 }
 TEST_F(Gateway, ANewSessionReplacesTheOldOneForTheSameRobot) {
+  // These clients send no heartbeats of their own: with the fixture's 400 ms
+  // timeout a loaded machine (a slow close of the first session) had the
+  // second declared dead before its state report was seen.
+  srv.reset();
+  srv = std::make_unique<ServerProc>(dir.path, std::vector<std::string>{"--heartbeat-interval-ms", "100",
+                                                                          "--heartbeat-timeout-ms", "10000"});
   auto first = std::make_unique<RobotClient>(srv->robots());
   ASSERT_TRUE(first->authenticate("R1", kSecret)->ok);
   RobotClient second(srv->robots());
