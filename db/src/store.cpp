@@ -66,6 +66,18 @@ CREATE TABLE job_telemetry(
   x REAL NOT NULL, y REAL NOT NULL, theta REAL NOT NULL,
   PRIMARY KEY (job_id, robot, clock_s)) WITHOUT ROWID;
 )sql",
+    // 5: where each stranded car stands (an obstacle for every plan until an operator
+    // clears it), so that a restart keeps them. Cars stranded before this version have
+    // no known position (x, y, theta NULL).
+    R"sql(
+CREATE TABLE stranded_cars(
+  plate TEXT PRIMARY KEY, x REAL, y REAL, theta REAL,
+  length_m REAL NOT NULL, width_m REAL NOT NULL,
+  leader TEXT NOT NULL DEFAULT '', follower TEXT NOT NULL DEFAULT '',
+  job_id INTEGER, since_ms INTEGER NOT NULL);
+INSERT INTO stranded_cars(plate, length_m, width_m, job_id, since_ms)
+  SELECT plate, length_m, width_m, job_id, updated_ms FROM vehicles WHERE state = 'stranded';
+)sql",
 };
 constexpr int kMigrationCount = static_cast<int>(sizeof(kMigrations) / sizeof(kMigrations[0]));
 static_assert(kMigrationCount == kSchemaVersion);
@@ -450,6 +462,45 @@ void Tx::put_vehicle(const api::VehicleView& v) {
   s.run();
 }
 
+void Tx::put_stranded(const StrandedRow& c) {
+  Stmt s = C(conn_).prepare(
+      "INSERT INTO stranded_cars(plate, x, y, theta, length_m, width_m, leader, follower, job_id, since_ms) "
+      "VALUES(?,?,?,?,?,?,?,?,?,?) ON CONFLICT(plate) DO UPDATE SET x=excluded.x, y=excluded.y, "
+      "theta=excluded.theta, length_m=excluded.length_m, width_m=excluded.width_m, leader=excluded.leader, "
+      "follower=excluded.follower, job_id=excluded.job_id");
+  s.bind(1, c.plate);
+  if (c.pose) s.bind(2, c.pose->x).bind(3, c.pose->y).bind(4, c.pose->theta);
+  else s.bind_null(2).bind_null(3).bind_null(4);
+  s.bind(5, c.car.length_m).bind(6, c.car.width_m).bind(7, c.leader).bind(8, c.follower);
+  if (c.job_id) s.bind(9, c.job_id);
+  else s.bind_null(9);
+  s.bind(10, c.since_ms ? c.since_ms : now_ms());
+  s.run();
+}
+
+std::optional<StrandedRow> Tx::stranded(const std::string& plate) {
+  Stmt s = C(conn_).prepare(
+      "SELECT plate, x, y, theta, length_m, width_m, leader, follower, job_id, since_ms FROM stranded_cars "
+      "WHERE plate=?");
+  s.bind(1, plate);
+  if (!s.step()) return std::nullopt;
+  StrandedRow c;
+  c.plate = s.str(0);
+  if (!s.null(1) && !s.null(2) && !s.null(3)) c.pose = api::Pose2{s.f64(1), s.f64(2), s.f64(3)};
+  c.car = api::CarDims{s.f64(4), s.f64(5)};
+  c.leader = s.str(6);
+  c.follower = s.str(7);
+  c.job_id = s.null(8) ? 0 : s.i64(8);
+  c.since_ms = s.i64(9);
+  return c;
+}
+
+bool Tx::delete_stranded(const std::string& plate) {
+  Conn& c = C(conn_);
+  c.prepare("DELETE FROM stranded_cars WHERE plate=?").bind(1, plate).run();
+  return sqlite3_changes(c.db) > 0;
+}
+
 void Tx::delete_vehicle(const std::string& plate) {
   C(conn_).prepare("DELETE FROM vehicles WHERE plate=?").bind(1, plate).run();
 }
@@ -588,6 +639,27 @@ std::optional<std::string> Store::robot_secret(const std::string& id) {
   s.bind(1, id);
   if (!s.step()) return std::nullopt;
   return s.str(0);
+}
+
+std::vector<StrandedRow> Store::stranded_cars() {
+  Conn& r = impl_->reader;
+  std::lock_guard lk(r.mu);
+  Stmt s = r.prepare(
+      "SELECT plate, x, y, theta, length_m, width_m, leader, follower, job_id, since_ms FROM stranded_cars "
+      "ORDER BY since_ms, plate");
+  std::vector<StrandedRow> out;
+  while (s.step()) {
+    StrandedRow c;
+    c.plate = s.str(0);
+    if (!s.null(1) && !s.null(2) && !s.null(3)) c.pose = api::Pose2{s.f64(1), s.f64(2), s.f64(3)};
+    c.car = api::CarDims{s.f64(4), s.f64(5)};
+    c.leader = s.str(6);
+    c.follower = s.str(7);
+    c.job_id = s.null(8) ? 0 : s.i64(8);
+    c.since_ms = s.i64(9);
+    out.push_back(std::move(c));
+  }
+  return out;
 }
 
 std::vector<RobotRow> Store::robots() {

@@ -845,7 +845,12 @@ void Engine::apply_release(db::Tx& tx, const JobRt& j) {
 void Engine::end_job(JobRt& j, JobState to, const std::string& reason, const std::string& stop_cause) {
   const JobState was = j.view.state;
   const bool moving = robots_moving(was);
-  if (!transition(j, to, reason, [&](db::Tx& tx) { apply_release(tx, j); })) return;
+  const auto strand = api::car_is_carried(was) ? stranded_at(j, was) : std::nullopt;
+  if (!transition(j, to, reason, [&](db::Tx& tx) {
+        apply_release(tx, j);
+        if (strand) tx.put_stranded(stranded_row(j.view.plate, *strand));
+      }))
+    return;
   if (j.step_timer) j.step_timer->cancel();
   if (j.plan) planner_release(j.view.id);
   if (was == JobState::returning) {  // the car was put down before the job ended
@@ -865,7 +870,7 @@ void Engine::end_job(JobRt& j, JobState to, const std::string& reason, const std
     }
     free_robot(rid, stop);
   }
-  if (api::car_is_carried(was)) note_stranded(j, was);
+  if (strand) keep_stranded(j.view.plate, *strand);
   active_.erase(j.view.id);
 }
 
@@ -877,23 +882,80 @@ api::Pose2 car_between(const api::Pose2& a, const api::Pose2& b) {
 }
 }  // namespace
 
-void Engine::note_stranded(const JobRt& j, JobState was) {
+std::optional<Engine::Stranded> Engine::stranded_at(const JobRt& j, JobState was) const {
   const bool park = j.view.kind == JobKind::park;
-  if (!park && was == JobState::lifting) return;  // still in its slot: the planner has it there
+  if (!park && was == JobState::lifting) return std::nullopt;  // still in its slot: the planner has it there
   Stranded c;
   c.car = j.view.car;
   c.leader = j.view.leader;
   c.follower = j.view.follower;
+  c.job_id = j.view.id;
   if (was == JobState::lifting) {
     c.pose = garage_.bay(j.view.bay)->pose;  // not moved yet: still on the entry bay
   } else {
     std::lock_guard lk(rmu_);
     const auto l = robots_.find(c.leader), f = robots_.find(c.follower);
-    if (l == robots_.end() || f == robots_.end()) return;
+    if (l == robots_.end() || f == robots_.end()) return std::nullopt;
     c.pose = car_between(l->second.view.pose, f->second.view.pose);
   }
-  spdlog::info("car {} stranded at ({:.2f}, {:.2f}); an obstacle for later plans", j.view.plate, c.pose.x, c.pose.y);
-  stranded_[j.view.plate] = c;
+  return c;
+}
+
+void Engine::keep_stranded(const std::string& plate, const Stranded& c) {
+  spdlog::info("car {} stranded at ({:.2f}, {:.2f}); an obstacle for later plans until an operator clears it",
+               plate, c.pose.x, c.pose.y);
+  stranded_[plate] = c;
+}
+
+db::StrandedRow Engine::stranded_row(const std::string& plate, const Stranded& c) {
+  return db::StrandedRow{plate, c.pose, c.car, c.leader, c.follower, c.job_id, 0};
+}
+
+void Engine::clear_stranded(std::string plate, std::optional<std::string> slot, Reply reply) {
+  asio::post(strand_, [this, plate = std::move(plate), slot = std::move(slot), reply = std::move(reply)] {
+    const auto v = store_.vehicle(plate);
+    if (!v) return reply(404, error_body(404, "vehicle_not_found", "plate", "no car " + plate));
+    if (v->state != api::VehicleState::stranded) {
+      return reply(409, error_body(409, "not_stranded", "plate",
+                                   "car " + plate + " is " + std::string(api::to_string(v->state)) + ", not stranded"));
+    }
+    if (slot) {
+      const auto* geo = garage_.slot(*slot);
+      if (!geo) return reply(422, error_body(422, "unknown_slot", "slot", "no slot '" + *slot + "'"));
+      if (!garage_.fits(*geo, v->car)) {
+        return reply(422, error_body(422, "car_too_large", "slot", "the car does not fit slot '" + *slot + "'"));
+      }
+    }
+    int status = 200;
+    std::string body;
+    try {
+      store_.write([&](db::Tx& tx) {
+        if (slot) {
+          const auto s = tx.slot(*slot);
+          if (!s || s->state != api::SlotState::free || tx.active_job_for_slot(*slot) != 0) {
+            status = 409;
+            body = error_body(409, "slot_occupied", "slot", "slot '" + *slot + "' is not free");
+            return;
+          }
+          tx.set_slot(*slot, api::SlotState::occupied, plate, v->job_id);
+        }
+        tx.delete_stranded(plate);
+        auto nv = *v;
+        nv.state = slot ? api::VehicleState::parked : api::VehicleState::retrieved;
+        nv.slot = slot.value_or("");
+        tx.put_vehicle(nv);
+      });
+    } catch (const std::exception& e) {
+      return reply(503, error_body(503, "store_unavailable", "", std::string("not recorded: ") + e.what()));
+    }
+    if (status != 200) return reply(status, body);
+    stranded_.erase(plate);
+    if (slot) planner_parked(*slot, v->car);
+    spdlog::info("stranded car {} cleared by an operator: {}", plate, slot ? "now parked in " + *slot : "out of the garage");
+    const auto after = store_.vehicle(plate);
+    reply(200, after ? api::encode(*after) : std::string("{}"));
+    schedule();
+  });
 }
 
 void Engine::requeue(JobRt& j, const std::string& reason) {
@@ -1051,6 +1113,7 @@ void Engine::robot_message(const std::string& id, rp::Message m) {
 void Engine::on_state(const std::string& id, const rp::StateReport& s) {
   bool became_idle = false;
   bool save = false;
+  std::vector<db::StrandedRow> moved_cars;
   {
     std::lock_guard lk(rmu_);
     auto& r = robots_.at(id);
@@ -1061,17 +1124,19 @@ void Engine::on_state(const std::string& id, const rp::StateReport& s) {
         std::abs(std::remainder(s.pose.theta - r.published_pose.theta, 2 * M_PI)) > 0.0087) {
       publish_robot(r);
     }
-    if (s.lifted) {  // a pair still holding a stranded car: it is where they are
-      for (auto& [car_plate, c] : stranded_) {
-        if (c.leader != id && c.follower != id) continue;
-        const auto l = robots_.find(c.leader), f = robots_.find(c.follower);
-        if (l != robots_.end() && f != robots_.end()) c.pose = car_between(l->second.view.pose, f->second.view.pose);
-      }
-    }
     const auto now = db::now_ms();
     if (now - r.last_pose_saved_ms > 2000) {
       r.last_pose_saved_ms = now;
       save = true;
+    }
+    if (s.lifted) {  // a pair still holding a stranded car: it is where they are
+      for (auto& [car_plate, c] : stranded_) {
+        if (c.leader != id && c.follower != id) continue;
+        const auto l = robots_.find(c.leader), f = robots_.find(c.follower);
+        if (l == robots_.end() || f == robots_.end()) continue;
+        c.pose = car_between(l->second.view.pose, f->second.view.pose);
+        if (save) moved_cars.push_back(stranded_row(car_plate, c));
+      }
     }
     if (r.view.job_id == 0) {
       const auto want = s.mode == rp::RobotMode::idle ? api::RobotStatus::idle : api::RobotStatus::stopped;
@@ -1089,6 +1154,11 @@ void Engine::on_state(const std::string& id, const rp::StateReport& s) {
   if (save) {
     try {
       store_.note_robot_pose(id, s.pose);
+      if (!moved_cars.empty()) {
+        store_.write([&](db::Tx& tx) {
+          for (const auto& c : moved_cars) tx.put_stranded(c);
+        });
+      }
     } catch (const std::exception& e) {
       spdlog::warn("robot {} pose not saved: {}", id, e.what());
     }
@@ -1183,6 +1253,16 @@ void Engine::recover() {
     auto it = robots_.find(row.id);
     if (it != robots_.end() && row.last_seen_ms > 0) it->second.view.pose = row.last_pose;
   }
+  // The cars stranded before the restart stay obstacles until cleared.
+  for (const auto& c : store_.stranded_cars()) {
+    if (!c.pose) {
+      spdlog::warn("car {} is stranded at an unknown place (stranded before schema 5): no obstacle for plans; "
+                   "POST /api/v1/vehicles/{}/clear once it has been moved", c.plate, c.plate);
+      continue;
+    }
+    stranded_[c.plate] = Stranded{c.car, *c.pose, c.leader, c.follower, c.job_id};
+  }
+  if (!stranded_.empty()) spdlog::info("recovery: {} stranded car(s) kept as obstacles", stranded_.size());
   std::size_t requeued = 0, failed = 0, finished = 0, kept = 0;
   for (const auto& v : store_.unfinished_jobs()) {
     JobRt j;
@@ -1213,12 +1293,16 @@ void Engine::recover() {
       default:
         // docking .. lowering: the robots were at or under the car. Their
         // controllers stop on a lost server; an operator must check the car.
-        if (api::car_is_carried(v.state)) note_stranded(j, v.state);
+        const auto strand = api::car_is_carried(v.state) ? stranded_at(j, v.state) : std::nullopt;
         if (transition(j, JobState::failed,
                        "server restarted while the car was being " +
                            std::string(api::to_string(v.state)) + "; check the car before reuse",
-                       [&](db::Tx& tx) { apply_release(tx, j); })) {
+                       [&](db::Tx& tx) {
+                         apply_release(tx, j);
+                         if (strand) tx.put_stranded(stranded_row(v.plate, *strand));
+                       })) {
           ++failed;
+          if (strand) keep_stranded(v.plate, *strand);
         }
         continue;
     }

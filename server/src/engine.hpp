@@ -94,6 +94,10 @@ class Engine {
   /// Admits a syntactically valid request: garage checks, then group commit.
   void submit(api::JobRequest req, Reply reply);
   void cancel(std::int64_t job_id, Reply reply);
+  /// POST /api/v1/vehicles/{plate}/clear: an operator moved a stranded car by
+  /// hand, out of the garage (no slot) or into `slot`. It stops being an
+  /// obstacle; the vehicle becomes retrieved, or parked in the slot.
+  void clear_stranded(std::string plate, std::optional<std::string> slot, Reply reply);
 
   // Robot gateway (any thread).
   void robot_online(const std::string& id, const std::string& link_address,
@@ -182,9 +186,14 @@ class Engine {
   void publish_job(const JobRt& j);
   void publish_robot(const RobotRt& r);
   void recover();
-  /// The job ended (or was failed at restart) while its car was lifted: keep
-  /// the car as an obstacle for later plans where it stands.
-  void note_stranded(const JobRt& j, api::JobState was);
+  struct Stranded;
+  /// The job ends (or is failed at restart) while its car is lifted: where
+  /// the car is left, to keep as an obstacle for later plans (nothing if it
+  /// is still in its slot, where the planner has it).
+  std::optional<Stranded> stranded_at(const JobRt& j, api::JobState was) const;
+  /// Keeps it (in memory; the caller wrote it in the job's transaction).
+  void keep_stranded(const std::string& plate, const Stranded& c);
+  static db::StrandedRow stranded_row(const std::string& plate, const Stranded& c);
 
   boost::asio::io_context& io_;
   boost::asio::strand<boost::asio::io_context::executor_type> strand_;
@@ -220,7 +229,9 @@ class Engine {
     api::CarDims car;
     api::Pose2 pose;
     std::string leader, follower;
+    std::int64_t job_id = 0;
   };
+  /// Kept in the store too (db::StrandedRow), reloaded at start; cleared by an operator.
   std::map<std::string, Stranded> stranded_;  ///< strand-only
 
   mutable std::mutex rmu_;  ///< guards robots_ (written on the strand, read anywhere)

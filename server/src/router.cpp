@@ -50,6 +50,7 @@ const std::vector<RouteInfo>& routes() {
       {"GET", "/api/v1/jobs/{id}/plan", "viewer"},
       {"GET", "/api/v1/slots", "viewer"},
       {"GET", "/api/v1/vehicles/{plate}", "viewer"},
+      {"POST", "/api/v1/vehicles/{plate}/clear", "admin"},
       {"GET", "/api/v1/robots", "viewer"},
       {"GET", "/api/v1/garage", "viewer"},
       {"GET", "/api/v1/events", "viewer"},
@@ -235,6 +236,26 @@ void Router::handle(const ApiRequest& r, Reply done) {
     auto v = store_.vehicle(*plate);
     if (!v) return done(404, err(404, "vehicle_not_found", "plate", "no car " + *plate));
     return done(200, api::encode(*v));
+  }
+  if (res == "vehicles" && seg.size() == 5 && seg[4] == "clear") {
+    if (!post) return method_not_allowed();
+    if (!need(Role::admin) || !only_params({})) return;
+    auto plate = url_decode(seg[3]);
+    if (!plate) return done(400, err(400, "invalid_value", "plate", "malformed plate"));
+    std::optional<std::string> slot;
+    if (!r.body.empty()) {
+      json b = json::parse(r.body, nullptr, false);
+      if (b.is_discarded()) return done(400, err(400, "malformed_json", "", "body is not valid JSON"));
+      if (!b.is_object()) return done(400, err(400, "wrong_type", "", "must be a JSON object"));
+      for (auto it = b.begin(); it != b.end(); ++it) {
+        if (it.key() != "slot") return done(400, err(400, "unknown_field", it.key(), "unknown field"));
+      }
+      if (b.contains("slot")) {
+        if (!b["slot"].is_string()) return done(400, err(400, "wrong_type", "slot", "must be a string"));
+        slot = b["slot"].get<std::string>();
+      }
+    }
+    return engine_.clear_stranded(*plate, std::move(slot), std::move(done));
   }
   if (res == "robots" && seg.size() == 3) {
     if (!get) return method_not_allowed();

@@ -111,6 +111,81 @@ TEST(Store, MigratesFromVersionOneKeepingData) {
   EXPECT_EQ(s.job_events(1).size(), 1u);
 }
 
+// Version 5 keeps where stranded cars stand. A version-4 DB's stranded cars
+// are carried over (their position was never stored: unknown), the rest
+// untouched.
+TEST(Store, MigratesFromVersionFourKeepingStrandedCars) {
+  TempDb t;
+  {
+    db::Store old(t.path(), db::Store::Options{4, 5000});
+    EXPECT_EQ(old.schema_version(), 4);
+  }
+  sqlite3* d = nullptr;
+  ASSERT_EQ(sqlite3_open(t.path().c_str(), &d), SQLITE_OK);
+  const char* seed = R"sql(
+    INSERT INTO garage(id,name) VALUES(1,'old');
+    INSERT INTO bays(id,kind,x,y,theta) VALUES('E1','entry',0,0,0);
+    INSERT INTO slots(id,x,y,theta,length_m,width_m,state,plate) VALUES('S1',1,2,0,5,2.4,'occupied','PARKED-1');
+    INSERT INTO jobs(kind,plate,state,bay,slot,car_length_m,car_width_m,created_ms,updated_ms)
+      VALUES('park','STUCK-1','failed','E1','S1',4.2,1.7,1,7);
+    INSERT INTO vehicles(plate,state,slot,length_m,width_m,job_id,updated_ms) VALUES('STUCK-1','stranded',NULL,4.2,1.7,1,7);
+    INSERT INTO vehicles(plate,state,slot,length_m,width_m,job_id,updated_ms) VALUES('PARKED-1','parked','S1',4.5,1.8,NULL,3);
+  )sql";
+  ASSERT_EQ(sqlite3_exec(d, seed, nullptr, nullptr, nullptr), SQLITE_OK);
+  sqlite3_close(d);
+
+  db::Store s(t.path());
+  EXPECT_EQ(s.schema_version(), 5);
+  const auto cars = s.stranded_cars();
+  ASSERT_EQ(cars.size(), 1u);
+  EXPECT_EQ(cars[0].plate, "STUCK-1");
+  EXPECT_FALSE(cars[0].pose);  // not known before version 5
+  EXPECT_DOUBLE_EQ(cars[0].car.length_m, 4.2);
+  EXPECT_DOUBLE_EQ(cars[0].car.width_m, 1.7);
+  EXPECT_EQ(cars[0].job_id, 1);
+  EXPECT_EQ(cars[0].since_ms, 7);
+  EXPECT_EQ(s.vehicle("STUCK-1")->state, api::VehicleState::stranded);
+  EXPECT_EQ(s.vehicle("PARKED-1")->state, api::VehicleState::parked);
+}
+
+TEST(Store, StrandedCarsAreRecordedMovedAndCleared) {
+  TempDb t;
+  {
+    db::Store s(t.path());
+    s.write([&](db::Tx& tx) {
+      tx.put_stranded({"ST-1", api::Pose2{3, 4, 0.5}, {4.5, 1.8}, "R1", "R2", 0, 0});
+      tx.put_stranded({"ST-2", std::nullopt, {4.0, 1.7}, "", "", 0, 0});
+    });
+    s.write([&](db::Tx& tx) {  // the pair holding it moved
+      auto c = tx.stranded("ST-1");
+      ASSERT_TRUE(c);
+      c->pose = api::Pose2{5, 6, 0.7};
+      tx.put_stranded(*c);
+    });
+  }
+  db::Store s(t.path());  // survives a reopen
+  auto cars = s.stranded_cars();
+  ASSERT_EQ(cars.size(), 2u);
+  const auto& c = cars[0].plate == "ST-1" ? cars[0] : cars[1];
+  ASSERT_TRUE(c.pose);
+  EXPECT_DOUBLE_EQ(c.pose->x, 5);
+  EXPECT_DOUBLE_EQ(c.pose->y, 6);
+  EXPECT_DOUBLE_EQ(c.pose->theta, 0.7);
+  EXPECT_EQ(c.leader, "R1");
+  EXPECT_EQ(c.follower, "R2");
+  EXPECT_GT(c.since_ms, 0);
+  bool gone = false, again = true;
+  s.write([&](db::Tx& tx) {
+    gone = tx.delete_stranded("ST-1");
+    again = tx.delete_stranded("ST-1");
+  });
+  EXPECT_TRUE(gone);
+  EXPECT_FALSE(again);
+  cars = s.stranded_cars();
+  ASSERT_EQ(cars.size(), 1u);
+  EXPECT_EQ(cars[0].plate, "ST-2");
+}
+
 TEST(Store, RefusesNewerSchema) {
   TempDb t;
   { db::Store s(t.path()); }

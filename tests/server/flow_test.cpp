@@ -564,12 +564,13 @@ struct InProcessServer {
   std::unique_ptr<icart::server::Server> srv;
   icart::server::BoundPorts ports;
   std::thread runner;
-  std::string op;
+  std::string op, admin;
+  icart::server::ServerOptions o;
   explicit InProcessServer(const std::function<void(icart::server::ServerOptions&)>& tweak = {}) {
     const std::string db = (dir.path / "garage.db").string();
     for (const char* id : {"R1", "R2", "R3", "R4"}) icart::server::set_robot_secret(db, id, std::string(id) + "-secret-0123456789");
     op = icart::server::create_token(db, "operator", "test");
-    icart::server::ServerOptions o;
+    admin = icart::server::create_token(db, "admin", "test");
     o.garage_file = demo_garage();
     o.db_path = db;
     o.http_port = o.tcp_port = o.robots_port = 0;
@@ -577,6 +578,9 @@ struct InProcessServer {
     o.heartbeat_timeout = 2000ms;
     o.robot_clock = true;
     if (tweak) tweak(o);
+    start();
+  }
+  void start() {
     srv = std::make_unique<icart::server::Server>(o, [this](const icart::layout::Layout& l) {
       auto p = std::make_unique<RecordingPlanner>(icart::server::make_planner_adapter(l));
       planner = p.get();
@@ -585,9 +589,18 @@ struct InProcessServer {
     ports = srv->start();
     runner = std::thread([this] { srv->run(); });
   }
-  ~InProcessServer() {
+  void stop() {
     srv->stop();
     runner.join();
+    srv.reset();
+  }
+  /// A clean stop and a new server on the same DB (new ports, new planner).
+  void restart() {
+    stop();
+    start();
+  }
+  ~InProcessServer() {
+    if (srv) stop();
   }
   json job(int64_t id) { return json::parse(http(ports.http, "GET", "/api/v1/jobs/" + std::to_string(id), op).body); }
   json wait_state(int64_t id, const std::set<std::string>& states) {
@@ -877,6 +890,118 @@ TEST(Engine, AJobImpossibleWithoutOtherTrafficFailsAtOnce) {
   EXPECT_EQ(metric(s.ports.http, "icart_plans_blocked_total"), 0u);
   // The car stays parked where it was.
   EXPECT_EQ(json::parse(http(s.ports.http, "GET", "/api/v1/vehicles/GATE-4", s.op).body)["state"], "parked");
+}
+
+// ------------------------------------------------ stranded cars, restarts
+//
+// A car left lifted by a stopped job stays an obstacle for every later plan,
+// also after a restart (the list is in the DB), and is refused for retrieve,
+// until an admin clears it (POST /api/v1/vehicles/{plate}/clear) once it has
+// been moved by hand.
+TEST(Engine, AStrandedCarStaysAnObstacleAcrossARestartUntilAnAdminClearsIt) {
+  InProcessServer s;
+  json h = s.homes();
+  const std::string park_in_bay = R"(,"car":{"length_m":4.5,"width_m":1.8},"entry_bay":"IN1"})";
+  {
+    auto r1 = s.robot("R1", h);
+    auto r2 = s.robot("R2", h);
+    const int64_t keep = s.submit(R"({"kind":"park","plate":"KEEP-1","slot":"A01")" + park_in_bay);
+    ASSERT_EQ(s.wait_state(keep, {"done", "failed"})["state"], "done");
+    r1->hold = r2->hold = "transport";
+    const int64_t id = s.submit(R"({"kind":"park","plate":"STRAND-1")" + park_in_bay);
+    s.wait_state(id, {"transporting"});
+    ASSERT_EQ(http(s.ports.http, "POST", "/api/v1/jobs/" + std::to_string(id) + "/cancel", s.op).status, 200);
+  }
+  s.restart();
+  auto vehicle = [&](const std::string& plate) {
+    return json::parse(http(s.ports.http, "GET", "/api/v1/vehicles/" + plate, s.op).body);
+  };
+  EXPECT_EQ(vehicle("STRAND-1")["state"], "stranded");
+  EXPECT_EQ(http(s.ports.http, "POST", "/api/v1/jobs", s.op, R"({"kind":"retrieve","plate":"STRAND-1","exit_bay":"OUT1"})").status, 409);
+
+  const json g = json::parse(http(s.ports.http, "GET", "/api/v1/garage", s.op).body);
+  double bx = 0, by = 0;
+  for (const auto& b : g["bays"])
+    if (b["id"] == "IN1") {
+      bx = b["pose"]["x"];
+      by = b["pose"]["y"];
+    }
+  h = s.homes();
+  auto r1 = s.robot("R1", h);
+  auto r2 = s.robot("R2", h);
+  // The car still stands in IN1 after the restart: a park from there cannot
+  // even pick its car up, and fails at once (no other job is in the way).
+  const int64_t blocked = s.submit(R"({"kind":"park","plate":"STRAND-2")" + park_in_bay);
+  json j = s.wait_state(blocked, {"done", "failed"});
+  EXPECT_EQ(j["state"], "failed") << j.dump();
+  EXPECT_EQ(states_of(j), (std::vector<std::string>{"queued", "planning", "failed"}));
+  // Every plan has it as an obstacle where it was left.
+  const int64_t out = s.submit(R"({"kind":"retrieve","plate":"KEEP-1","exit_bay":"OUT1"})");
+  ASSERT_EQ(s.wait_state(out, {"done", "failed"})["state"], "done");
+  {
+    std::lock_guard lk(s.planner->mu);
+    ASSERT_EQ(s.planner->inputs.size(), 2u);
+    for (const auto& in : s.planner->inputs) {
+      ASSERT_EQ(in.extra_cars.size(), 1u);
+      EXPECT_NEAR(in.extra_cars[0].pose.x, bx, 0.05);
+      EXPECT_NEAR(in.extra_cars[0].pose.y, by, 0.05);
+      EXPECT_DOUBLE_EQ(in.extra_cars[0].car.length_m, 4.5);
+    }
+  }
+
+  // Clearing it is an admin's call, for a stranded car only, into a real slot.
+  const std::string clear = "/api/v1/vehicles/STRAND-1/clear";
+  EXPECT_EQ(http(s.ports.http, "POST", clear, s.op).status, 403);
+  EXPECT_EQ(http(s.ports.http, "POST", "/api/v1/vehicles/KEEP-1/clear", s.admin).status, 409);
+  EXPECT_EQ(http(s.ports.http, "POST", "/api/v1/vehicles/NOBODY/clear", s.admin).status, 404);
+  EXPECT_EQ(http(s.ports.http, "POST", clear, s.admin, R"({"slot":"NOPE"})").status, 422);
+  EXPECT_EQ(http(s.ports.http, "POST", clear, s.admin, R"({"slto":"A02"})").status, 400);
+  EXPECT_EQ(vehicle("STRAND-1")["state"], "stranded");  // none of that changed anything
+  const auto c = http(s.ports.http, "POST", clear, s.admin);
+  ASSERT_EQ(c.status, 200) << c.body;
+  EXPECT_EQ(json::parse(c.body)["state"], "retrieved");  // taken out of the garage by hand
+  EXPECT_EQ(http(s.ports.http, "POST", clear, s.admin).status, 409);
+
+  // Gone for good: after another restart no plan has it, and IN1 works again.
+  r1.reset();
+  r2.reset();
+  s.restart();
+  h = s.homes();
+  r1 = s.robot("R1", h);
+  r2 = s.robot("R2", h);
+  const int64_t again = s.submit(R"({"kind":"park","plate":"STRAND-1")" + park_in_bay);
+  ASSERT_EQ(s.wait_state(again, {"done", "failed"})["state"], "done");
+  std::lock_guard lk(s.planner->mu);
+  ASSERT_EQ(s.planner->inputs.size(), 1u);
+  EXPECT_TRUE(s.planner->inputs[0].extra_cars.empty());
+}
+
+// Cleared into a slot, the car is parked there: the slot is occupied, the
+// planner has the car there, and it can be retrieved.
+TEST(Engine, AStrandedCarClearedIntoASlotIsParkedThere) {
+  InProcessServer s;
+  const json h = s.homes();
+  auto r1 = s.robot("R1", h);
+  auto r2 = s.robot("R2", h);
+  r1->hold = r2->hold = "transport";
+  const int64_t id = s.submit(R"({"kind":"park","plate":"MOVED-1","car":{"length_m":4.5,"width_m":1.8},"entry_bay":"IN1"})");
+  s.wait_state(id, {"transporting"});
+  ASSERT_EQ(http(s.ports.http, "POST", "/api/v1/jobs/" + std::to_string(id) + "/cancel", s.op).status, 200);
+  const auto c = http(s.ports.http, "POST", "/api/v1/vehicles/MOVED-1/clear", s.admin, R"({"slot":"B03"})");
+  ASSERT_EQ(c.status, 200) << c.body;
+  EXPECT_EQ(json::parse(c.body)["state"], "parked");
+  EXPECT_EQ(json::parse(c.body)["slot"], "B03");
+  bool occupied = false;
+  const json slots = json::parse(http(s.ports.http, "GET", "/api/v1/slots", s.op).body);
+  for (const auto& sl : slots["slots"])
+    if (sl["id"] == "B03") occupied = sl["state"] == "occupied" && sl["plate"] == "MOVED-1";
+  EXPECT_TRUE(occupied) << slots.dump();
+  auto r3 = s.robot("R3", h);
+  auto r4 = s.robot("R4", h);
+  const int64_t out = s.submit(R"({"kind":"retrieve","plate":"MOVED-1","exit_bay":"OUT1"})");
+  const json j = s.wait_state(out, {"done", "failed"});
+  EXPECT_EQ(j["state"], "done") << j.dump();
+  EXPECT_EQ(j["slot"], "B03");
 }
 
 }  // namespace

@@ -24,7 +24,7 @@
 namespace icart::db {
 
 /// Latest schema version this build knows.
-inline constexpr int kSchemaVersion = 4;
+inline constexpr int kSchemaVersion = 5;
 
 /// An SQLite failure or a misuse of the store (e.g. an invalid transition).
 class StoreError : public std::runtime_error {
@@ -70,6 +70,17 @@ struct TelemetryRow {
   double x = 0, y = 0, theta = 0;  ///< leader: its reference r; follower: its estimate x_ef
 };
 
+/// A car left where a job stopped while it was lifted (vehicle state
+/// stranded): an obstacle for every plan until an operator clears it.
+struct StrandedRow {
+  std::string plate;
+  std::optional<api::Pose2> pose;  ///< its centre; unknown for cars stranded before schema 5
+  api::CarDims car;
+  std::string leader, follower;    ///< the pair that held it (its pose follows them while lifted)
+  std::int64_t job_id = 0;
+  std::int64_t since_ms = 0;       ///< 0 when writing: now
+};
+
 struct JobFilter {
   std::optional<api::JobState> state;
   std::optional<std::string> plate;
@@ -104,6 +115,11 @@ class Tx {
   void set_job_progress(std::int64_t id, double progress);
   void put_vehicle(const api::VehicleView& v);
   void delete_vehicle(const std::string& plate);
+  /// Records (or moves) a stranded car.
+  void put_stranded(const StrandedRow& c);
+  std::optional<StrandedRow> stranded(const std::string& plate);
+  /// Forgets a stranded car; false if there was none for the plate.
+  bool delete_stranded(const std::string& plate);
   /// Nested savepoint, so one bad item of a batch can be undone alone.
   void savepoint();
   void release_savepoint();
@@ -160,6 +176,8 @@ class Store {
   std::optional<TokenRow> find_token(const std::string& token_hash);
   std::optional<std::string> robot_secret(const std::string& id);
   std::vector<RobotRow> robots();
+  /// Every stranded car, oldest first.
+  std::vector<StrandedRow> stranded_cars();
   /// Counts of jobs by state (all states present, 0 if none).
   std::vector<std::pair<api::JobState, std::int64_t>> job_counts();
 
