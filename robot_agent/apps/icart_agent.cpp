@@ -60,11 +60,18 @@ int main(int argc, char** argv) {
   double die_at = -1.0, cancel_at = -1.0;
   int spin_us = 300, spin_tail_us = 0;
   std::string server, secret_file;
+  bool no_reconnect = false;
+  int reconnect_initial_ms = 100, reconnect_max_ms = 2000;
   app.add_option("--id", id, "Robot id");
   app.add_option("--role", role, "leader | follower")->check(CLI::IsMember({"leader", "follower"}));
   app.add_option("--robot", robot, "Robot index in the simulator (default: 0 leader, 1 follower)");
   app.add_option("--server", server, "HOST:PORT of the server's robot gateway");
   app.add_option("--secret-file", secret_file, "File holding this robot's secret (first line)");
+  app.add_flag("--no-reconnect", no_reconnect, "Do not reconnect to the server once it is lost");
+  app.add_option("--reconnect-initial-ms", reconnect_initial_ms, "First back-off before reconnecting to a lost server [ms]")
+      ->check(CLI::PositiveNumber);
+  app.add_option("--reconnect-max-ms", reconnect_max_ms, "Longest back-off between reconnect attempts [ms]")
+      ->check(CLI::PositiveNumber);
   app.add_option("--hardware", hardware, "sim://HOST:PORT of the simulated hardware")->required();
   app.add_option("--config", config_path, "Experiment configuration (controller, robot, link, move)");
   app.add_option("--compensation", mode, "off | on | improved | paper-sign")
@@ -131,6 +138,9 @@ int main(int argc, char** argv) {
       so.robot_id = id;
       so.secret = secret;
       so.link_address = "127.0.0.1:" + std::to_string(link.port());
+      so.reconnect = !no_reconnect;
+      so.backoff_initial_ms = reconnect_initial_ms;
+      so.backoff_max_ms = std::max(reconnect_max_ms, reconnect_initial_ms);
       server_link = std::make_unique<ra::ServerLink>(so);
       server_link->connect();
       emit({{"event", "authenticated"}, {"id", id}, {"heartbeat_interval_ms", server_link->heartbeatIntervalMs()},
@@ -204,6 +214,7 @@ int main(int argc, char** argv) {
           ++in.n_link;
         if (server_link) {
           in.server_lost = server_link->serverLost();
+          in.server_session = server_link->session();
           if (in.sensor.tick % 10 == 0) {
             const auto& o = exec ? exec->odometry() : core.frontEnd().odometry();
             ra::PublishedState ps;
@@ -272,8 +283,25 @@ int main(int argc, char** argv) {
         }
       }
     };
+    // The server link's sessions, as events: a loss, and each reconnect.
+    std::uint32_t seen_session = server_link ? server_link->session() : 0, seen_lost = 0;
+    auto watch_server = [&] {
+      if (!server_link) return;
+      const std::uint32_t lost = server_link->lostCount(), session = server_link->session();
+      if (lost != seen_lost) {
+        seen_lost = lost;
+        emit({{"event", "server_lost"}, {"id", id}, {"count", lost}});
+      }
+      if (session != seen_session) {
+        seen_session = session;
+        emit({{"event", "authenticated"}, {"id", id}, {"session", session}, {"reconnected", true},
+              {"heartbeat_interval_ms", server_link->heartbeatIntervalMs()},
+              {"heartbeat_timeout_ms", server_link->heartbeatTimeoutMs()}});
+      }
+    };
     while (!done.load(std::memory_order_acquire)) {
       drain();
+      watch_server();
       std::this_thread::sleep_for(std::chrono::milliseconds(5));
     }
     loop.join();
@@ -285,8 +313,8 @@ int main(int argc, char** argv) {
     }
     nlohmann::ordered_json j{{"event", "end"},
                              {"id", id},
-                             {"state", hw::toString(core.state())},
-                             {"cause", hw::toString(core.cause())},
+                             {"state", hw::toString(exec ? exec->state() : core.state())},
+                             {"cause", hw::toString(exec ? exec->cause() : core.cause())},
                              {"ticks", ticks_run},
                              {"link_sent", link.sent()},
                              {"link_dropped", link.dropped()}};

@@ -8,6 +8,43 @@ namespace icart::robot_agent {
 
 using control::ControlTarget;
 
+void StopPace::begin(const Reference& ref, double s, double dt, double decel, double yaw_decel, double jerk_time) noexcept {
+  s_ = s;
+  Vec3 p0, v0, p1, v1;
+  ref.at(s_, p0, v0);
+  ref.at(s_ + dt, p1, v1);
+  u0_ = v0.head<2>().norm();
+  w0_ = std::abs(v0.z());
+  T_ = std::max({u0_ / decel, w0_ / yaw_decel, 1e-9});
+  jerk_time_ = jerk_time > 0.0 ? jerk_time : 1e-9;
+  e_ = 1.0;
+  sigma_ = 1.0;
+  still_ = false;
+  // The path's own tangential acceleration, as a rate of e (continuity).
+  const double acc = u0_ > 1e-9 ? (v1.head<2>().norm() - u0_) / dt / u0_
+                                : (w0_ > 1e-9 ? (std::abs(v1.z()) - w0_) / dt / w0_ : 0.0);
+  ed_ = std::clamp(acc, -1.0 / T_, 1.0 / T_);
+}
+
+void StopPace::step(const Reference& ref, double dt, Vec3& pos, Vec3& vel) noexcept {
+  if (!still_) {
+    const double rate = 1.0 / T_;
+    ed_ = std::max(-rate, ed_ - rate / jerk_time_ * dt);
+    e_ = std::max(0.0, e_ + ed_ * dt);
+    ref.at(s_, pos, vel);
+    const double vs = vel.head<2>().norm(), ws = std::abs(vel.z());
+    double sigma = 1.0;  // never faster than planned
+    if (vs > 1e-9) sigma = std::min(sigma, e_ * u0_ / vs);
+    if (ws > 1e-9) sigma = std::min(sigma, e_ * w0_ / ws);
+    if (e_ <= 0.0) sigma = 0.0;
+    sigma_ = sigma;
+    s_ += sigma * dt;
+    still_ = sigma <= 0.0;
+  }
+  ref.at(s_, pos, vel);
+  vel *= still_ ? 0.0 : sigma_;
+}
+
 AgentCore::AgentCore(const AgentParams& p, const Vec3& base_pose, const Reference* reference)
     : p_(p),
       leader_(p.controller),
@@ -42,6 +79,7 @@ void AgentCore::restart(const Vec3& base_pose) noexcept {
   last_target_.pose = x0;
   state_ = AgentState::kRunning;
   cause_ = peer_cause_ = StopCause::kNone;
+  paced_ = false;
   first_ = true;
   have_seq_ = false;
   held_.setZero();
@@ -50,12 +88,30 @@ void AgentCore::restart(const Vec3& base_pose) noexcept {
   link_flags_ = peer_flags_ = 0;
 }
 
-void AgentCore::trigger(StopCause c, std::uint64_t tick, const ControlTarget& from) noexcept {
+namespace {
+// Stops that leave the controller in charge (a paced stop): nothing is wrong
+// with the pair, it is only told to stop.
+bool softCause(StopCause c) noexcept { return c == StopCause::kCancel || c == StopCause::kServerLost; }
+}  // namespace
+
+void AgentCore::trigger(StopCause c, std::uint64_t tick, const ControlTarget& from, double t) noexcept {
   if (state_ != AgentState::kRunning) return;
   state_ = AgentState::kStopping;
   cause_ = c;
   stop_tick_ = tick;
   stop_target_ = from;
+  paced_ = p_.stop_along_reference &&
+           (softCause(c) || (c == StopCause::kPeerStopped && softCause(peer_cause_)));
+  if (paced_ && p_.role == Role::kLeader)
+    pace_.begin(*ref_, t, p_.controller.dt, p_.safety.decel, p_.safety.yaw_decel, p_.stop_jerk_time);
+}
+
+void AgentCore::harden(StopCause c, std::uint64_t tick) noexcept {
+  paced_ = false;
+  state_ = AgentState::kStopping;
+  cause_ = c;
+  stop_tick_ = tick;
+  stop_target_ = last_target_;
 }
 
 void AgentCore::intake(const TickInput& in, std::uint64_t k) noexcept {
@@ -97,29 +153,46 @@ TickOutput AgentCore::step(const TickInput& in) noexcept {
   intake(in, k);
   const bool leader = p_.role == Role::kLeader;
   const bool was_running = state_ == AgentState::kRunning;
+  bool hardened = false;
 
+  const double t = in.sensor.t;
   if (state_ == AgentState::kRunning) {
-    if (in.cancel) trigger(StopCause::kCancel, k, last_target_);
-    else if (in.server_lost) trigger(StopCause::kServerLost, k, last_target_);
-    else if (peer_cause_ != StopCause::kNone) trigger(StopCause::kPeerStopped, k, last_target_);
+    if (in.cancel) trigger(StopCause::kCancel, k, last_target_, t);
+    else if (in.server_lost) trigger(StopCause::kServerLost, k, last_target_, t);
+    else if (peer_cause_ != StopCause::kNone) trigger(StopCause::kPeerStopped, k, last_target_, t);
     else if (k > last_rx_tick_ && static_cast<long>(k - last_rx_tick_) > timeout_ticks_)
-      trigger(StopCause::kLinkLost, k, last_target_);
+      trigger(StopCause::kLinkLost, k, last_target_, t);
+  } else if (paced_ && k > last_rx_tick_ && static_cast<long>(k - last_rx_tick_) > timeout_ticks_) {
+    harden(StopCause::kLinkLost, k);  // the partner went silent during the paced stop
+    hardened = true;
   }
   ControlTarget target;
-  if (state_ == AgentState::kRunning) {
+  if (state_ == AgentState::kRunning || paced_) {
     if (leader) {
       Vec3 pos, vel;
-      ref_->at(in.sensor.t, pos, vel);
+      if (paced_) pace_.step(*ref_, dt, pos, vel);
+      else ref_->at(t, pos, vel);
       target = leader_.step(ls_, pos, vel, m.control_point, m.wrench);
     } else {
       target = follower_.step(fs_, held_, m.wrench, held_rest_);
     }
     last_target_ = target;
-    if (m.wrench.head<2>().norm() > p_.safety.max_force) trigger(StopCause::kForceLimit, k, target);
-    else if ((target.pose - m.control_point).head<2>().norm() > p_.safety.max_tracking_error)
-      trigger(StopCause::kTrackingLimit, k, target);
+    const bool over_force = m.wrench.head<2>().norm() > p_.safety.max_force;
+    const bool off_track = (target.pose - m.control_point).head<2>().norm() > p_.safety.max_tracking_error;
+    if (state_ == AgentState::kRunning) {
+      if (over_force) trigger(StopCause::kForceLimit, k, target, t);
+      else if (off_track) trigger(StopCause::kTrackingLimit, k, target, t);
+    } else if (over_force || off_track) {
+      harden(over_force ? StopCause::kForceLimit : StopCause::kTrackingLimit, k);
+      hardened = true;
+    } else if (state_ == AgentState::kStopping) {
+      // The paced stop is over: the leader once its reference is still and
+      // at rest, the follower once the leader says it holds.
+      if (leader ? (pace_.still() && ls_.reference_at_rest) : (peer_flags_ & kLinkFlagHolding) != 0)
+        state_ = AgentState::kHolding;
+    }
   }
-  if (state_ == AgentState::kStopping || state_ == AgentState::kHolding) {
+  if (!paced_ && (state_ == AgentState::kStopping || state_ == AgentState::kHolding)) {
     ControlTarget& s = stop_target_;
     const double v = s.rate.head<2>().norm();
     if (v > 0.0) s.rate.head<2>() *= std::max(0.0, v - p_.safety.decel * dt) / v;
@@ -130,7 +203,7 @@ TickOutput AgentCore::step(const TickInput& in) noexcept {
     if (s.rate.isZero(0.0)) state_ = AgentState::kHolding;
     target = s;
   }
-  out.stopped_now = was_running && state_ != AgentState::kRunning;
+  out.stopped_now = (was_running && state_ != AgentState::kRunning) || hardened;
   out.wrench = m.wrench;
 
   if (static_cast<long>(k % static_cast<std::uint64_t>(link_period_)) == 0) {
@@ -142,6 +215,7 @@ TickOutput AgentCore::step(const TickInput& in) noexcept {
     out.link.cause = cause_;
     out.link.flags = link_flags_;
     if (leader && ls_.reference_at_rest) out.link.flags |= kLinkFlagReferenceAtRest;
+    if (paced_ && state_ == AgentState::kHolding) out.link.flags |= kLinkFlagHolding;
   }
 
   CommandSample& c = out.command;

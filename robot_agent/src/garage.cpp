@@ -52,6 +52,8 @@ void GarageExecutor::prepare(StepPlan& plan, const AgentParams& params) {
   plan.ref = std::make_unique<TrajectoryReference>(&plan.traj);
   AgentParams p = params;
   p.role = plan.role;
+  p.stop_along_reference = true;  // a cancel or a lost server slows the car down along its path
+  p.stop_jerk_time = kStopJerkTime;
   if (plan.role == Role::kLeader && plan.traj.empty()) throw std::invalid_argument("a leader's transport needs a trajectory");
   plan.core.emplace(p, Vec3::Zero(), plan.role == Role::kLeader ? plan.ref.get() : nullptr);
 }
@@ -72,6 +74,7 @@ void GarageExecutor::progress(double fraction) noexcept {
   StepEvent e;
   e.kind = StepEvent::kProgress;
   e.job_id = active_->job_id;
+  e.session = active_->session;
   e.step_id = active_->step_id;
   e.fraction = std::clamp(fraction, 0.0, 1.0);
   e.t = now_;
@@ -82,6 +85,7 @@ void GarageExecutor::finish(StepEvent::Kind kind, StopCause cause, const char* r
   StepEvent e;
   e.kind = kind;
   e.job_id = active_->job_id;
+  e.session = active_->session;
   e.step_id = active_->step_id;
   e.fraction = 1.0;
   e.t = now_;
@@ -108,6 +112,7 @@ void GarageExecutor::begin(double t, PartnerLink& link) noexcept {
   start_t_ = t;
   next_progress_ = t + 1.0;
   finishing_ticks_ = -1;
+  held_ticks_ = 0;
   path_stopping_ = false;
   end_t_ = p->traj.empty() ? 0.0 : p->traj.back().t;
   if (state_ == AgentState::kIdle || state_ == AgentState::kDone) state_ = AgentState::kRunning;
@@ -121,48 +126,22 @@ void GarageExecutor::begin(double t, PartnerLink& link) noexcept {
 }
 
 // A path step's stop. The robot keeps to its path; what changes is the pace
-// sigma (path time per time, at most 1). The speeds it had when the stop came,
-// u0 and w0, are scaled by an envelope e(t) that falls from 1 to 0 so that
-// the linear speed falls at the stop deceleration and the angular one at the
-// yaw deceleration, whichever takes longer (time T, both reach zero
-// together, as the path couples them); e's rate starts at the path's own
-// acceleration and ramps to -1/T in kStopJerkTime (bounded jerk).
+// (StopPace, agent.hpp): its speed falls at the stop deceleration, reached
+// with a bounded jerk, then the step fails with the cause once it is still.
 void GarageExecutor::beginPathStop(StopCause why, double rel, double dt) noexcept {
   path_stopping_ = true;
   stop_why_ = why;
-  s_ = std::clamp(rel, 0.0, end_t_);
-  TrajectoryReference ref(&active_->traj);
-  Vec3 p0, v0, p1, v1;
-  ref.at(s_, p0, v0);
-  ref.at(s_ + dt, p1, v1);
-  u0_ = v0.head<2>().norm();
-  w0_ = std::abs(v0.z());
-  const double a = params_.safety.decel, al = params_.safety.yaw_decel;
-  stop_T_ = std::max({u0_ / a, w0_ / al, 1e-9});
-  e_ = 1.0;
-  // The path's own tangential acceleration, as a rate of e (continuity).
-  const double acc = u0_ > 1e-9 ? (v1.head<2>().norm() - u0_) / dt / u0_
-                                : (w0_ > 1e-9 ? (std::abs(v1.z()) - w0_) / dt / w0_ : 0.0);
-  ed_ = std::clamp(acc, -1.0 / stop_T_, 1.0 / stop_T_);
+  const TrajectoryReference ref(&active_->traj);
+  pace_.begin(ref, std::clamp(rel, 0.0, end_t_), dt, params_.safety.decel, params_.safety.yaw_decel, kStopJerkTime);
 }
 
 void GarageExecutor::pathStop(double dt, control::ControlTarget& target) noexcept {
-  const double rate = 1.0 / stop_T_;
-  ed_ = std::max(-rate, ed_ - rate / kStopJerkTime * dt);
-  e_ = std::max(0.0, e_ + ed_ * dt);
-  TrajectoryReference ref(&active_->traj);
+  const TrajectoryReference ref(&active_->traj);
   Vec3 pos, vel;
-  ref.at(s_, pos, vel);
-  const double vs = vel.head<2>().norm(), ws = std::abs(vel.z());
-  double sigma = 1.0;  // never faster than planned
-  if (vs > 1e-9) sigma = std::min(sigma, e_ * u0_ / vs);
-  if (ws > 1e-9) sigma = std::min(sigma, e_ * w0_ / ws);
-  if (e_ <= 0.0) sigma = 0.0;
-  s_ = std::min(end_t_, s_ + sigma * dt);
-  ref.at(s_, pos, vel);
+  pace_.step(ref, dt, pos, vel);
   target.pose = pos;
-  target.rate = vel * sigma;
-  if (sigma <= 0.0 || s_ >= end_t_) {
+  target.rate = vel;
+  if (pace_.still() || pace_.time() >= end_t_) {
     target.rate.setZero();
     finish(StepEvent::kFailed, stop_why_, sim::hw::toString(stop_why_).data());
     hold_ = pos;  // hold on the path, where the reference stopped
@@ -186,7 +165,11 @@ CommandSample GarageExecutor::step(const TickInput& in, PartnerLink& link) noexc
   // runs from that instant all the same (it catches up the few centimetres a
   // path moves from rest in that time), so both robots stay on one time base;
   // one much later starts from now.
-  if (active_ && !started_ && !(active_->start_s > t)) {
+  // A step that came in an older server session than the link's is stopped
+  // as if the server were lost (the new server knows nothing of it).
+  const bool lost =
+      in.server_lost || (active_ && static_cast<std::int32_t>(active_->session - in.server_session) < 0);
+  if (active_ && !started_ && !(active_->start_s > t) && !lost) {
     const double s0 = active_->start_s;
     begin(s0 >= 0 && t - s0 <= kLateStartCatchUp ? s0 : t, link);
   }
@@ -199,6 +182,7 @@ CommandSample GarageExecutor::step(const TickInput& in, PartnerLink& link) noexc
     AgentCore& core = *p.core;
     TickInput tin = in;
     tin.cancel = cancel_;
+    tin.server_lost = lost;
     const TickOutput out = core.step(tin);
     if (out.send_link) (void)link.send(out.link);
     c = out.command;
@@ -206,6 +190,7 @@ CommandSample GarageExecutor::step(const TickInput& in, PartnerLink& link) noexc
       next_telemetry_ = t + kTelemetryPeriod;
       TelemetryPoint tp;
       tp.job_id = p.job_id;
+      tp.session = p.session;
       tp.step_id = p.step_id;
       tp.role = p.role;
       tp.t = t;
@@ -215,7 +200,14 @@ CommandSample GarageExecutor::step(const TickInput& in, PartnerLink& link) noexc
     }
     c.lift = lift_;
     if (core.state() != AgentState::kRunning) {
-      if (out.stopped_now) finish(StepEvent::kFailed, core.cause(), sim::hw::toString(core.cause()).data());
+      if (!core.pacedStop()) {  // a limit or a lost link: the frozen stop, given up at once
+        if (out.stopped_now) finish(StepEvent::kFailed, core.cause(), sim::hw::toString(core.cause()).data());
+      } else if (core.state() == AgentState::kHolding) {
+        // A paced stop is over (the car still, on its path). The leader goes
+        // on for a moment so that the follower hears it holds.
+        if (p.role == Role::kFollower || ++held_ticks_ > kHoldFlagTicks)
+          finish(StepEvent::kFailed, core.cause(), sim::hw::toString(core.cause()).data());
+      }
     } else if (p.role == Role::kLeader) {
       if (finishing_ticks_ < 0 && rel > end_t_ + 1.0) {
         core.setLinkFlags(kLinkFlagDone);
@@ -238,7 +230,7 @@ CommandSample GarageExecutor::step(const TickInput& in, PartnerLink& link) noexc
   target.pose = hold_;
   const bool path_step = active_ && (active_->kind == StepKind::kApproach || active_->kind == StepKind::kDock ||
                                      active_->kind == StepKind::kReturn);
-  if (active_ && (cancel_ || in.server_lost) && !path_stopping_) {
+  if (active_ && (cancel_ || lost) && !path_stopping_) {
     const StopCause why = cancel_ ? StopCause::kCancel : StopCause::kServerLost;
     if (path_step && started_ && !active_->traj.empty()) {
       beginPathStop(why, rel, dt);  // slow down along the path, then give the step up

@@ -9,11 +9,14 @@
 #include <poll.h>
 #include <sys/socket.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <chrono>
 #include <cstdio>
 #include <cstring>
+#include <functional>
 #include <mutex>
+#include <random>
 #include <stdexcept>
 #include <thread>
 
@@ -30,6 +33,8 @@ struct ServerLink::Impl {
   std::string stop_cause;
   std::int64_t job_id = 0;
   sim::net::UdpPeer partner;
+  PublishedState latest;  // the loop's newest snapshot, kept across sessions
+  bool have_state = false;
 
   bool send(const rp::Message& m) {
     const std::string f = api::encode_frame(rp::encode(m));
@@ -67,8 +72,17 @@ ServerLink::ServerLink(ServerLinkOptions options) : impl_(std::make_unique<Impl>
 
 ServerLink::~ServerLink() { shutdown(); }
 
-void ServerLink::connect() {
-  impl_->fd = sim::net::connectTcp(opt_.host, opt_.port, opt_.connect_timeout_ms);
+namespace {
+// The server answered the authentication with a refusal (not a broken stream).
+struct Refused : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+}  // namespace
+
+void ServerLink::handshake(int connect_timeout_ms) {
+  impl_->fd.reset();
+  impl_->decoder = api::FrameDecoder{1u << 20};  // a fresh stream: no bytes of the old one
+  impl_->fd = sim::net::connectTcp(opt_.host, opt_.port, connect_timeout_ms);
   rp::Hello h;
   h.robot_id = opt_.robot_id;
   h.link_address = opt_.link_address;
@@ -77,7 +91,8 @@ void ServerLink::connect() {
   const auto* c = m ? std::get_if<rp::Challenge>(&*m) : nullptr;
   if (!c) {
     const auto* r = m ? std::get_if<rp::AuthResult>(&*m) : nullptr;
-    throw std::runtime_error("server did not send a challenge" + (r ? ": " + r->reason : std::string()));
+    if (r) throw Refused("server did not send a challenge: " + r->reason);
+    throw std::runtime_error("server did not send a challenge");
   }
   rp::AuthResponse a;
   a.mac = rp::challenge_mac(opt_.secret, opt_.robot_id, c->nonce);
@@ -85,9 +100,14 @@ void ServerLink::connect() {
   m = impl_->receive(opt_.connect_timeout_ms);
   const auto* r = m ? std::get_if<rp::AuthResult>(&*m) : nullptr;
   if (!r) throw std::runtime_error("server did not answer the authentication");
-  if (!r->ok) throw std::runtime_error("server refused the robot: " + r->reason);
+  if (!r->ok) throw Refused("server refused the robot: " + r->reason);
   hb_interval_ms_ = r->heartbeat_interval_ms > 0 ? r->heartbeat_interval_ms : 500;
   hb_timeout_ms_ = r->heartbeat_timeout_ms > 0 ? r->heartbeat_timeout_ms : 2000;
+}
+
+void ServerLink::connect() {
+  handshake(opt_.connect_timeout_ms);
+  session_.store(1, std::memory_order_release);
 }
 
 void ServerLink::start() {
@@ -107,13 +127,83 @@ std::string ServerLink::stopCauseFromServer() const {
 }
 
 void ServerLink::run() noexcept {
-  try {
+  for (;;) {
+    try {
+      serve();  // returns only when asked to quit
+      return;
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "icart-agent: server lost: %s\n", e.what());
+      lost_count_.fetch_add(1, std::memory_order_acq_rel);
+      lost_.store(true, std::memory_order_release);
+    }
+    impl_->fd.reset();
+    if (!opt_.reconnect || !reconnect()) return;
+  }
+}
+
+// Between sessions: keep the loop's queues moving (the newest state for the
+// first report of the next session; step events and telemetry of the lost
+// session's steps are dropped, the next server re-plans those jobs).
+void ServerLink::idleBetweenSessions() {
+  PublishedState s;
+  while (states_.pop(s)) {
+    impl_->latest = s;
+    impl_->have_state = true;
+  }
+  if (!executor_) return;
+  StepEvent ev;
+  while (executor_->popEvent(ev)) {
+  }
+  TelemetryPoint tp;
+  while (executor_->popTelemetry(tp)) {
+  }
+}
+
+bool ServerLink::reconnect() {
+  std::minstd_rand rng(static_cast<std::uint32_t>(std::hash<std::string>{}(opt_.robot_id) ^
+                                                  static_cast<std::size_t>(Clock::now().time_since_epoch().count())));
+  std::uniform_real_distribution<double> jitter(0.8, 1.2);
+  const int max_ms = std::max(opt_.backoff_max_ms, 1);
+  int wait_ms = std::clamp(opt_.backoff_initial_ms, 1, max_ms);
+  std::string last_error;
+  for (int attempt = 1; !quit_.load(); ++attempt) {
+    const auto until = Clock::now() + std::chrono::microseconds(static_cast<long>(1000.0 * wait_ms * jitter(rng)));
+    while (!quit_.load() && Clock::now() < until) {
+      idleBetweenSessions();
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+    if (quit_.load()) return false;
+    idleBetweenSessions();
+    try {
+      handshake(0);  // one attempt; the back-off paces them
+      idleBetweenSessions();
+      const std::uint32_t n = session_.fetch_add(1, std::memory_order_acq_rel) + 1;
+      lost_.store(false, std::memory_order_release);
+      std::fprintf(stderr, "icart-agent: reconnected to the server (session %u, attempt %d)\n", n, attempt);
+      return true;
+    } catch (const Refused& e) {
+      if (last_error != e.what()) std::fprintf(stderr, "icart-agent: reconnect: %s (retrying every %d ms)\n", e.what(), max_ms);
+      last_error = e.what();
+      wait_ms = max_ms;
+    } catch (const std::exception& e) {
+      if (last_error != e.what()) std::fprintf(stderr, "icart-agent: reconnect: %s (retrying)\n", e.what());
+      last_error = e.what();
+      wait_ms = std::min(max_ms, 2 * wait_ms);
+    }
+    impl_->fd.reset();
+  }
+  return false;
+}
+
+void ServerLink::serve() {
+  {
     auto last_rx = Clock::now();
     auto next_hb = Clock::now();
     auto next_report = Clock::now();
     std::int64_t seq = 0;
-    PublishedState latest;
-    bool have_state = false;
+    const std::uint32_t session = session_.load(std::memory_order_acquire);
+    PublishedState& latest = impl_->latest;
+    bool& have_state = impl_->have_state;
     bool reported_stop = false;
     sim::hw::AgentState last_mode = sim::hw::AgentState::kIdle;
     bool last_busy = false;
@@ -138,7 +228,7 @@ void ServerLink::run() noexcept {
       if (now >= next_hb) {
         if (!impl_->send(rp::Heartbeat{++seq, have_state ? latest.t : -1.0}))
           throw std::runtime_error("cannot write to the server");
-        next_hb = now + std::chrono::milliseconds(hb_interval_ms_);
+        next_hb = now + std::chrono::milliseconds(hb_interval_ms_.load());
       }
       if (have_state && (now >= next_report || latest.state != last_mode || latest.busy != last_busy ||
                          latest.t >= last_report_t + 0.5)) {
@@ -147,8 +237,12 @@ void ServerLink::run() noexcept {
         rp::StateReport r;
         r.pose = {latest.x, latest.y, latest.theta};
         if (executor_)
+          // Holding after a stop, or with the lifter up outside a step (a
+          // car from an ended job, e.g. before a server restart): stopped,
+          // so that the server gives it no work until the car is seen to.
           r.mode = latest.busy ? rp::RobotMode::busy
-                               : (latest.state == sim::hw::AgentState::kHolding ? rp::RobotMode::stopped : rp::RobotMode::idle);
+                               : (latest.state == sim::hw::AgentState::kHolding || latest.lifted ? rp::RobotMode::stopped
+                                                                                                 : rp::RobotMode::idle);
         else
           r.mode = latest.state == sim::hw::AgentState::kRunning || latest.state == sim::hw::AgentState::kIdle
                        ? (latest.state == sim::hw::AgentState::kIdle ? rp::RobotMode::idle : rp::RobotMode::busy)
@@ -163,6 +257,7 @@ void ServerLink::run() noexcept {
       if (executor_) {
         TelemetryPoint tp;
         while (executor_->popTelemetry(tp)) {
+          if (tp.session != session) continue;  // a step of a lost session
           const std::string tsid(tp.step_id.data(), ::strnlen(tp.step_id.data(), tp.step_id.size()));
           if (!tele.samples.empty() && (tele.job_id != tp.job_id || tele.step_id != tsid)) flush_telemetry();
           if (tele.samples.empty()) tele_since = now;
@@ -176,6 +271,7 @@ void ServerLink::run() noexcept {
         if (now - tele_since >= std::chrono::milliseconds(500)) flush_telemetry();
         StepEvent ev;
         while (executor_->popEvent(ev)) {
+          if (ev.session != session) continue;  // a step of a lost session: this server re-plans its job
           const std::string sid(ev.step_id.data(), ::strnlen(ev.step_id.data(), ev.step_id.size()));
           bool ok = true;
           if (ev.kind == StepEvent::kProgress) ok = impl_->send(rp::StepProgress{ev.job_id, sid, ev.fraction});
@@ -217,6 +313,7 @@ void ServerLink::run() noexcept {
           std::string why;
           if (StepPlan* plan = executor_->acquire()) {
             plan->job_id = step->job_id;
+            plan->session = session;
             plan->step_id = {};
             std::strncpy(plan->step_id.data(), step->step_id.c_str(), plan->step_id.size() - 1);
             switch (step->kind) {
@@ -269,12 +366,9 @@ void ServerLink::run() noexcept {
           (void)impl_->send(f);
         }
       }
-      if (Clock::now() - last_rx > std::chrono::milliseconds(hb_timeout_ms_))
+      if (Clock::now() - last_rx > std::chrono::milliseconds(hb_timeout_ms_.load()))
         throw std::runtime_error("the server went silent");
     }
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "icart-agent: server lost: %s\n", e.what());
-    lost_.store(true, std::memory_order_release);
   }
 }
 

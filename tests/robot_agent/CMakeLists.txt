@@ -19,3 +19,10 @@ add_dependencies(test_garage_job icart-sim icart-agent)
 icart_add_gtest(test_garage_executor
   SOURCES garage_executor_test.cpp
   DEPS icart::robot_agent icart::sim icart::experiment LABELS unit TIMEOUT 120)
+# Reconnection to a restarted server: a whole garage through icart::launch
+# (server, lockstep simulator, agents), the server SIGKILLed mid-job.
+# Needs icart-server (built by the full build; skipped if absent).
+icart_add_gtest(test_agent_reconnect
+  SOURCES reconnect_test.cpp
+  DEPS icart::launch icart::layout nlohmann_json::nlohmann_json LABELS integration TIMEOUT 900)
+add_dependencies(test_agent_reconnect icart-sim icart-agent)

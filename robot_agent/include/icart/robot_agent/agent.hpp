@@ -13,6 +13,15 @@
 /// limit, link silent for longer than the timeout, partner stopped (its
 /// cause arrives on the link), server lost, cancel. Once stopped the agent
 /// keeps telling its partner, so both robots decelerate together.
+///
+/// With AgentParams::stop_along_reference (garage transports), a cancel, a
+/// lost server, or a partner that stopped for one of those is a paced stop
+/// instead: the controller keeps running; the leader's reference slows down
+/// along its own path (StopPace: bounded deceleration and jerk) until it is
+/// still and the leader reports it at rest, then the leader holds and says
+/// so on the link (kLinkFlagHolding); the follower keeps following forces
+/// and holds when it hears that. A limit or a lost link during a paced stop
+/// turns it into the frozen stop above (stopped_now is raised again).
 #include "icart/control/controllers.hpp"
 #include "icart/control/quintic.hpp"
 #include "icart/control/robot_frontend.hpp"
@@ -40,6 +49,10 @@ struct SafetyLimits {
 
 struct AgentParams {
   Role role = Role::kLeader;
+  /// Cancel / server-lost stops slow the reference along its path (see above).
+  bool stop_along_reference = false;
+  /// Paced stop: the deceleration reaches its limit in this time (bounded jerk) [s].
+  double stop_jerk_time = 0.2;
   control::ControllerParams controller;  ///< dt is the control period
   control::BaseTrackerParams tracker;
   control::CasterGeometry geometry;
@@ -58,6 +71,31 @@ class Reference {
  public:
   virtual ~Reference() = default;
   virtual void at(double t, Vec3& pos, Vec3& vel) const noexcept = 0;
+};
+
+/// Slowing a reference down along its own path. The pace sigma (reference
+/// time per time, at most 1) scales the speeds the reference had when the
+/// stop began, u0 and w0, by an envelope e(t) that falls from 1 to 0 so
+/// that the linear speed falls at `decel` and the angular one at
+/// `yaw_decel`, whichever takes longer (time T: both reach zero together,
+/// as the path couples them); e's rate starts at the path's own tangential
+/// acceleration and ramps to -1/T in `jerk_time` (bounded jerk).
+/// Real-time safe.
+class StopPace {
+ public:
+  /// Starts at reference time s.
+  void begin(const Reference& ref, double s, double dt, double decel, double yaw_decel, double jerk_time) noexcept;
+  /// One period: advances the reference time at the pace and gives the
+  /// pose there and its rate at that pace.
+  void step(const Reference& ref, double dt, Vec3& pos, Vec3& vel) noexcept;
+  bool still() const noexcept { return still_; }
+  double time() const noexcept { return s_; }   ///< reference time reached
+  double pace() const noexcept { return sigma_; }
+  double duration() const noexcept { return T_; }
+
+ private:
+  double s_ = 0, u0_ = 0, w0_ = 0, e_ = 0, ed_ = 0, T_ = 1, jerk_time_ = 0.2, sigma_ = 1;
+  bool still_ = false;
 };
 
 /// The paper's quintic move as a Reference.
@@ -81,6 +119,9 @@ struct TickInput {
   int n_link = 0;
   bool cancel = false;
   bool server_lost = false;
+  /// Garage mode: the server link's current session (ServerLink::session()).
+  /// A step that came in an older one is stopped as if the server were lost.
+  std::uint32_t server_session = 0;
 };
 
 /// What one period sends out.
@@ -111,6 +152,8 @@ class AgentCore {
   std::uint8_t peerFlags() const noexcept { return peer_flags_; }
 
   AgentState state() const noexcept { return state_; }
+  /// The current stop is a paced one (see stop_along_reference).
+  bool pacedStop() const noexcept { return paced_; }
   StopCause cause() const noexcept { return cause_; }
   StopCause peerCause() const noexcept { return peer_cause_; }
   std::uint64_t stopTick() const noexcept { return stop_tick_; }
@@ -121,7 +164,9 @@ class AgentCore {
   const AgentParams& params() const noexcept { return p_; }
 
  private:
-  void trigger(StopCause c, std::uint64_t tick, const control::ControlTarget& from) noexcept;
+  void trigger(StopCause c, std::uint64_t tick, const control::ControlTarget& from, double t) noexcept;
+  /// A paced stop turned into the frozen one.
+  void harden(StopCause c, std::uint64_t tick) noexcept;
   void intake(const TickInput& in, std::uint64_t k) noexcept;
 
   AgentParams p_;
@@ -139,6 +184,8 @@ class AgentCore {
   AgentState state_ = AgentState::kRunning;
   StopCause cause_ = StopCause::kNone;
   StopCause peer_cause_ = StopCause::kNone;
+  bool paced_ = false;
+  StopPace pace_;
   std::uint64_t stop_tick_ = 0;
   control::ControlTarget stop_target_;
   control::ControlTarget last_target_;

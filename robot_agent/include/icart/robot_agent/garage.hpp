@@ -21,7 +21,13 @@
 ///    control point; the leader follows the car trajectory, the follower only
 ///    its forces and dx_fr. The leader completes 1 s after the trajectory's
 ///    end and tells the follower on the link (a done flag), which completes
-///    on it. A stop fails the step with its cause.
+///    on it. A stop fails the step with its cause. A cancel or a lost
+///    server is a paced stop (AgentParams::stop_along_reference): the
+///    leader's reference, the car's trajectory, slows down along the path
+///    at the stop deceleration with bounded jerk while both controllers
+///    keep running (the follower still only follows forces); the step
+///    fails with the cause once both hold, car lifted and still. A limit or
+///    a lost link stops at once (the frozen stop) and fails the step.
 ///  * A step with a start instant (StepAssign::start_s, on the robot's
 ///    clock: the sensor time) waits, holding still, until the clock reaches
 ///    it, so both robots of a pair start on the same tick; one received up
@@ -58,6 +64,7 @@ class TrajectoryReference final : public Reference {
 /// One step, filled by the I/O thread and owned by the loop while it runs.
 struct StepPlan {
   std::int64_t job_id = 0;
+  std::uint32_t session = 0;          ///< the server session it came in (ServerLink::session())
   std::array<char, 64> step_id{};
   StepKind kind = StepKind::kApproach;
   Role role = Role::kLeader;
@@ -72,6 +79,7 @@ struct StepPlan {
 struct StepEvent {
   enum Kind : std::uint8_t { kProgress, kCompleted, kFailed } kind = kProgress;
   std::int64_t job_id = 0;
+  std::uint32_t session = 0;           ///< the step's StepPlan::session
   std::array<char, 64> step_id{};
   double fraction = 0.0;
   double t = 0.0;                      ///< the robot's clock (sensor time) at the event
@@ -83,6 +91,7 @@ struct StepEvent {
 /// taken every GarageExecutor::kTelemetryPeriod of the robot's clock.
 struct TelemetryPoint {
   std::int64_t job_id = 0;
+  std::uint32_t session = 0;       ///< the step's StepPlan::session
   std::array<char, 64> step_id{};
   Role role = Role::kLeader;
   double t = 0.0;                  ///< the robot's clock (sensor time)
@@ -123,6 +132,9 @@ class GarageExecutor {
   bool busy() const noexcept { return active_ != nullptr; }
   /// Jerk of a path step's stop: the deceleration reaches the limit in this time [s].
   static constexpr double kStopJerkTime = 0.2;
+  /// A transport's paced stop: the leader holds this many ticks, telling the
+  /// follower (kLinkFlagHolding), before it gives the step up.
+  static constexpr long kHoldFlagTicks = 200;
   /// A step received up to this long after its start instant still runs from it [s].
   static constexpr double kLateStartCatchUp = 0.5;
 
@@ -153,12 +165,11 @@ class GarageExecutor {
   bool cancel_ = false;  ///< latched for the current step
   bool started_ = false; ///< the active step has reached its start instant
   double now_ = 0.0;     ///< sensor time of the current period
-  // A path step's stop (garage.cpp): path time s_, the speeds when it began
-  // (u0_, w0_), the envelope e_ that scales them and its rate ed_, the stop's
-  // duration stop_T_.
+  // A path step's stop (garage.cpp), paced along the path.
   bool path_stopping_ = false;
   StopCause stop_why_ = StopCause::kNone;
-  double s_ = 0.0, u0_ = 0.0, w0_ = 0.0, e_ = 0.0, ed_ = 0.0, stop_T_ = 1.0;
+  StopPace pace_;
+  long held_ticks_ = 0;  ///< a transport's paced stop: ticks the leader has held
 };
 
 }  // namespace icart::robot_agent

@@ -34,6 +34,9 @@ inline constexpr std::uint8_t kLinkFlagDone = 1u << 0;
 /// then holds its estimate; see control::FollowerController::step). A bit,
 /// not the reference: the follower still never receives x_d.
 inline constexpr std::uint8_t kLinkFlagReferenceAtRest = 1u << 1;
+/// The sender's paced stop is over: it holds (the leader's reference is
+/// still and at rest). See AgentParams::stop_along_reference.
+inline constexpr std::uint8_t kLinkFlagHolding = 1u << 2;
 
 inline constexpr std::size_t kLinkDatagramSize = 56;
 /// Wire form; false if the datagram is not a valid LinkMessage.
