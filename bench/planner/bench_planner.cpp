@@ -6,6 +6,11 @@
 //   rrtconnect_tuned     OMPL RRTConnect, range 2 m, 0.05 m checks, shortcut (extra)
 // and prints one JSON object: success_rate, median_ms, p95_ms, length_ratio (median over
 // jobs of our length / reference length) for ours, and the same under baseline_rrtconnect.
+// Under with_reservations (--busy-jobs, 0 to leave out): a sequence of parks and retrieves,
+// one pair after the other, each planned against the committed reservations of every other
+// pair's job still running, with the default time clearance (2 s) and with none ("flush"):
+// planning time, how many found plans commit refused, and how many would meet another job
+// moved by up to 2 s either way (fragile).
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
@@ -13,6 +18,7 @@
 #include <chrono>
 #include <cstdlib>
 #include <iostream>
+#include <optional>
 #include <random>
 
 #include <time.h>
@@ -46,6 +52,139 @@ struct Run {
   std::vector<std::string> failures;
 };
 
+// Parks (even jobs, entry bays in turn) and retrieves (odd, to an exit bay no running
+// retrieve delivers to; else a park), pair after pair, job q starting from the pair's homes
+// at q * gap on the reservation clock, or once the pair's previous job has brought it home.
+// Before job q that previous job is released (done), so every other pair's job is running
+// and reserved. The garage state carries over: a park's slot holds its car from the commit
+// on, a retrieve's slot is emptied when its job is released. (Cars waiting in entry bays are
+// not modelled: the server adds those as obstacles.)
+nlohmann::json busy_sequence(const layout::Layout& L, unsigned seed, double occupancy, int jobs, double gap,
+                             double clearance) {
+  planner::PlannerOptions o;
+  o.time_clearance = clearance;
+  planner::Planner P(L, o);
+  std::mt19937 rng(seed + 1);
+  std::uniform_real_distribution<double> u(0, 1);
+  std::vector<bool> full(L.slots.size()), busy_slot(L.slots.size());
+  for (std::size_t s = 0; s < L.slots.size(); ++s)
+    if ((full[s] = u(rng) < occupancy)) P.park_car(L.slots[s].id, L.max_car);
+  std::vector<const layout::Bay*> entries, exits;
+  for (const auto& b : L.bays) (b.kind == layout::Bay::Kind::Exit ? exits : entries).push_back(&b);
+  planner::ReservationTable table;
+  struct Running {
+    std::string id;
+    std::size_t slot;
+    bool park;
+    std::string bay;
+    std::vector<planner::Reservation> reservations;
+  };
+  std::vector<std::optional<Running>> running(L.pairs.size());
+  std::vector<double> ms, ms_found, ms_failed;
+  int found = 0, refused = 0, fragile = 0, planned = 0;
+  double wait = 0;
+  std::vector<std::string> failures;
+  for (int q = 0; q < jobs; ++q) {
+    const std::size_t pi = static_cast<std::size_t>(q) % L.pairs.size();
+    double free_from = 0;  // the pair is home again
+    if (auto& r = running[pi]) {
+      for (const auto& x : r->reservations) free_from = std::max(free_from, x.trajectory.end_time());
+      table.release(r->id);
+      if (!r->park) {
+        P.remove_car(L.slots[r->slot].id);
+        full[r->slot] = false;
+      }
+      busy_slot[r->slot] = false;
+      r.reset();
+    }
+    // A retrieve needs an exit bay no running retrieve delivers to (the server queues it
+    // until then): else this job is a park.
+    const layout::Bay* exit_bay = nullptr;
+    for (std::size_t k = 0; k < exits.size() && !exit_bay; ++k) {
+      const auto* b = exits[(static_cast<std::size_t>(q / 2) + k) % exits.size()];
+      bool taken = false;
+      for (const auto& r : running) taken = taken || (r && !r->park && r->bay == b->id);
+      if (!taken) exit_bay = b;
+    }
+    const bool park = q % 2 == 0 || !exit_bay;
+    std::vector<std::size_t> candidates;
+    for (std::size_t s = 0; s < L.slots.size(); ++s)
+      if (!busy_slot[s] && full[s] != park) candidates.push_back(s);
+    if (candidates.empty()) continue;
+    const std::size_t target = candidates[std::uniform_int_distribution<std::size_t>(0, candidates.size() - 1)(rng)];
+    planner::JobRequest req;
+    req.job_id = "busy" + std::to_string(q);
+    req.kind = park ? planner::JobKind::Park : planner::JobKind::Retrieve;
+    req.slot_id = L.slots[target].id;
+    req.bay_id = park ? entries[static_cast<std::size_t>(q / 2) % entries.size()]->id : exit_bay->id;
+    req.car = L.max_car;
+    req.start_time = std::max(q * gap, free_from);
+    const auto& pair = L.pairs[pi];
+    for (int i = 0; i < 2; ++i) {
+      const auto home = L.home_of(pair.robots[i]);
+      req.robots[static_cast<std::size_t>(i)] = {pair.robots[i], home, home};
+    }
+    for (std::size_t k = 0; k < L.pairs.size(); ++k)  // idle pairs stand at home
+      if (k != pi && !running[k])
+        for (const auto& rid : L.pairs[k].robots) req.standing_robots.push_back(L.home_of(rid));
+    req.deadline = Clock::now() + std::chrono::seconds(10);  // the server's default limit
+    ++planned;
+    const auto t0 = Clock::now();
+    const auto plan = P.plan_job(req, table);
+    ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+    (plan.found() ? ms_found : ms_failed).push_back(ms.back());
+    if (!plan.found()) {
+      if (failures.size() < 5)
+        failures.push_back(req.job_id + " " + req.slot_id + ": " + planner::to_string(plan.status) + ": " + plan.message);
+      continue;
+    }
+    ++found;
+    for (const auto& sg : plan.segments) wait += sg.wait_s;
+    // Would it meet a running job that is up to 2 s late or early?
+    bool meets = false;
+    for (double sh = -2.0; sh <= 2.0 + 1e-9 && !meets; sh += 0.5) {
+      if (std::abs(sh) < 1e-9) continue;
+      planner::ReservationTable moved(table.check_dt(), table.margin());
+      for (const auto& r : running) {
+        if (!r) continue;
+        auto m = r->reservations;
+        for (auto& x : m) {
+          x.trajectory = layout::shifted(x.trajectory, sh);
+          if (std::isfinite(x.hold_until)) x.hold_until += sh;
+        }
+        (void)moved.commit(m);
+      }
+      meets = moved.commit(plan.reservations).has_value();
+    }
+    fragile += meets;
+    if (table.commit(plan.reservations)) {
+      ++refused;
+      continue;
+    }
+    if (park) {
+      P.park_car(req.slot_id, L.max_car);
+      full[target] = true;
+    }
+    busy_slot[target] = true;
+    running[pi] = Running{req.job_id, target, park, req.bay_id, plan.reservations};
+  }
+  nlohmann::json j;
+  j["time_clearance_s"] = clearance;
+  j["planned"] = planned;
+  j["success_rate"] = planned ? static_cast<double>(found) / planned : 0.0;
+  j["commit_refused"] = refused;
+  j["fragile_within_2s"] = fragile;
+  j["mean_wait_s"] = found ? wait / found : 0.0;
+  j["median_ms"] = quantile(ms, 0.5);
+  j["p95_ms"] = quantile(ms, 0.95);
+  j["max_ms"] = quantile(ms, 1.0);
+  j["found_median_ms"] = quantile(ms_found, 0.5);
+  j["found_p95_ms"] = quantile(ms_found, 0.95);
+  j["failed_median_ms"] = quantile(ms_failed, 0.5);
+  if (!failures.empty()) j["first_failures"] = failures;
+  return j;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -56,6 +195,8 @@ int main(int argc, char** argv) {
   unsigned seed = 7;
   double occupancy = 0.7;
   bool skip_baseline = false, skip_reference = false;
+  int busy_jobs = 60;
+  double busy_gap = 15.0;
   std::string kind = "park";
   app.add_option("--garage", garage, "garage file");
   app.add_option("--jobs", n, "number of park jobs");
@@ -64,6 +205,10 @@ int main(int argc, char** argv) {
   app.add_flag("--skip-baseline", skip_baseline, "leave out OMPL RRTConnect");
   app.add_option("--kind", kind, "park (the issue's benchmark), retrieve, or mixed")->check(CLI::IsMember({"park", "retrieve", "mixed"}));
   app.add_flag("--skip-reference", skip_reference, "leave out the reference (no length ratios; for profiling)");
+  app.add_option("--busy-jobs", busy_jobs, "jobs of the sequence planned against other pairs' reservations (0: none)")
+      ->check(CLI::NonNegativeNumber);
+  app.add_option("--busy-gap", busy_gap, "s between the start times of consecutive jobs of that sequence")
+      ->check(CLI::PositiveNumber);
   CLI11_PARSE(app, argc, argv);
 
   const layout::Layout L = layout::load_layout(garage);
@@ -185,6 +330,15 @@ int main(int argc, char** argv) {
     // Not asked for: OMPL RRTConnect with our range, resolution and shortcutting, to show
     // what the roadmap adds over a well-configured sampling planner.
     out["rrtconnect_tuned"] = summary(skip_reference ? 2 : 3);
+  }
+  if (busy_jobs > 0) {
+    nlohmann::json busy;
+    busy["jobs"] = busy_jobs;
+    busy["gap_s"] = busy_gap;
+    busy["jobs_running_at_once"] = L.pairs.size();
+    for (const double clearance : {planner::PlannerOptions{}.time_clearance, 0.0})
+      busy[clearance > 0 ? "clearance" : "flush"] = busy_sequence(L, seed, occupancy, busy_jobs, busy_gap, clearance);
+    out["with_reservations"] = busy;
   }
   std::cout << out.dump(2) << std::endl;
   return 0;

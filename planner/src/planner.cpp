@@ -350,8 +350,8 @@ struct Planner::Impl {
         w.delay = d;
         return w;
       }
-      if (std::getenv("ICART_PLANNER_DEBUG") && (d == 0 || d + opt.wait_step > opt.max_wait))
-        std::fprintf(stderr, "wait %.1f: conflict with %s at t=%.2f (candidate %.2f..%.2f)\n", d, c->label.c_str(), c->time,
+      if (std::getenv("ICART_PLANNER_DEBUG") && (d == 0 || c->permanent || d + opt.wait_step > opt.max_wait))
+        std::fprintf(stderr, "wait %.1f: conflict with %s at t=%.2f%s (candidate %.2f..%.2f)\n", d, c->label.c_str(), c->time, c->permanent ? " permanent" : "",
                      cand.trajectory.start_time(), cand.trajectory.end_time());
       w.conflict = c;
       if (c->permanent) break;  // standing still for good against standing still for good
