@@ -26,3 +26,11 @@ icart_add_gtest(test_agent_reconnect
   SOURCES reconnect_test.cpp
   DEPS icart::launch icart::layout nlohmann_json::nlohmann_json LABELS integration TIMEOUT 900)
 add_dependencies(test_agent_reconnect icart-sim icart-agent)
+# The loop body (GarageExecutor::step through a transport, its telemetry and
+# a paced stop) never allocates or locks. It replaces malloc and
+# pthread_mutex_lock to count calls; sanitizers interpose those too.
+if(NOT ICART_SANITIZE)
+  icart_add_gtest(test_agent_realtime
+    SOURCES realtime_test.cpp
+    DEPS icart::robot_agent icart::sim icart::experiment ${CMAKE_DL_LIBS} LABELS unit)
+endif()

@@ -7,9 +7,11 @@
 #include "icart/robot_agent/garage.hpp"
 #include "icart/robot_agent/link.hpp"
 #include "icart/sim/garage_world.hpp"
+#include "icart/sim/net.hpp"
 
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -242,4 +244,211 @@ TEST(GarageExecutor, ACancelWhileWaitingAtTheStartOfThePathStopsAtOnce) {
   EXPECT_EQ(end->cause, StopCause::kCancel);
   for (int k = 0; k < 4000; ++k) rig.step();  // past where the path would have started
   EXPECT_LT((rig.world->basePose(0) - p0).head<2>().norm(), 1e-3);
+}
+
+namespace {
+
+/// The car's trajectory of a transport: from (20, 6) heading +x along an arc
+/// of radius R to the left (the heading along the tangent, so the car turns
+/// while it translates), accelerating at `a` to `v`, then cruising.
+struct CarArc {
+  double R = 3.0, v = 0.5, a = 0.25, duration = 12.0;
+  double cx = 20.0, cy = 6.0 + 3.0;  // the arc's centre
+  Vec3 at(double s) const {
+    const double th = s / R;
+    return {cx + R * std::sin(th), cy - R * std::cos(th), th};
+  }
+  double length(double t) const {
+    const double ta = v / a;
+    return t < ta ? 0.5 * a * t * t : 0.5 * a * ta * ta + v * (t - ta);
+  }
+  double speed(double t) const { return std::min(v, a * t); }
+  std::vector<TrajPoint> samples() const {
+    std::vector<TrajPoint> out;
+    for (double t = 0; t <= duration + 1e-9; t += 0.1) {
+      const Vec3 p = at(length(t));
+      const double sp = speed(t);
+      out.push_back({t, p.x(), p.y(), p.z(), sp * std::cos(p.z()), sp * std::sin(p.z()), sp / R});
+    }
+    return out;
+  }
+  double offPath(const Vec3& p) const { return std::abs(std::hypot(p.x() - cx, p.y() - cy) - R); }
+  /// Heading error to the path's tangent at the nearest point.
+  double headingOff(const Vec3& p) const {
+    const double tangent = std::atan2(p.y() - cy, p.x() - cx) + M_PI / 2;
+    return std::abs(std::remainder(p.z() - tangent, 2 * M_PI));
+  }
+};
+
+/// Two executors (robots 0 and 1 of the demo garage, docked either side of
+/// a car) and their partner link over loopback UDP, stepped tick by tick.
+struct PairRig {
+  icart::sim::GarageWorldOptions wo;
+  std::unique_ptr<icart::sim::GarageWorld> world;
+  AgentParams params;
+  std::array<std::unique_ptr<GarageExecutor>, 2> exec;
+  std::array<PartnerLink, 2> link{PartnerLink{"127.0.0.1", 0}, PartnerLink{"127.0.0.1", 0}};
+  std::array<Vec3, 2> dock{};
+  std::uint64_t tick = 0;
+  static constexpr double kDt = 1e-3;
+
+  explicit PairRig(const Vec3& car) {
+    wo.layout = icart::layout::load_layout(source() + "/garages/demo.json");
+    wo.cars.push_back({"C1", car, 4.6, 1.85});
+    world = std::make_unique<icart::sim::GarageWorld>(wo);
+    icart::layout::CarSpec spec = wo.layout.max_car;
+    spec.length = 4.6;
+    spec.width = 1.85;
+    const double off = icart::layout::dock_offset(wo.layout.robot, spec);
+    const auto cfg = icart::experiment::defaultConfig();
+    params.controller = cfg.controller;
+    params.controller.dt = kDt;
+    params.tracker = cfg.tracker;
+    params.geometry = cfg.rig.geometry;
+    params.coupling_stiffness = cfg.rig.coupling.stiffness;
+    for (int i = 0; i < 2; ++i) {
+      dock[static_cast<std::size_t>(i)] = Vec3(0, i == 0 ? off : -off, 0);
+      world->setRobotPose(i, icart::control::compose(car, dock[static_cast<std::size_t>(i)]));
+      exec[static_cast<std::size_t>(i)] = std::make_unique<GarageExecutor>(params, world->basePose(i));
+    }
+  }
+  /// Robot 0 leads, robot 1 follows.
+  void submit(int i, StepKind kind, std::vector<TrajPoint> traj, double start_s, const char* id) {
+    GarageExecutor& e = *exec[static_cast<std::size_t>(i)];
+    StepPlan* p = e.acquire();
+    ASSERT_NE(p, nullptr);
+    p->job_id = 1;
+    p->step_id = {};
+    std::snprintf(p->step_id.data(), p->step_id.size(), "%s", id);
+    p->kind = kind;
+    p->role = i == 0 ? Role::kLeader : Role::kFollower;
+    p->traj = std::move(traj);
+    p->start_s = start_s;
+    p->partner = icart::sim::net::makePeer("127.0.0.1", link[static_cast<std::size_t>(1 - i)].port());
+    AgentParams ap = e.params();
+    ap.base_in_car = dock[static_cast<std::size_t>(i)];
+    e.prepare(*p, ap);
+    e.submit(p);
+  }
+  std::array<CommandSample, 2> step(std::array<bool, 2> cancel = {false, false}) {
+    std::array<CommandSample, 2> c;
+    for (int i = 0; i < 2; ++i) {
+      const auto u = static_cast<std::size_t>(i);
+      TickInput in;
+      in.sensor.tick = tick;
+      in.sensor.t = static_cast<double>(tick) * kDt;
+      in.sensor.encoders = world->encoders(i);
+      in.sensor.wrench = world->sensorWrench(i);
+      in.sensor.lifted = world->lifted(i);
+      while (in.n_link < static_cast<int>(in.link.size()) && link[u].receive(in.link[static_cast<std::size_t>(in.n_link)]))
+        ++in.n_link;
+      in.cancel = cancel[u];
+      c[u] = exec[u]->step(in, link[u]);
+    }
+    for (int i = 0; i < 2; ++i) world->command(i, c[static_cast<std::size_t>(i)].casters, c[static_cast<std::size_t>(i)].lift);
+    world->step(kDt);
+    ++tick;
+    return c;
+  }
+  double t() const { return static_cast<double>(tick) * kDt; }
+};
+
+}  // namespace
+
+// A cancel in the middle of a transport on a curved path: the leader's
+// reference (the car's trajectory) slows down along the path at the stop
+// deceleration with bounded jerk, the follower (told only by the link)
+// keeps following forces, and the car comes to rest on its path, lifted
+// and still. Before, the leader froze its controller and decelerated in a
+// straight line along its last rate, so a turning car left its path.
+TEST(GarageExecutor, ACancelledTransportSlowsTheCarDownAlongItsCurvedPath) {
+  const CarArc path;
+  PairRig rig(path.at(0));
+  rig.submit(0, StepKind::kLift, {}, -1, "1:lift");
+  rig.submit(1, StepKind::kLift, {}, -1, "1:lift");
+  std::array<std::optional<StepEvent>, 2> end;
+  auto events = [&] {
+    for (std::size_t i = 0; i < 2; ++i) {
+      StepEvent e;
+      while (rig.exec[i]->popEvent(e))
+        if (e.kind != StepEvent::kProgress) end[i] = e;
+    }
+  };
+  while (rig.t() < 3.0) {
+    rig.step();
+    events();
+  }
+  ASSERT_TRUE(end[0] && end[1]);
+  ASSERT_EQ(end[0]->kind, StepEvent::kCompleted);
+  ASSERT_EQ(end[1]->kind, StepEvent::kCompleted);
+  ASSERT_TRUE(rig.world->carCarried(0));
+  end = {};
+  const double start = 3.5, cancel_at = start + 6.0;  // cruising at 0.5 m/s since 2 s into the move
+  rig.submit(0, StepKind::kTransport, path.samples(), start, "1:transport");
+  rig.submit(1, StepKind::kTransport, {}, start, "1:transport");
+  std::vector<Vec3> poses;
+  std::vector<double> speed;
+  double peak_decel = 0.0, speed_at_cancel = 0.0, max_off_running = 0.0, max_off = 0.0, max_heading_off = 0.0;
+  bool cancelled = false;
+  Vec3 cancel_pose = Vec3::Zero();
+  long stopping_ticks = 0;
+  while (rig.t() < 40.0 && !(end[0] && end[1])) {
+    const bool cancel = rig.t() >= cancel_at && !cancelled;
+    if (cancel) {
+      cancelled = true;
+      cancel_pose = rig.world->carPose(0);
+    }
+    const auto c = rig.step({cancel, false});  // only the leader is told; the follower hears it on the link
+    if (c[0].state == icart::sim::hw::AgentState::kStopping) ++stopping_ticks;
+    const Vec3 car = rig.world->carPose(0);
+    poses.push_back(car);
+    const std::size_t n = poses.size();
+    if (n > 20) speed.push_back((poses[n - 1] - poses[n - 21]).head<2>().norm() / 0.02);
+    const std::size_t m = speed.size();
+    if (cancelled && m > 20) peak_decel = std::max(peak_decel, (speed[m - 21] - speed[m - 1]) / 0.02);
+    else if (m > 0) speed_at_cancel = speed[m - 1];
+    if (rig.t() > start + 1.0) {
+      (cancelled ? max_off : max_off_running) = std::max(cancelled ? max_off : max_off_running, path.offPath(car));
+      if (cancelled) max_heading_off = std::max(max_heading_off, path.headingOff(car));
+    }
+    events();
+  }
+  ASSERT_TRUE(end[0] && end[1]) << "the pair did not end its transport";
+  EXPECT_EQ(end[0]->kind, StepEvent::kFailed);
+  EXPECT_EQ(end[0]->cause, StopCause::kCancel);
+  EXPECT_EQ(end[1]->kind, StepEvent::kFailed);
+  EXPECT_EQ(end[1]->cause, StopCause::kPeerStopped);
+  EXPECT_NEAR(speed_at_cancel, path.v, 0.05);
+  EXPECT_GT(stopping_ticks, 1000);  // it slowed down over about v / a, not at once
+  // Bounded deceleration: the stop's 0.5 m/s^2 (the car's compliance adds a little).
+  const double a = rig.params.safety.decel;
+  EXPECT_LT(peak_decel, 1.2 * a) << "peak deceleration " << peak_decel;
+  // The car stays on its path while it stops, and ends on it.
+  const Vec3 stop_pose = rig.world->carPose(0);
+  // (While it runs, the car lags its reference on the curve by the
+  // compliance, a few centimetres off the arc; the stop must not add to it.)
+  EXPECT_LT(max_off, max_off_running + 0.005) << "the car left its path by " << max_off << " m while stopping";
+  EXPECT_LT(path.offPath(stop_pose), 0.01) << "at rest " << path.offPath(stop_pose) << " m off the path";
+  EXPECT_LT(path.headingOff(stop_pose), 1.0 * M_PI / 180) << path.headingOff(stop_pose) * 180 / M_PI << " deg off the tangent";
+  const double travelled = (stop_pose - cancel_pose).head<2>().norm();
+  EXPECT_GT(travelled, 0.5 * path.v * path.v / (2 * a));
+  EXPECT_LT(travelled, path.v * path.v / (2 * a) + path.v * GarageExecutor::kStopJerkTime + 0.15);
+  // Both hold the car lifted and still.
+  for (int k = 0; k < 2000; ++k) rig.step();
+  EXPECT_TRUE(rig.world->carCarried(0));
+  EXPECT_TRUE(rig.world->lifted(0) && rig.world->lifted(1));
+  EXPECT_LT((rig.world->carPose(0) - stop_pose).head<2>().norm(), 0.002) << "the car did not stay still";
+  EXPECT_EQ(rig.exec[0]->state(), icart::sim::hw::AgentState::kHolding);
+  EXPECT_EQ(rig.exec[1]->state(), icart::sim::hw::AgentState::kHolding);
+  // Nothing touched during or after the stop. (Contacts of the car with its
+  // own robots in the first seconds of the transport are the known
+  // transport-start instability, README "Known problems", not the stop's.)
+  for (const auto& c : rig.world->contacts())
+    if (c.t >= cancel_at) ADD_FAILURE() << "contact at t=" << c.t << ": " << c.a << " / " << c.b;
+    else std::cout << "(contact before the cancel, at t=" << c.t << ": " << c.a << " / " << c.b << ")\n";
+  std::cout << "transport cancelled at " << speed_at_cancel << " m/s on a " << path.R << " m arc: " << travelled
+            << " m to rest, peak deceleration " << peak_decel << " m/s^2, off the path at most " << max_off * 1000
+            << " mm (running: " << max_off_running * 1000 << " mm), heading at most " << max_heading_off * 180 / M_PI
+            << " deg off the tangent, at rest " << path.offPath(stop_pose) * 1000 << " mm and "
+            << path.headingOff(stop_pose) * 180 / M_PI << " deg off\n";
 }
