@@ -250,8 +250,39 @@ std::int64_t now_ms() {
       .count();
 }
 
+/// A mutex that hands itself over in the order it was asked for. The write
+/// connection is shared by the committer (job submissions), the engine
+/// (state changes, robot poses) and the telemetry writer, and each write
+/// waits for its fsync. With a plain std::mutex a thread that writes again
+/// at once (the telemetry writer draining its queue during transports) could
+/// take the lock back before a woken waiter ran, again and again on a loaded
+/// machine: submissions waited behind it for more than 30 s (the e2e
+/// bad-jobs test under load 15-40). In turn, a write waits at most for those
+/// asked for before it.
+class FairMutex {
+ public:
+  void lock() {
+    std::unique_lock lk(m_);
+    const std::uint64_t mine = next_++;
+    cv_.wait(lk, [&] { return serving_ == mine; });
+  }
+  void unlock() {
+    {
+      std::lock_guard lk(m_);
+      ++serving_;
+    }
+    cv_.notify_all();
+  }
+
+ private:
+  std::mutex m_;
+  std::condition_variable cv_;
+  std::uint64_t next_ = 0, serving_ = 0;
+};
+
 struct Store::Impl {
   Conn writer;
+  FairMutex write_turn;  ///< taken by every write transaction (Store::write), in order
   Conn reader;
   int version = 0;
   // Background checkpointer.
@@ -320,7 +351,7 @@ int Store::schema_version() const { return impl_->version; }
 
 void Store::write(const std::function<void(Tx&)>& fn) {
   Conn& w = impl_->writer;
-  std::lock_guard lk(w.mu);
+  std::lock_guard lk(impl_->write_turn);
   w.exec("BEGIN IMMEDIATE");
   try {
     Tx tx(&w);

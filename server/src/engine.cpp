@@ -192,6 +192,34 @@ void Engine::committer_loop() {
   }
 }
 
+namespace {
+/// The refusals decided by the car's record alone: a park of a car already in
+/// the garage, a retrieve of one that is not there or is busy.
+bool refused_by_vehicle(const api::JobRequest& q, const std::optional<api::VehicleView>& v, int& status,
+                        std::string& body) {
+  if (q.kind == JobKind::park) {
+    if (v && v->state != api::VehicleState::retrieved) {
+      status = 409;
+      body = error_body(409, "plate_in_garage", "plate",
+                        "car " + q.plate + " is already in the garage (" + std::string(api::to_string(v->state)) + ")");
+      return true;
+    }
+    return false;
+  }
+  if (!v || v->state == api::VehicleState::retrieved) {
+    status = 404;
+    body = error_body(404, "vehicle_not_found", "plate", "car " + q.plate + " is not in the garage");
+    return true;
+  }
+  if (v->state != api::VehicleState::parked) {
+    status = 409;
+    body = error_body(409, "vehicle_busy", "plate", "car " + q.plate + " is " + std::string(api::to_string(v->state)));
+    return true;
+  }
+  return false;
+}
+}  // namespace
+
 bool Engine::admit_one(db::Tx& tx, const api::JobRequest& q, api::JobView& j, int& status,
                        std::string& body) {
   j = api::JobView{};
@@ -199,14 +227,8 @@ bool Engine::admit_one(db::Tx& tx, const api::JobRequest& q, api::JobView& j, in
   j.plate = q.plate;
   j.bay = q.bay;
   auto v = tx.vehicle(q.plate);
+  if (refused_by_vehicle(q, v, status, body)) return false;
   if (q.kind == JobKind::park) {
-    if (v && v->state != api::VehicleState::retrieved) {
-      status = 409;
-      body = error_body(409, "plate_in_garage", "plate",
-                        "car " + q.plate + " is already in the garage (" +
-                            std::string(api::to_string(v->state)) + ")");
-      return false;
-    }
     if (q.slot) {
       auto s = tx.slot(*q.slot);
       if (!s || s->state != api::SlotState::free || tx.active_job_for_slot(*q.slot) != 0) {
@@ -220,17 +242,6 @@ bool Engine::admit_one(db::Tx& tx, const api::JobRequest& q, api::JobView& j, in
     j.id = tx.insert_job(j);
     tx.put_vehicle({q.plate, api::VehicleState::parking, "", q.car, j.id, 0});
   } else {
-    if (!v || v->state == api::VehicleState::retrieved) {
-      status = 404;
-      body = error_body(404, "vehicle_not_found", "plate", "car " + q.plate + " is not in the garage");
-      return false;
-    }
-    if (v->state != api::VehicleState::parked) {
-      status = 409;
-      body = error_body(409, "vehicle_busy", "plate",
-                        "car " + q.plate + " is " + std::string(api::to_string(v->state)));
-      return false;
-    }
     j.slot = v->slot;
     j.car = v->car;
     j.id = tx.insert_job(j);
@@ -246,7 +257,38 @@ bool Engine::admit_one(db::Tx& tx, const api::JobRequest& q, api::JobView& j, in
   return true;
 }
 
-void Engine::commit_batch(std::vector<Pending>& batch) {
+void Engine::commit_batch(std::vector<Pending>& all) {
+  // Refusals that the car's committed record decides are answered from a
+  // read, without waiting for the write connection: other writers (the
+  // engine, the telemetry of transports) hold it for an fsync each, and a
+  // loaded machine once left such refusals unanswered for more than 30 s.
+  // Only this thread admits jobs, so a car absent or busy now stays so until
+  // a later batch; a park earlier in this batch is not committed yet, and
+  // what follows it for the same plate is decided in the transaction.
+  std::vector<Pending> batch;
+  batch.reserve(all.size());
+  std::set<std::string> parks_in_batch;
+  std::size_t refused_early = 0;
+  for (auto& p : all) {
+    if (!parks_in_batch.count(p.req.plate)) {
+      try {
+        int st = 0;
+        std::string b;
+        if (refused_by_vehicle(p.req, store_.vehicle(p.req.plate), st, b)) {
+          ++refused_early;
+          p.reply(st, std::move(b));
+          continue;
+        }
+      } catch (const std::exception&) {
+        // decided in the transaction
+      }
+    }
+    if (p.req.kind == JobKind::park) parks_in_batch.insert(p.req.plate);
+    batch.push_back(std::move(p));
+  }
+  metrics_.jobs_rejected += refused_early;
+  metrics_.commit_batch_items += refused_early;
+  if (batch.empty()) return;
   std::vector<int> status(batch.size(), 500);
   std::vector<std::string> body(batch.size());
   std::vector<api::JobView> admitted;

@@ -5,7 +5,9 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <array>
+#include <cstdio>
 #include <atomic>
 #include <cmath>
 #include <iostream>
@@ -44,6 +46,10 @@ class TestRobot {
   }
   std::string hold;
   std::string go_silent_on;
+  /// While it holds a transport: send telemetry for it as fast as it can
+  /// (each message one write transaction on the server).
+  std::atomic<bool> flood_telemetry{false};
+  std::atomic<std::int64_t> telemetry_sent{0};
   /// Robot clock: each path step takes this much longer than planned (the
   /// robot finishes late), so the job falls behind its plan.
   std::atomic<double> extra_s{0.0};
@@ -80,6 +86,14 @@ class TestRobot {
         rc_.send(rp::Heartbeat{++seq_, report_clock_ ? clock_ : -1.0});
         last_hb = std::chrono::steady_clock::now();
       }
+      if (flood_telemetry && held_.kind == rp::StepKind::transport && held_.job_id != 0) {
+        for (int k = 0; k < 4; ++k) {
+          rp::Telemetry t{held_.job_id, held_.step_id, held_.role, {}};
+          for (int i = 0; i < 250; ++i) t.samples.push_back({tele_clock_ += 0.05, 1, 2, 3, x_, y_, th_});
+          rc_.send(t);
+          ++telemetry_sent;
+        }
+      }
       if (!m) continue;
       if (auto* s = std::get_if<rp::StepAssign>(&*m)) {
         {
@@ -88,6 +102,7 @@ class TestRobot {
         }
         const std::string kind(rp::to_string(s->kind));
         if (kind == go_silent_on) silent = true;
+        if (kind == hold) held_ = *s;
         if (silent || kind == hold) continue;
         if (s->start_s >= 0) clock_ = std::max(clock_, s->start_s);  // it waits for its start
         if (!s->trajectory.empty()) {
@@ -126,6 +141,8 @@ class TestRobot {
   std::vector<rp::Stop> stops_;
   std::vector<rp::RoleAssign> roles_;
   std::vector<double> done_at_;
+  rp::StepAssign held_{};  ///< the step it holds (loop thread only)
+  double tele_clock_ = 0;
   std::thread thread_;
 };
 
@@ -1002,6 +1019,84 @@ TEST(Engine, AStrandedCarClearedIntoASlotIsParkedThere) {
   const json j = s.wait_state(out, {"done", "failed"});
   EXPECT_EQ(j["state"], "done") << j.dump();
   EXPECT_EQ(j["slot"], "B03");
+}
+
+// ------------------------------------------- admission under a busy store
+//
+// Every submission that passes the garage's geometry checks is answered by
+// the committer after its transaction: accepted (201) or refused inside it
+// (404 absent plate, 409 plate already in the garage). Under heavy load such
+// answers were once left out for more than 30 s while the write connection
+// was kept busy by other writers (the telemetry of a transport, robot poses,
+// state changes). Here several clients send a stream of such submissions,
+// rejections interleaved with accepted jobs, while a pair holds a transport
+// and floods the server with telemetry: each request must get its own,
+// documented answer. (The latencies are printed, not asserted; the read
+// guard only turns a hang into a failure.)
+TEST(Admission, EveryCommitterAnswerArrivesWhileOtherWritersKeepTheStoreBusy) {
+  InProcessServer s;
+  const json h = s.homes();
+  auto r1 = s.robot("R1", h);
+  auto r2 = s.robot("R2", h);
+  r1->hold = r2->hold = "transport";
+  const int64_t busy = s.submit(R"({"kind":"park","plate":"BUSY-1","car":{"length_m":4.5,"width_m":1.8},"entry_bay":"IN1"})");
+  ASSERT_EQ(s.wait_state(busy, {"transporting", "failed"})["state"], "transporting");
+  r1->flood_telemetry = true;
+  r2->flood_telemetry = true;
+
+  constexpr int kClients = 6, kRounds = 40;
+  std::mutex mu;
+  std::vector<std::string> wrong;
+  std::vector<double> reject_ms, accept_ms;
+  std::vector<std::thread> clients;
+  for (int c = 0; c < kClients; ++c) {
+    clients.emplace_back([&, c] {
+      Conn conn(s.ports.http);
+      auto ask = [&](const std::string& body, int want, std::vector<double>& lat) {
+        const auto t0 = std::chrono::steady_clock::now();
+        if (!conn.send_all(request_text("POST", "/api/v1/jobs", s.op, body))) {
+          std::lock_guard lk(mu);
+          wrong.push_back("send failed: " + body);
+          return;
+        }
+        const auto r = read_response(conn, 60s);
+        const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+        std::lock_guard lk(mu);
+        if (!r) wrong.push_back("no answer within 60 s to " + body);
+        else if (r->status != want) wrong.push_back(std::to_string(r->status) + " for " + body + ": " + r->body);
+        else lat.push_back(ms);
+      };
+      for (int i = 0; i < kRounds; ++i) {
+        const std::string plate = "ADM-" + std::to_string(c) + "-" + std::to_string(i);
+        ask(R"({"kind":"retrieve","plate":"ABSENT-)" + plate + R"(","exit_bay":"OUT1"})", 404, reject_ms);
+        ask(R"({"kind":"park","plate":")" + plate + R"(","car":{"length_m":4.5,"width_m":1.8},"entry_bay":"IN1"})", 201,
+            accept_ms);
+        ask(R"({"kind":"park","plate":")" + plate + R"(","car":{"length_m":4.5,"width_m":1.8},"entry_bay":"IN1"})", 409,
+            reject_ms);
+        ask(R"({"kind":"retrieve","plate":")" + plate + R"(","exit_bay":"OUT1"})", 409, reject_ms);
+      }
+    });
+  }
+  for (auto& t : clients) t.join();
+  r1->flood_telemetry = false;
+  r2->flood_telemetry = false;
+  for (const auto& w : wrong) ADD_FAILURE() << w;
+  EXPECT_EQ(reject_ms.size(), static_cast<std::size_t>(kClients * kRounds * 3));
+  EXPECT_EQ(accept_ms.size(), static_cast<std::size_t>(kClients * kRounds));
+  EXPECT_GT(r1->telemetry_sent + r2->telemetry_sent, 0);
+  auto summary = [](std::vector<double> v) {
+    if (v.empty()) return std::string("none");
+    std::sort(v.begin(), v.end());
+    char b[96];
+    std::snprintf(b, sizeof b, "p50 %.1f ms, p99 %.1f ms, max %.1f ms", v[v.size() / 2], v[v.size() * 99 / 100], v.back());
+    return std::string(b);
+  };
+  std::cout << "rejections: " << reject_ms.size() << " (" << summary(reject_ms) << "); accepted: " << accept_ms.size()
+            << " (" << summary(accept_ms) << "); telemetry messages: " << r1->telemetry_sent + r2->telemetry_sent
+            << "\n";
+  // Every accepted job is there, queued (the only pair is busy).
+  const json q = json::parse(http(s.ports.http, "GET", "/api/v1/jobs?state=queued&limit=500", s.op).body);
+  EXPECT_EQ(q["jobs"].size(), static_cast<std::size_t>(kClients * kRounds));
 }
 
 }  // namespace
