@@ -1,5 +1,6 @@
 #include "router.hpp"
 
+#include "percent_decode.hpp"
 #include "telemetry.hpp"
 
 #include <nlohmann/json.hpp>
@@ -61,26 +62,6 @@ const std::vector<RouteInfo>& routes() {
   return r;
 }
 
-std::optional<std::string> url_decode(std::string_view s) {
-  std::string out;
-  out.reserve(s.size());
-  for (std::size_t i = 0; i < s.size(); ++i) {
-    if (s[i] == '%') {
-      if (i + 2 >= s.size()) return std::nullopt;
-      int v = 0;
-      auto [p, ec] = std::from_chars(s.data() + i + 1, s.data() + i + 3, v, 16);
-      if (ec != std::errc() || p != s.data() + i + 3) return std::nullopt;
-      out.push_back(static_cast<char>(v));
-      i += 2;
-    } else if (s[i] == '+') {
-      out.push_back(' ');
-    } else {
-      out.push_back(s[i]);
-    }
-  }
-  return out;
-}
-
 std::optional<std::pair<int, std::string>> Router::check(const std::string& token, Role need) {
   if (token.empty()) {
     return std::pair{401, err(401, "unauthenticated", "Authorization", "a bearer token is required")};
@@ -139,8 +120,8 @@ void Router::handle(const ApiRequest& r, Reply done) {
       const std::string_view kv = query.substr(i, j - i);
       if (!kv.empty()) {
         const std::size_t eq = kv.find('=');
-        auto k = url_decode(kv.substr(0, eq));
-        auto v = url_decode(eq == std::string_view::npos ? "" : kv.substr(eq + 1));
+        auto k = percent_decode(kv.substr(0, eq), true);
+        auto v = percent_decode(eq == std::string_view::npos ? "" : kv.substr(eq + 1), true);
         if (!k || !v) return done(400, err(400, "invalid_value", "query", "malformed query string"));
         params[*k] = *v;
       }
@@ -231,7 +212,7 @@ void Router::handle(const ApiRequest& r, Reply done) {
   if (res == "vehicles" && seg.size() == 4) {
     if (!get) return method_not_allowed();
     if (!need(Role::viewer) || !only_params({})) return;
-    auto plate = url_decode(seg[3]);
+    auto plate = percent_decode(seg[3], false);
     if (!plate) return done(400, err(400, "invalid_value", "plate", "malformed plate"));
     auto v = store_.vehicle(*plate);
     if (!v) return done(404, err(404, "vehicle_not_found", "plate", "no car " + *plate));
@@ -240,7 +221,7 @@ void Router::handle(const ApiRequest& r, Reply done) {
   if (res == "vehicles" && seg.size() == 5 && seg[4] == "clear") {
     if (!post) return method_not_allowed();
     if (!need(Role::admin) || !only_params({})) return;
-    auto plate = url_decode(seg[3]);
+    auto plate = percent_decode(seg[3], false);
     if (!plate) return done(400, err(400, "invalid_value", "plate", "malformed plate"));
     std::optional<std::string> slot;
     if (!r.body.empty()) {

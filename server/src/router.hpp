@@ -38,7 +38,4 @@ class Router {
   JobCache& cache_;
 };
 
-/// Percent-decodes a path segment or query value; nothing if malformed.
-std::optional<std::string> url_decode(std::string_view s);
-
 }  // namespace icart::server

@@ -1,6 +1,7 @@
 #include "static_files.hpp"
 
-#include <charconv>
+#include "percent_decode.hpp"
+
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -24,25 +25,6 @@ StaticReply error_reply(int status, const char* code, const std::string& msg) {
   r.content_type = "application/json";
   r.body = api::encode(api::ApiError{status, code, "", msg});
   return r;
-}
-
-/// Percent-decoding of a URL path ('+' stays '+'); nothing if malformed.
-std::optional<std::string> decode_path(std::string_view s) {
-  std::string out;
-  out.reserve(s.size());
-  for (std::size_t i = 0; i < s.size(); ++i) {
-    if (s[i] != '%') {
-      out.push_back(s[i]);
-      continue;
-    }
-    if (i + 2 >= s.size()) return std::nullopt;
-    int v = 0;
-    auto [p, ec] = std::from_chars(s.data() + i + 1, s.data() + i + 3, v, 16);
-    if (ec != std::errc() || p != s.data() + i + 3) return std::nullopt;
-    out.push_back(static_cast<char>(v));
-    i += 2;
-  }
-  return out;
 }
 
 bool inside(const std::string& root, const std::string& p) {
@@ -83,7 +65,7 @@ std::string_view StaticFiles::content_type(std::string_view name) {
 StaticReply StaticFiles::get(std::string_view target, std::string_view if_none_match) const {
   if (!enabled()) return error_reply(404, "not_found", "no such route: " + std::string(target));
   const std::string_view raw = target.substr(0, target.find('?'));
-  auto path = decode_path(raw);
+  auto path = percent_decode(raw, false);
   if (!path || path->empty() || (*path)[0] != '/') {
     return error_reply(400, "invalid_value", "malformed path");
   }
