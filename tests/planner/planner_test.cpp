@@ -519,6 +519,15 @@ TEST(PlanJob, ExtraCarsAreObstaclesForEveryPart) {
 }
 
 namespace {
+// Job A planned and committed on the demo garage with `parked` cars: the first of two jobs.
+planner::JobPlan first_job(planner::Planner& P, planner::ReservationTable& table, const std::vector<std::string>& parked,
+                           const std::string& slot, const layout::RobotPair& pair) {
+  for (const auto& s : parked) P.park_car(s, P.layout().max_car);
+  auto pa = P.plan_job(job(P.layout(), "A", planner::JobKind::Park, slot, "IN1", pair), table);
+  EXPECT_TRUE(pa.found()) << pa.message;
+  EXPECT_FALSE(table.commit(pa.reservations).has_value());
+  return pa;
+}
 // A job's reservations as the server's re-timing moves them when the job runs `s` seconds
 // late (s < 0: early): trajectories later as a whole, finite holds with them, hold_from kept.
 std::vector<planner::Reservation> shifted_by(std::vector<planner::Reservation> job, double s) {
@@ -537,12 +546,10 @@ TEST(PlanJob, NewPlanStaysClearOfReservationsShiftedByTheTimeClearance) {
   const auto& L = demo();
   planner::Planner P(L);
   ASSERT_EQ(P.options().time_clearance, 2.0);
-  std::vector<std::string> parked{"A04", "B05"};
-  for (const auto& s : parked) P.park_car(s, L.max_car);
+  const std::vector<std::string> parked{"A04", "B05"};
   planner::ReservationTable table;
-  const auto pa = P.plan_job(job(L, "A", planner::JobKind::Park, "A10", "IN1", L.pairs[0]), table);
-  ASSERT_TRUE(pa.found()) << pa.message;
-  ASSERT_FALSE(table.commit(pa.reservations).has_value());
+  const auto pa = first_job(P, table, parked, "A10", L.pairs[0]);
+  ASSERT_TRUE(pa.found());
   auto b = job(L, "B", planner::JobKind::Park, "B01", "IN1", L.pairs[1]);
   const auto pb = P.plan_job(b, table);
   expect_valid(P, b, pb, parked);
@@ -583,12 +590,10 @@ TEST(PlanJob, CarAtItsDropOffIsCheckedWhilePlanningNotOnlyAtCommit) {
   // Checked only at commit, B was "found" and then refused ("conflicts with job A (R3 return)").
   const auto& L = demo();
   planner::Planner P(L);
-  std::vector<std::string> parked{"A04", "B05", "B04"};
-  for (const auto& s : parked) P.park_car(s, L.max_car);
+  const std::vector<std::string> parked{"A04", "B05", "B04"};
   planner::ReservationTable table;
-  const auto pa = P.plan_job(job(L, "A", planner::JobKind::Park, "A10", "IN1", L.pairs[1]), table);
-  ASSERT_TRUE(pa.found()) << pa.message;
-  ASSERT_FALSE(table.commit(pa.reservations).has_value());
+  const auto pa = first_job(P, table, parked, "A10", L.pairs[1]);
+  ASSERT_TRUE(pa.found());
   auto b = job(L, "B", planner::JobKind::Retrieve, "B04", "OUT1", L.pairs[0]);
   b.car = L.max_car;
   const auto pb = P.plan_job(b, table);

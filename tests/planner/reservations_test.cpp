@@ -23,6 +23,17 @@ layout::Trajectory run(double x0, double y, double t0, double seconds) {
   }
   return tr;
 }
+// Straight run along y at x from y0 at 1 m/s, sampled every 0.1 s (heading along x, as run's).
+layout::Trajectory run_y(double x, double y0, double t0, double seconds) {
+  layout::Trajectory tr = run(0, 0, t0, seconds);
+  for (auto& s : tr.samples) {
+    s.y = y0 + s.x;
+    s.x = x;
+    s.vx = 0;
+    s.vy = 1;
+  }
+  return tr;
+}
 const std::vector<layout::Box> kRobot{{{0, 0, 0}, 2.3, 1.0}};
 }  // namespace
 
@@ -78,14 +89,8 @@ TEST(Reservations, TimeClearanceFindsWhatAShiftedMotionWouldHit) {
   // The bodies (one grown by 0.15 m) overlap there while a is in t (3.2, 6.8) and b in
   // (t0 + 3.2, t0 + 6.8). From t0 = 6 on, b comes 2.4 s after a: clear with 2 s of slack.
   auto north = [](double t0) {
-    layout::Trajectory tr = run(0, 0, t0, 10);
-    for (auto& s : tr.samples) {
-      s.y = s.x - 5;
-      s.x = 5;
-      s.theta = M_PI / 2;
-      s.vx = 0;
-      s.vy = 1;
-    }
+    layout::Trajectory tr = run_y(5, -5, t0, 10);
+    for (auto& s : tr.samples) s.theta = M_PI / 2;
     return tr;
   };
   auto b = [&](double t0) { return Reservation{"b", "b1", north(t0), kRobot, t0, t0 + 10}; };
@@ -108,11 +113,7 @@ TEST(Reservations, TimeClearanceFindsWhatAShiftedMotionWouldHit) {
   // (x = 10) 1.5 s after a's hold ends conflicts with 2 s of slack, not with 1 s.
   ReservationTable h;
   ASSERT_FALSE(h.commit({Reservation{"a", "a1", run(0, 0, 0, 10), kRobot, 0, 12}}).has_value());
-  layout::Trajectory away = run(10, 0, 13.5, 5);
-  for (auto& s : away.samples) {
-    s.y = s.x - 10;
-    s.x = 10;
-  }
+  const layout::Trajectory away = run_y(10, 0, 13.5, 5);
   EXPECT_FALSE(h.first_conflict(Reservation{"b", "b1", away, kRobot, 13.5, 20}).has_value());
   EXPECT_TRUE(h.first_conflict(Reservation{"b", "b1", away, kRobot, 13.5, 20}, "", 2.0).has_value());
   EXPECT_FALSE(h.first_conflict(Reservation{"b", "b1", away, kRobot, 13.5, 20}, "", 1.0).has_value());
@@ -127,13 +128,7 @@ TEST(Reservations, WaitingAtTheStartIsCheckedAtTheSameInstantAndCannotBeWaitedOu
   // overlap while |x_a - 5| < 2.45, i.e. t in (2.55, 7.45)).
   ASSERT_FALSE(t.commit({Reservation{"a", "a1", run(0, 0, 0, 10), kRobot, 0, 10}}).has_value());
   // b stands on a's lane at x = 5 from hold_from and leaves northwards at t = 50.
-  layout::Trajectory b = run(0, 0, 50, 5);
-  for (auto& s : b.samples) {
-    s.y = s.x;
-    s.x = 5;
-    s.vx = 0;
-    s.vy = 1;
-  }
+  const layout::Trajectory b = run_y(5, 0, 50, 5);
   // Standing there from t = 8: clear, even with 2 s of slack. Its wait is checked at the
   // same instant only: b stands there anyway, a's timing does not change that.
   EXPECT_FALSE(t.first_conflict(Reservation{"b", "b1", b, kRobot, 8.0, 55}, "", 2.0).has_value());
@@ -144,13 +139,7 @@ TEST(Reservations, WaitingAtTheStartIsCheckedAtTheSameInstantAndCannotBeWaitedOu
   EXPECT_NEAR(c->time, 4.0, 1e-9);
   // Once it moves the slack applies: leaving a's last pose (x = 10, held until 10) at 11
   // conflicts with a 2 s late, not at the same instant.
-  layout::Trajectory off = run(0, 0, 11, 5);
-  for (auto& s : off.samples) {
-    s.y = s.x;
-    s.x = 10;
-    s.vx = 0;
-    s.vy = 1;
-  }
+  const layout::Trajectory off = run_y(10, 0, 11, 5);
   EXPECT_FALSE(t.first_conflict(Reservation{"b", "b1", off, kRobot, 11, 16}).has_value());
   EXPECT_TRUE(t.first_conflict(Reservation{"b", "b1", off, kRobot, 11, 16}, "", 2.0).has_value());
 }
