@@ -160,8 +160,9 @@ TickOutput AgentCore::step(const TickInput& in) noexcept {
     if (in.cancel) trigger(StopCause::kCancel, k, last_target_, t);
     else if (in.server_lost) trigger(StopCause::kServerLost, k, last_target_, t);
     else if (peer_cause_ != StopCause::kNone) trigger(StopCause::kPeerStopped, k, last_target_, t);
-    else if (k > last_rx_tick_ && static_cast<long>(k - last_rx_tick_) > timeout_ticks_)
-      trigger(StopCause::kLinkLost, k, last_target_, t);
+    else if (!(link_flags_ & kLinkFlagDone) && k > last_rx_tick_ && static_cast<long>(k - last_rx_tick_) > timeout_ticks_)
+      trigger(StopCause::kLinkLost, k, last_target_, t);  // (once the leader has said it is done, the
+                                                          // follower completes on that and falls silent)
   } else if (paced_ && k > last_rx_tick_ && static_cast<long>(k - last_rx_tick_) > timeout_ticks_) {
     harden(StopCause::kLinkLost, k);  // the partner went silent during the paced stop
     hardened = true;

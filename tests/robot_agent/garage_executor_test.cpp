@@ -7,7 +7,7 @@
 #include "icart/robot_agent/garage.hpp"
 #include "icart/robot_agent/link.hpp"
 #include "icart/sim/garage_world.hpp"
-#include "icart/sim/net.hpp"
+#include "pair_rig.hpp"
 
 #include <gtest/gtest.h>
 
@@ -246,114 +246,8 @@ TEST(GarageExecutor, ACancelWhileWaitingAtTheStartOfThePathStopsAtOnce) {
   EXPECT_LT((rig.world->basePose(0) - p0).head<2>().norm(), 1e-3);
 }
 
-namespace {
-
-/// The car's trajectory of a transport: from (20, 6) heading +x along an arc
-/// of radius R to the left (the heading along the tangent, so the car turns
-/// while it translates), accelerating at `a` to `v`, then cruising.
-struct CarArc {
-  double R = 3.0, v = 0.5, a = 0.25, duration = 12.0;
-  double cx = 20.0, cy = 6.0 + 3.0;  // the arc's centre
-  Vec3 at(double s) const {
-    const double th = s / R;
-    return {cx + R * std::sin(th), cy - R * std::cos(th), th};
-  }
-  double length(double t) const {
-    const double ta = v / a;
-    return t < ta ? 0.5 * a * t * t : 0.5 * a * ta * ta + v * (t - ta);
-  }
-  double speed(double t) const { return std::min(v, a * t); }
-  std::vector<TrajPoint> samples() const {
-    std::vector<TrajPoint> out;
-    for (double t = 0; t <= duration + 1e-9; t += 0.1) {
-      const Vec3 p = at(length(t));
-      const double sp = speed(t);
-      out.push_back({t, p.x(), p.y(), p.z(), sp * std::cos(p.z()), sp * std::sin(p.z()), sp / R});
-    }
-    return out;
-  }
-  double offPath(const Vec3& p) const { return std::abs(std::hypot(p.x() - cx, p.y() - cy) - R); }
-  /// Heading error to the path's tangent at the nearest point.
-  double headingOff(const Vec3& p) const {
-    const double tangent = std::atan2(p.y() - cy, p.x() - cx) + M_PI / 2;
-    return std::abs(std::remainder(p.z() - tangent, 2 * M_PI));
-  }
-};
-
-/// Two executors (robots 0 and 1 of the demo garage, docked either side of
-/// a car) and their partner link over loopback UDP, stepped tick by tick.
-struct PairRig {
-  icart::sim::GarageWorldOptions wo;
-  std::unique_ptr<icart::sim::GarageWorld> world;
-  AgentParams params;
-  std::array<std::unique_ptr<GarageExecutor>, 2> exec;
-  std::array<PartnerLink, 2> link{PartnerLink{"127.0.0.1", 0}, PartnerLink{"127.0.0.1", 0}};
-  std::array<Vec3, 2> dock{};
-  std::uint64_t tick = 0;
-  static constexpr double kDt = 1e-3;
-
-  explicit PairRig(const Vec3& car) {
-    wo.layout = icart::layout::load_layout(source() + "/garages/demo.json");
-    wo.cars.push_back({"C1", car, 4.6, 1.85});
-    world = std::make_unique<icart::sim::GarageWorld>(wo);
-    icart::layout::CarSpec spec = wo.layout.max_car;
-    spec.length = 4.6;
-    spec.width = 1.85;
-    const double off = icart::layout::dock_offset(wo.layout.robot, spec);
-    const auto cfg = icart::experiment::defaultConfig();
-    params.controller = cfg.controller;
-    params.controller.dt = kDt;
-    params.tracker = cfg.tracker;
-    params.geometry = cfg.rig.geometry;
-    params.coupling_stiffness = cfg.rig.coupling.stiffness;
-    for (int i = 0; i < 2; ++i) {
-      dock[static_cast<std::size_t>(i)] = Vec3(0, i == 0 ? off : -off, 0);
-      world->setRobotPose(i, icart::control::compose(car, dock[static_cast<std::size_t>(i)]));
-      exec[static_cast<std::size_t>(i)] = std::make_unique<GarageExecutor>(params, world->basePose(i));
-    }
-  }
-  /// Robot 0 leads, robot 1 follows.
-  void submit(int i, StepKind kind, std::vector<TrajPoint> traj, double start_s, const char* id) {
-    GarageExecutor& e = *exec[static_cast<std::size_t>(i)];
-    StepPlan* p = e.acquire();
-    ASSERT_NE(p, nullptr);
-    p->job_id = 1;
-    p->step_id = {};
-    std::snprintf(p->step_id.data(), p->step_id.size(), "%s", id);
-    p->kind = kind;
-    p->role = i == 0 ? Role::kLeader : Role::kFollower;
-    p->traj = std::move(traj);
-    p->start_s = start_s;
-    p->partner = icart::sim::net::makePeer("127.0.0.1", link[static_cast<std::size_t>(1 - i)].port());
-    AgentParams ap = e.params();
-    ap.base_in_car = dock[static_cast<std::size_t>(i)];
-    e.prepare(*p, ap);
-    e.submit(p);
-  }
-  std::array<CommandSample, 2> step(std::array<bool, 2> cancel = {false, false}) {
-    std::array<CommandSample, 2> c;
-    for (int i = 0; i < 2; ++i) {
-      const auto u = static_cast<std::size_t>(i);
-      TickInput in;
-      in.sensor.tick = tick;
-      in.sensor.t = static_cast<double>(tick) * kDt;
-      in.sensor.encoders = world->encoders(i);
-      in.sensor.wrench = world->sensorWrench(i);
-      in.sensor.lifted = world->lifted(i);
-      while (in.n_link < static_cast<int>(in.link.size()) && link[u].receive(in.link[static_cast<std::size_t>(in.n_link)]))
-        ++in.n_link;
-      in.cancel = cancel[u];
-      c[u] = exec[u]->step(in, link[u]);
-    }
-    for (int i = 0; i < 2; ++i) world->command(i, c[static_cast<std::size_t>(i)].casters, c[static_cast<std::size_t>(i)].lift);
-    world->step(kDt);
-    ++tick;
-    return c;
-  }
-  double t() const { return static_cast<double>(tick) * kDt; }
-};
-
-}  // namespace
+using icart::robot_agent::test::CarArc;
+using icart::robot_agent::test::PairRig;
 
 // A cancel in the middle of a transport on a curved path: the leader's
 // reference (the car's trajectory) slows down along the path at the stop
@@ -451,4 +345,51 @@ TEST(GarageExecutor, ACancelledTransportSlowsTheCarDownAlongItsCurvedPath) {
             << " mm (running: " << max_off_running * 1000 << " mm), heading at most " << max_heading_off * 180 / M_PI
             << " deg off the tangent, at rest " << path.offPath(stop_pose) * 1000 << " mm and "
             << path.headingOff(stop_pose) * 180 / M_PI << " deg off\n";
+}
+
+// 25 % of the follower's heartbeats to the leader lost (the DISABLED e2e
+// repro, tests/e2e/faults_test.cpp): the leader's 200 ms timeout needs 10
+// losses in a row, so the transport itself is never stopped; what stopped it
+// was its very end. The leader completes 200 ticks after it raised its done
+// flag, and the follower completes (and falls silent) as soon as it hears
+// the flag, so when the follower's last heartbeat before that was lost the
+// leader's silence count passed 200 ticks just before it would have
+// completed: "link lost" at the last tick (4 of these 12 seeds before the
+// fix). Now the leader does not count the silence once it has said it is
+// done. Every seed here must complete.
+TEST(GarageExecutor, QuarterOfTheFollowersHeartbeatsLostTheTransportStillCompletes) {
+  CarArc path;
+  path.duration = 6.0;
+  int completed = 0, link_lost = 0;
+  for (std::uint64_t seed = 1; seed <= 12; ++seed) {
+    PairRig rig(path.at(0), 0.25, seed);
+    rig.submit(0, StepKind::kLift, {}, -1, "1:lift");
+    rig.submit(1, StepKind::kLift, {}, -1, "1:lift");
+    // A start off the link's 20-tick grid, as the server's are.
+    const double start = 3.0 + 0.0005 + 0.0017 * static_cast<double>(seed);
+    rig.submit(0, StepKind::kTransport, path.samples(), start, "1:transport");
+    rig.submit(1, StepKind::kTransport, {}, start, "1:transport");
+    std::array<std::optional<StepEvent>, 2> end;
+    int transports_ended = 0;
+    while (rig.t() < 20.0 && transports_ended < 2) {
+      rig.step();
+      for (std::size_t i = 0; i < 2; ++i) {
+        StepEvent e;
+        while (rig.exec[i]->popEvent(e))
+          if (e.kind != StepEvent::kProgress && std::string(e.step_id.data()) == "1:transport") {
+            end[i] = e;
+            ++transports_ended;
+          }
+      }
+    }
+    ASSERT_TRUE(end[0] && end[1]) << "seed " << seed;
+    const bool ok = end[0]->kind == StepEvent::kCompleted && end[1]->kind == StepEvent::kCompleted;
+    completed += ok ? 1 : 0;
+    link_lost += end[0]->cause == StopCause::kLinkLost ? 1 : 0;
+    EXPECT_TRUE(ok) << "seed " << seed << ": leader " << end[0]->reason.data() << ", follower " << end[1]->reason.data()
+                    << " (" << rig.link[1].dropped() << " of " << rig.link[1].dropped() + rig.link[1].sent()
+                    << " heartbeats dropped)";
+  }
+  std::cout << "25 % heartbeat loss: " << completed << " of 12 transports completed, " << link_lost
+            << " stopped by 'link lost'\n";
 }

@@ -146,7 +146,9 @@ class AgentCore {
 
   /// Starts over at rest at a base pose (a new transport). Real-time safe.
   void restart(const Vec3& base_pose) noexcept;
-  /// Flags sent with every link datagram from now on (kLinkFlagDone).
+  /// Flags sent with every link datagram from now on (kLinkFlagDone). Once
+  /// kLinkFlagDone is set the partner's silence is no stop: the follower
+  /// completes its transport on that flag and stops sending.
   void setLinkFlags(std::uint8_t f) noexcept { link_flags_ = f; }
   /// Flags of the newest datagram from the partner.
   std::uint8_t peerFlags() const noexcept { return peer_flags_; }

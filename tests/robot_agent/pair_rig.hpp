@@ -1,0 +1,145 @@
+#pragma once
+// Test support (garage_executor_test, realtime_test): a transport's car
+// trajectory on a curve, and a pair of GarageExecutors docked either side of
+// a car in the simulated demo garage, linked over loopback UDP and stepped
+// tick by tick in lockstep (deterministic).
+#include "icart/experiment/config.hpp"
+#include "icart/robot_agent/garage.hpp"
+#include "icart/robot_agent/link.hpp"
+#include "icart/sim/garage_world.hpp"
+#include "icart/sim/net.hpp"
+
+#include <gtest/gtest.h>
+
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace icart::robot_agent::test {
+
+using control::Vec3;
+
+inline std::string sourceDir() {
+  const char* s = std::getenv("ICART_SOURCE_DIR");
+  return s ? s : ".";
+}
+
+
+/// The car's trajectory of a transport: from (20, 6) heading +x along an arc
+/// of radius R to the left (the heading along the tangent, so the car turns
+/// while it translates), accelerating at `a` to `v`, then cruising.
+struct CarArc {
+  double R = 3.0, v = 0.5, a = 0.25, duration = 12.0;
+  double cx = 20.0, cy = 6.0 + 3.0;  // the arc's centre
+  Vec3 at(double s) const {
+    const double th = s / R;
+    return {cx + R * std::sin(th), cy - R * std::cos(th), th};
+  }
+  double length(double t) const {
+    const double ta = v / a;
+    return t < ta ? 0.5 * a * t * t : 0.5 * a * ta * ta + v * (t - ta);
+  }
+  double speed(double t) const { return std::min(v, a * t); }
+  std::vector<TrajPoint> samples() const {
+    std::vector<TrajPoint> out;
+    for (double t = 0; t <= duration + 1e-9; t += 0.1) {
+      const Vec3 p = at(length(t));
+      const double sp = speed(t);
+      out.push_back({t, p.x(), p.y(), p.z(), sp * std::cos(p.z()), sp * std::sin(p.z()), sp / R});
+    }
+    return out;
+  }
+  double offPath(const Vec3& p) const { return std::abs(std::hypot(p.x() - cx, p.y() - cy) - R); }
+  /// Heading error to the path's tangent at the nearest point.
+  double headingOff(const Vec3& p) const {
+    const double tangent = std::atan2(p.y() - cy, p.x() - cx) + M_PI / 2;
+    return std::abs(std::remainder(p.z() - tangent, 2 * M_PI));
+  }
+};
+
+/// Two executors (robots 0 and 1 of the demo garage, docked either side of
+/// a car) and their partner link over loopback UDP, stepped tick by tick.
+struct PairRig {
+  icart::sim::GarageWorldOptions wo;
+  std::unique_ptr<icart::sim::GarageWorld> world;
+  AgentParams params;
+  std::array<std::unique_ptr<GarageExecutor>, 2> exec;
+  std::array<PartnerLink, 2> link;
+  std::array<Vec3, 2> dock{};
+  std::uint64_t tick = 0;
+  static constexpr double kDt = 1e-3;
+  /// Called with true just before and false just after each robot's loop
+  /// body (link receive + GarageExecutor::step), e.g. to arm a counter.
+  void (*around_step)(bool) = nullptr;
+
+  /// follower_drop: fault injection on the follower's datagrams (its heartbeats).
+  explicit PairRig(const Vec3& car, double follower_drop = 0.0, std::uint64_t seed = 1)
+      : link{PartnerLink{"127.0.0.1", 0}, PartnerLink{"127.0.0.1", 0, follower_drop, seed}} {
+    wo.layout = icart::layout::load_layout(sourceDir() + "/garages/demo.json");
+    wo.cars.push_back({"C1", car, 4.6, 1.85});
+    world = std::make_unique<icart::sim::GarageWorld>(wo);
+    icart::layout::CarSpec spec = wo.layout.max_car;
+    spec.length = 4.6;
+    spec.width = 1.85;
+    const double off = icart::layout::dock_offset(wo.layout.robot, spec);
+    const auto cfg = icart::experiment::defaultConfig();
+    params.controller = cfg.controller;
+    params.controller.dt = kDt;
+    params.tracker = cfg.tracker;
+    params.geometry = cfg.rig.geometry;
+    params.coupling_stiffness = cfg.rig.coupling.stiffness;
+    for (int i = 0; i < 2; ++i) {
+      dock[static_cast<std::size_t>(i)] = Vec3(0, i == 0 ? off : -off, 0);
+      world->setRobotPose(i, icart::control::compose(car, dock[static_cast<std::size_t>(i)]));
+      exec[static_cast<std::size_t>(i)] = std::make_unique<GarageExecutor>(params, world->basePose(i));
+    }
+  }
+  /// Robot 0 leads, robot 1 follows.
+  void submit(int i, StepKind kind, std::vector<TrajPoint> traj, double start_s, const char* id) {
+    GarageExecutor& e = *exec[static_cast<std::size_t>(i)];
+    StepPlan* p = e.acquire();
+    ASSERT_NE(p, nullptr);
+    p->job_id = 1;
+    p->step_id = {};
+    std::snprintf(p->step_id.data(), p->step_id.size(), "%s", id);
+    p->kind = kind;
+    p->role = i == 0 ? Role::kLeader : Role::kFollower;
+    p->traj = std::move(traj);
+    p->start_s = start_s;
+    p->partner = icart::sim::net::makePeer("127.0.0.1", link[static_cast<std::size_t>(1 - i)].port());
+    AgentParams ap = e.params();
+    ap.base_in_car = dock[static_cast<std::size_t>(i)];
+    e.prepare(*p, ap);
+    e.submit(p);
+  }
+  std::array<CommandSample, 2> step(std::array<bool, 2> cancel = {false, false}) {
+    std::array<CommandSample, 2> c;
+    for (int i = 0; i < 2; ++i) {
+      const auto u = static_cast<std::size_t>(i);
+      TickInput in;
+      in.sensor.tick = tick;
+      in.sensor.t = static_cast<double>(tick) * kDt;
+      in.sensor.encoders = world->encoders(i);
+      in.sensor.wrench = world->sensorWrench(i);
+      in.sensor.lifted = world->lifted(i);
+      in.cancel = cancel[u];
+      if (around_step) around_step(true);
+      while (in.n_link < static_cast<int>(in.link.size()) && link[u].receive(in.link[static_cast<std::size_t>(in.n_link)]))
+        ++in.n_link;
+      c[u] = exec[u]->step(in, link[u]);
+      if (around_step) around_step(false);
+    }
+    for (int i = 0; i < 2; ++i) world->command(i, c[static_cast<std::size_t>(i)].casters, c[static_cast<std::size_t>(i)].lift);
+    world->step(kDt);
+    ++tick;
+    return c;
+  }
+  double t() const { return static_cast<double>(tick) * kDt; }
+};
+
+
+}  // namespace icart::robot_agent::test
