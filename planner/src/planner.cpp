@@ -338,17 +338,30 @@ struct Planner::Impl {
       auto c = others.first_conflict(cand, job, opt.time_clearance);
       if (!c) c = own.first_conflict(cand);
       w.tail.clear();
+      // When and until when the reservation that conflicted holds its last pose.
+      double arrives = cand.trajectory.end_time(), leaves = cand.end();
       for (std::size_t i = 0; i < tails.size() && !c; ++i) {
         Reservation t = tails[i];
         t.trajectory = layout::shifted(t.trajectory, d);
         t.hold_from += d;
         if (std::isfinite(t.hold_until)) t.hold_until += d;
         c = others.first_conflict(t, job, opt.time_clearance);
-        if (c) w.tail = t.label;
+        if (c) {
+          w.tail = t.label;
+          arrives = t.trajectory.end_time();
+          leaves = t.end();
+        }
       }
       if (!c) {
         w.delay = d;
         return w;
+      }
+      // Met while holding its last pose: every delay that still has it arrive there before
+      // then meets the same (what is checked at that instant does not depend on the delay),
+      // so those are skipped; the delay found is the one the plain search would find.
+      if (c->time >= arrives && c->time <= leaves) {
+        const double skip = std::ceil((c->time - arrives) / opt.wait_step - 1e-9) - 1;
+        if (skip > 0) d += skip * opt.wait_step;
       }
       if (std::getenv("ICART_PLANNER_DEBUG") && (d == 0 || c->permanent || d + opt.wait_step > opt.max_wait))
         std::fprintf(stderr, "wait %.1f: conflict with %s at t=%.2f%s (candidate %.2f..%.2f)\n", d, c->label.c_str(), c->time, c->permanent ? " permanent" : "",
