@@ -104,12 +104,22 @@ TEST(E2E, ServerKilledMidJobRestartsOnItsDbAndKeepsEveryAcknowledgedJob) {
   std::cout << "at the crash: job " << a << " " << at_crash[a] << ", job " << b << " " << at_crash[b] << "\n";
 
   g.restart_server();
-  // The agents stopped on the lost server and do not reconnect by
-  // themselves: start P3's again (R5, R6). P1's robots hold the stranded car
-  // up; they stay as they are, offline for the server, until an operator
-  // has checked the car (a restarted agent would report idle with its
-  // lifter raised and be given the next job).
-  for (const char* r : {"R5", "R6"}) g.restart_agent(r);
+  // Every agent reconnects by itself (back-off, challenge-response) and
+  // reports where it is and what it does: P3's (R5, R6) idle, and they take
+  // the re-planned job; P1's (R1, R2) hold the stranded car up and report
+  // stopped with the lifter raised, so they get no work until an operator
+  // has checked the car.
+  ASSERT_TRUE(wait_until(
+      [&] {
+        const auto rs = json::parse(api.request("GET", "/api/v1/robots").body, nullptr, false);
+        int stopped = 0;
+        if (rs.is_object() && rs.contains("robots"))
+          for (const auto& r : rs["robots"])
+            if ((r["id"] == "R1" || r["id"] == "R2") && r["status"] == "stopped") ++stopped;
+        return stopped == 2;
+      },
+      60s))
+      << "P1's robots did not reconnect as stopped: " << api.request("GET", "/api/v1/robots").body;
   // Recovery rules (docs/server.md, Restart).
   const auto ja = api.wait_job(a, 30s);
   ASSERT_TRUE(ja.has_value());
@@ -253,8 +263,9 @@ void park_with_link_loss(const std::string& robot, const std::string& expected_r
 // follower holds the last dx_fr and the car still ends within tolerance.
 TEST(E2E, PacketLossLeaderToFollowerTheCarIsStillPlacedWithinTolerance) { park_with_link_loss("R2", "leader"); }
 
-// The same loss on the follower's heartbeats to the leader: the leader
-// stops with "link lost" during the transport and the job fails (seen
-// 3 times out of 3, 2026-12-13); a repro for the agent's owner, disabled
-// until the partner link tolerates it.
-TEST(E2E, DISABLED_PacketLossFollowerToLeaderTheCarIsStillPlacedWithinTolerance) { park_with_link_loss("R1", "follower"); }
+// The same loss on the follower's heartbeats to the leader. (It used to
+// stop the leader with "link lost" at the very end of the transport: the
+// follower completes on the leader's done flag and falls silent, and when
+// its last heartbeat had been lost the leader's 200 ms ran out on its last
+// tick; see GarageExecutor.QuarterOfTheFollowersHeartbeatsLost... .)
+TEST(E2E, PacketLossFollowerToLeaderTheCarIsStillPlacedWithinTolerance) { park_with_link_loss("R1", "follower"); }
