@@ -79,12 +79,7 @@ struct Rig {
     world = std::make_unique<icart::sim::GarageWorld>(wo);
     world->setRobotPose(0, Vec3(5.0, 9.0, 0.0));
     world->setRobotPose(1, Vec3(30.0, 9.0, 0.0));  // out of the way
-    const auto cfg = icart::experiment::defaultConfig();
-    params.controller = cfg.controller;
-    params.controller.dt = kDt;
-    params.tracker = cfg.tracker;
-    params.geometry = cfg.rig.geometry;
-    params.coupling_stiffness = cfg.rig.coupling.stiffness;
+    params = icart::robot_agent::test::agentParams(kDt);
     exec = std::make_unique<GarageExecutor>(params, world->basePose(0));
   }
   void submit(StepKind kind, std::vector<TrajPoint> traj, double start_s = -1) {

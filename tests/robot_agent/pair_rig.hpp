@@ -28,6 +28,18 @@ inline std::string sourceDir() {
   return s ? s : ".";
 }
 
+/// An agent's parameters as icart-agent sets them from the default config.
+inline AgentParams agentParams(double dt) {
+  const auto cfg = icart::experiment::defaultConfig();
+  AgentParams p;
+  p.controller = cfg.controller;
+  p.controller.dt = dt;
+  p.tracker = cfg.tracker;
+  p.geometry = cfg.rig.geometry;
+  p.coupling_stiffness = cfg.rig.coupling.stiffness;
+  return p;
+}
+
 
 /// The car's trajectory of a transport: from (20, 6) heading +x along an arc
 /// of radius R to the left (the heading along the tangent, so the car turns
@@ -86,12 +98,7 @@ struct PairRig {
     spec.length = 4.6;
     spec.width = 1.85;
     const double off = icart::layout::dock_offset(wo.layout.robot, spec);
-    const auto cfg = icart::experiment::defaultConfig();
-    params.controller = cfg.controller;
-    params.controller.dt = kDt;
-    params.tracker = cfg.tracker;
-    params.geometry = cfg.rig.geometry;
-    params.coupling_stiffness = cfg.rig.coupling.stiffness;
+    params = agentParams(kDt);
     for (int i = 0; i < 2; ++i) {
       dock[static_cast<std::size_t>(i)] = Vec3(0, i == 0 ? off : -off, 0);
       world->setRobotPose(i, icart::control::compose(car, dock[static_cast<std::size_t>(i)]));

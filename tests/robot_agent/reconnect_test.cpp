@@ -135,6 +135,15 @@ void kill_and_restart(launch::Garage& g) {
         << id << " did not reconnect";
 }
 
+// Drives a car into IN1 and submits its park: the job id, 0 on failure.
+std::int64_t park(const launch::Garage& g, const std::string& plate) {
+  const std::string err = g.place_car(plate, "IN1", 4.6, 1.85);
+  EXPECT_EQ(err, "");
+  const auto sub = g.rest().submit_park(plate, 4.6, 1.85, "IN1");
+  EXPECT_EQ(sub.status, 201) << sub.body;
+  return sub.job ? sub.job->id : 0;
+}
+
 class AgentReconnect : public ::testing::Test {
  protected:
   void SetUp() override {
@@ -152,10 +161,8 @@ TEST_F(AgentReconnect, ServerKilledWhileApproachingAgentsReconnectAndTheJobIsRep
   launch::Garage g(options());
   const auto L = icart::layout::load_layout(g.garage_file());
   const auto api = g.rest();
-  ASSERT_EQ(g.place_car("RC-1", "IN1", 4.6, 1.85), "");
-  const auto sub = api.submit_park("RC-1", 4.6, 1.85, "IN1");
-  ASSERT_EQ(sub.status, 201) << sub.body;
-  const std::int64_t id = sub.job->id;
+  const std::int64_t id = park(g, "RC-1");
+  ASSERT_GT(id, 0);
   // Approaching, with both robots well on their way (0.3 m from home).
   const auto home = g.sim_status();
   ASSERT_TRUE(wait_until(
@@ -220,10 +227,8 @@ TEST_F(AgentReconnect, ServerKilledMidTransportThePairHoldsTheCarAndReportsStopp
   launch::Garage g(options());
   const auto L = icart::layout::load_layout(g.garage_file());
   const auto api = g.rest();
-  ASSERT_EQ(g.place_car("RC-2", "IN1", 4.6, 1.85), "");
-  const auto sub = api.submit_park("RC-2", 4.6, 1.85, "IN1");
-  ASSERT_EQ(sub.status, 201) << sub.body;
-  const std::int64_t id = sub.job->id;
+  const std::int64_t id = park(g, "RC-2");
+  ASSERT_GT(id, 0);
   const auto* bay = L.find_bay("IN1");
   ASSERT_TRUE(wait_until(
       [&] {
