@@ -427,11 +427,15 @@ class RobotSession : public RobotLink, public std::enable_shared_from_this<Robot
           return false;
         }
         phase_ = Phase::ready;
+        // The engine learns of this session before the robot can act on its
+        // auth result: a robot that reconnects at once (a new session for the
+        // same id) must reach the engine after this one, or the engine takes
+        // the old session for the new one and closes the new one.
+        online_ = true;
+        ctx_->engine.robot_online(id_, link_address_, shared_from_this());
         enqueue_msg(rp::AuthResult{true, "", static_cast<int>(ctx_->limits.heartbeat_interval.count()),
                                    static_cast<int>(ctx_->limits.heartbeat_timeout.count())});
         spdlog::info("robot {} authenticated (link {})", id_, link_address_);
-        online_ = true;
-        ctx_->engine.robot_online(id_, link_address_, shared_from_this());
         return true;
       }
       case Phase::ready: {

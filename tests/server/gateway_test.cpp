@@ -145,9 +145,11 @@ TEST_F(Gateway, ANewSessionReplacesTheOldOneForTheSameRobot) {
   ASSERT_TRUE(first->authenticate("R1", kSecret)->ok);
   RobotClient second(srv->robots());
   ASSERT_TRUE(second.authenticate("R1", kSecret)->ok);
-  EXPECT_TRUE(first->wait_closed(2s));  // the server drops the old session
+  // (Generous waits: in ctest -j2 on a loaded machine the server took more
+  // than 2 s for this; they only guard against a hang.)
+  EXPECT_TRUE(first->wait_closed(10s));  // the server drops the old session
   second.send(rp::StateReport{{2, 2, 0}, rp::RobotMode::idle, false, 0, ""});
-  ASSERT_TRUE(wait_status("R1", "idle"));
+  ASSERT_TRUE(wait_status("R1", "idle", 10s));
   first.reset();
   std::this_thread::sleep_for(200ms);
   second.send(rp::Heartbeat{1});
