@@ -493,6 +493,23 @@ void Tx::put_vehicle(const api::VehicleView& v) {
   s.run();
 }
 
+namespace {
+constexpr const char* kStrandedColumns =
+    "SELECT plate, x, y, theta, length_m, width_m, leader, follower, job_id, since_ms FROM stranded_cars";
+/// A row of kStrandedColumns.
+StrandedRow stranded_row(const Stmt& s) {
+  StrandedRow c;
+  c.plate = s.str(0);
+  if (!s.null(1) && !s.null(2) && !s.null(3)) c.pose = api::Pose2{s.f64(1), s.f64(2), s.f64(3)};
+  c.car = api::CarDims{s.f64(4), s.f64(5)};
+  c.leader = s.str(6);
+  c.follower = s.str(7);
+  c.job_id = s.null(8) ? 0 : s.i64(8);
+  c.since_ms = s.i64(9);
+  return c;
+}
+}  // namespace
+
 void Tx::put_stranded(const StrandedRow& c) {
   Stmt s = C(conn_).prepare(
       "INSERT INTO stranded_cars(plate, x, y, theta, length_m, width_m, leader, follower, job_id, since_ms) "
@@ -510,20 +527,10 @@ void Tx::put_stranded(const StrandedRow& c) {
 }
 
 std::optional<StrandedRow> Tx::stranded(const std::string& plate) {
-  Stmt s = C(conn_).prepare(
-      "SELECT plate, x, y, theta, length_m, width_m, leader, follower, job_id, since_ms FROM stranded_cars "
-      "WHERE plate=?");
+  Stmt s = C(conn_).prepare(std::string(kStrandedColumns) + " WHERE plate=?");
   s.bind(1, plate);
   if (!s.step()) return std::nullopt;
-  StrandedRow c;
-  c.plate = s.str(0);
-  if (!s.null(1) && !s.null(2) && !s.null(3)) c.pose = api::Pose2{s.f64(1), s.f64(2), s.f64(3)};
-  c.car = api::CarDims{s.f64(4), s.f64(5)};
-  c.leader = s.str(6);
-  c.follower = s.str(7);
-  c.job_id = s.null(8) ? 0 : s.i64(8);
-  c.since_ms = s.i64(9);
-  return c;
+  return stranded_row(s);
 }
 
 bool Tx::delete_stranded(const std::string& plate) {
@@ -675,21 +682,9 @@ std::optional<std::string> Store::robot_secret(const std::string& id) {
 std::vector<StrandedRow> Store::stranded_cars() {
   Conn& r = impl_->reader;
   std::lock_guard lk(r.mu);
-  Stmt s = r.prepare(
-      "SELECT plate, x, y, theta, length_m, width_m, leader, follower, job_id, since_ms FROM stranded_cars "
-      "ORDER BY since_ms, plate");
+  Stmt s = r.prepare(std::string(kStrandedColumns) + " ORDER BY since_ms, plate");
   std::vector<StrandedRow> out;
-  while (s.step()) {
-    StrandedRow c;
-    c.plate = s.str(0);
-    if (!s.null(1) && !s.null(2) && !s.null(3)) c.pose = api::Pose2{s.f64(1), s.f64(2), s.f64(3)};
-    c.car = api::CarDims{s.f64(4), s.f64(5)};
-    c.leader = s.str(6);
-    c.follower = s.str(7);
-    c.job_id = s.null(8) ? 0 : s.i64(8);
-    c.since_ms = s.i64(9);
-    out.push_back(std::move(c));
-  }
+  while (s.step()) out.push_back(stranded_row(s));
   return out;
 }
 

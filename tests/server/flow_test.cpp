@@ -642,6 +642,14 @@ struct InProcessServer {
     for (const auto& r : all["robots"]) out[r["id"].get<std::string>()] = r["pose"];
     return out;
   }
+  /// A bay's centre, from GET /api/v1/garage.
+  std::pair<double, double> bay_xy(const std::string& id) {
+    const json g = json::parse(http(ports.http, "GET", "/api/v1/garage", op).body);
+    for (const auto& b : g["bays"])
+      if (b["id"] == id) return {b["pose"]["x"].get<double>(), b["pose"]["y"].get<double>()};
+    ADD_FAILURE() << "no bay " << id;
+    return {0, 0};
+  }
   std::unique_ptr<TestRobot> robot(const std::string& id, const json& h) {
     return std::make_unique<TestRobot>(ports.robots, id, id + "-secret-0123456789", h[id], true);
   }
@@ -674,17 +682,25 @@ TEST(Engine, ALateJobHasItsReservationsReTimedByThePlanner) {
   EXPECT_NE(m.body.find("icart_steps_late_unreserved_total 0\n"), std::string::npos) << m.body;
 }
 
+/// R1 and R2 lift the car of a park from IN1 and are stopped in its
+/// transport (the job is cancelled): the car is stranded in the bay.
+void strand_a_car(InProcessServer& s, const json& h, std::unique_ptr<TestRobot>& r1, std::unique_ptr<TestRobot>& r2,
+                  const std::string& plate) {
+  if (!r1) r1 = s.robot("R1", h);
+  if (!r2) r2 = s.robot("R2", h);
+  r1->hold = r2->hold = "transport";
+  const int64_t id = s.submit(R"({"kind":"park","plate":")" + plate + R"(","car":{"length_m":4.5,"width_m":1.8},"entry_bay":"IN1"})");
+  s.wait_state(id, {"transporting"});
+  ASSERT_EQ(http(s.ports.http, "POST", "/api/v1/jobs/" + std::to_string(id) + "/cancel", s.op).status, 200);
+}
+
 // A car left lifted by a stopped job is handed to every later plan as an
 // obstacle, where the pair holding it stands.
 TEST(Engine, AStrandedCarIsAnObstacleForLaterPlans) {
   InProcessServer s;
   const json h = s.homes();
-  auto r1 = s.robot("R1", h);
-  auto r2 = s.robot("R2", h);
-  r1->hold = r2->hold = "transport";
-  const int64_t id = s.submit(R"({"kind":"park","plate":"STRAND-1","car":{"length_m":4.5,"width_m":1.8},"entry_bay":"IN1"})");
-  s.wait_state(id, {"transporting"});
-  ASSERT_EQ(http(s.ports.http, "POST", "/api/v1/jobs/" + std::to_string(id) + "/cancel", s.op).status, 200);
+  std::unique_ptr<TestRobot> r1, r2;
+  strand_a_car(s, h, r1, r2, "STRAND-1");
   auto r3 = s.robot("R3", h);
   auto r4 = s.robot("R4", h);
   const int64_t other = s.submit(R"({"kind":"park","plate":"STRAND-2","car":{"length_m":4.5,"width_m":1.8},"entry_bay":"IN1","slot":"B10"})");
@@ -695,13 +711,7 @@ TEST(Engine, AStrandedCarIsAnObstacleForLaterPlans) {
   const auto& in = s.planner->inputs[1];
   ASSERT_EQ(in.extra_cars.size(), 1u);
   // The car had not left the bay (the test robots stand docked there).
-  const json bay = json::parse(http(s.ports.http, "GET", "/api/v1/garage", s.op).body);
-  double bx = 0, by = 0;
-  for (const auto& b : bay["bays"])
-    if (b["id"] == "IN1") {
-      bx = b["pose"]["x"];
-      by = b["pose"]["y"];
-    }
+  const auto [bx, by] = s.bay_xy("IN1");
   EXPECT_NEAR(in.extra_cars[0].pose.x, bx, 0.05);
   EXPECT_NEAR(in.extra_cars[0].pose.y, by, 0.05);
   EXPECT_DOUBLE_EQ(in.extra_cars[0].car.length_m, 4.5);
@@ -920,14 +930,10 @@ TEST(Engine, AStrandedCarStaysAnObstacleAcrossARestartUntilAnAdminClearsIt) {
   json h = s.homes();
   const std::string park_in_bay = R"(,"car":{"length_m":4.5,"width_m":1.8},"entry_bay":"IN1"})";
   {
-    auto r1 = s.robot("R1", h);
-    auto r2 = s.robot("R2", h);
+    std::unique_ptr<TestRobot> r1 = s.robot("R1", h), r2 = s.robot("R2", h);
     const int64_t keep = s.submit(R"({"kind":"park","plate":"KEEP-1","slot":"A01")" + park_in_bay);
     ASSERT_EQ(s.wait_state(keep, {"done", "failed"})["state"], "done");
-    r1->hold = r2->hold = "transport";
-    const int64_t id = s.submit(R"({"kind":"park","plate":"STRAND-1")" + park_in_bay);
-    s.wait_state(id, {"transporting"});
-    ASSERT_EQ(http(s.ports.http, "POST", "/api/v1/jobs/" + std::to_string(id) + "/cancel", s.op).status, 200);
+    strand_a_car(s, h, r1, r2, "STRAND-1");
   }
   s.restart();
   auto vehicle = [&](const std::string& plate) {
@@ -936,13 +942,7 @@ TEST(Engine, AStrandedCarStaysAnObstacleAcrossARestartUntilAnAdminClearsIt) {
   EXPECT_EQ(vehicle("STRAND-1")["state"], "stranded");
   EXPECT_EQ(http(s.ports.http, "POST", "/api/v1/jobs", s.op, R"({"kind":"retrieve","plate":"STRAND-1","exit_bay":"OUT1"})").status, 409);
 
-  const json g = json::parse(http(s.ports.http, "GET", "/api/v1/garage", s.op).body);
-  double bx = 0, by = 0;
-  for (const auto& b : g["bays"])
-    if (b["id"] == "IN1") {
-      bx = b["pose"]["x"];
-      by = b["pose"]["y"];
-    }
+  const auto [bx, by] = s.bay_xy("IN1");
   h = s.homes();
   auto r1 = s.robot("R1", h);
   auto r2 = s.robot("R2", h);
@@ -998,12 +998,8 @@ TEST(Engine, AStrandedCarStaysAnObstacleAcrossARestartUntilAnAdminClearsIt) {
 TEST(Engine, AStrandedCarClearedIntoASlotIsParkedThere) {
   InProcessServer s;
   const json h = s.homes();
-  auto r1 = s.robot("R1", h);
-  auto r2 = s.robot("R2", h);
-  r1->hold = r2->hold = "transport";
-  const int64_t id = s.submit(R"({"kind":"park","plate":"MOVED-1","car":{"length_m":4.5,"width_m":1.8},"entry_bay":"IN1"})");
-  s.wait_state(id, {"transporting"});
-  ASSERT_EQ(http(s.ports.http, "POST", "/api/v1/jobs/" + std::to_string(id) + "/cancel", s.op).status, 200);
+  std::unique_ptr<TestRobot> r1, r2;
+  strand_a_car(s, h, r1, r2, "MOVED-1");
   const auto c = http(s.ports.http, "POST", "/api/v1/vehicles/MOVED-1/clear", s.admin, R"({"slot":"B03"})");
   ASSERT_EQ(c.status, 200) << c.body;
   EXPECT_EQ(json::parse(c.body)["state"], "parked");
