@@ -1,6 +1,7 @@
 #include "icart/control/caster.hpp"
 
 #include <Eigen/Dense>
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 
@@ -36,13 +37,16 @@ CasterState CasterKinematics::inverse(const Vec3& t, const std::array<double, 2>
       if (std::abs(wrapAngle(steer - current[i])) > 0.5 * kPi + kFlipMargin) steer = wrapAngle(steer + kPi);
     }
     out.steer[i] = steer;
-    // The wheel drives only the part of v along where the caster points now
-    // (|v| cos of the steering error): while it is still turning, full speed
-    // in a wrong direction pushes the base off its target, and with the
-    // steering-rate limit a force-driven follower then chases its own error
-    // (in a turn in place the pair went unstable within seconds). Once
-    // turned this is |v|, signed for the chosen wheel direction.
-    out.wheel_rate[i] = (v.x() * std::cos(current[i]) + v.y() * std::sin(current[i])) / geom_.wheel_radius;
+    // The wheel drives the part of v along where the caster points now,
+    // times cos of the steering error e again: |v| once the caster has
+    // turned, |v| cos^2(e) while it turns (below hold_speed, the plain
+    // projection). At full speed in a wrong direction the base is pushed off
+    // its target, and with the steering-rate limit a force-driven follower
+    // then chases its own error (a turn in place went unstable within
+    // seconds). cos^2 rather than cos: over 192 sample moves
+    // (docs/control.md, "What the steering limits cost") it kept more stable.
+    const double along = v.x() * std::cos(current[i]) + v.y() * std::sin(current[i]);
+    out.wheel_rate[i] = along * std::max(0.0, std::cos(wrapAngle(steer - current[i]))) / geom_.wheel_radius;
   }
   return out;
 }

@@ -39,8 +39,8 @@ TEST(CasterKinematics, SidewaysMotionSteersBothCastersTo90Degrees) {
   const CasterState c = kin.inverse(Vec3(0.0, 0.5, 0.0), {1.0, 1.0});
   EXPECT_NEAR(c.steer[0], M_PI / 2, 1e-12);
   EXPECT_NEAR(c.steer[1], M_PI / 2, 1e-12);
-  // Still turning: the wheel drives the part of 0.5 m/s along the caster (0.1 m wheel).
-  EXPECT_NEAR(c.wheel_rate[0], 5.0 * std::cos(M_PI / 2 - 1.0), 1e-12);
+  // Still turning: the wheel drives 0.5 m/s times cos^2 of the steering error (0.1 m wheel).
+  EXPECT_NEAR(c.wheel_rate[0], 5.0 * std::pow(std::cos(M_PI / 2 - 1.0), 2), 1e-12);
   const CasterState turned = kin.inverse(Vec3(0.0, 0.5, 0.0), c.steer);
   EXPECT_NEAR(turned.wheel_rate[0], 5.0, 1e-12);
 }

@@ -63,9 +63,9 @@ TEST(Experiment, WithCompensationEachRobotCarriesHalfAndTheEstimateSettles) {
 TEST(Experiment, ImprovedModeRemovesTheShortfallAndStillSharesTheLoad) {
   const Summary& s = summary(Compensation::kImproved);
   ASSERT_TRUE(s.converged) << s.abort_reason;
-  // ~1.7 mm with the estimator gains a = b = 2 (0.5 mm with 4, 4), against
-  // the 43 mm compliance offset F/K that the other modes leave.
-  EXPECT_LT(s.final_error_mm, 2.5);
+  // ~2.6 mm (past the goal) with the estimator gains a = b = 1.5 (0.5 mm
+  // with 4, 4), against the 43 mm compliance offset F/K the other modes leave.
+  EXPECT_LT(s.final_error_mm, 4.0);
   EXPECT_NEAR(s.leader_force_N, -F() / 2, 0.1 * F());
   EXPECT_NEAR(s.follower_force_N, -F() / 2, 0.1 * F());
   // The leader's reference was shifted by about each robot's share F/(2K).
@@ -123,7 +123,7 @@ TEST(Experiment, OutcomesHoldAcrossNoiseSeeds) {
     EXPECT_NEAR(off.shortfall_mm, FoverK_mm(), 0.15 * FoverK_mm()) << seed;
     EXPECT_NEAR(on.shortfall_mm, FoverK_mm() / 2, 0.15 * FoverK_mm()) << seed;
     EXPECT_LT(on.final_estimation_error_mm, 0.1 * FoverK_mm()) << seed;
-    EXPECT_LT(imp.final_error_mm, 2.5) << seed;
+    EXPECT_LT(imp.final_error_mm, 4.0) << seed;
     EXPECT_NEAR(imp.follower_force_N, -F() / 2, 0.1 * F()) << seed;
   }
 }
@@ -140,5 +140,42 @@ TEST(Experiment, EveryModeStaysStableThroughALongRest) {
     EXPECT_LT(s.max_internal_force_N, F()) << s.mode;
     EXPECT_LT(s.final_estimation_error_mm, 1.15 * FoverK_mm()) << s.mode;
   }
-  EXPECT_LT(run(c, Compensation::kImproved, false).summary.final_error_mm, 2.5);
+  EXPECT_LT(run(c, Compensation::kImproved, false).summary.final_error_mm, 4.0);
+}
+
+// The garage's moves, not only the paper's: turns in place, moves along the
+// robots' long axis (every garage transport: the robots dock along the car's
+// sides) and fast moves, from casters pointing either way, with the paper's
+// anchors (0.8 m) and the garage's (1.5 m: a 1.9 m wide car). With the
+// casters' steering-rate limit these went unstable within seconds at the
+// estimator gains a = b = 4 (the follower's estimate oscillating into the
+// estimation-error limit); now 190 of 192 such moves (3 seeds) are stable.
+// Left out: the two that are not, 2 m in 20 s along the long axis with
+// 1.5 m anchors, casters along the move, where the car sticks and slips
+// (docs/control.md, "What the steering limits cost").
+TEST(Experiment, StaysStableThroughTheGaragesMoves) {
+  struct Move {
+    icart::control::Vec3 d;
+    double T;
+  };
+  const Move moves[] = {{{1.0, 0.0, 0.0}, 20.0},  {{0.0, 0.0, 0.5}, 20.0}, {{0.0, 0.0, -1.5}, 20.0},
+                        {{0.7, -0.7, 0.0}, 20.0}, {{4.0, 0.0, 0.0}, 12.0}, {{-4.0, 0.0, -0.5}, 12.0},
+                        {{3.0, 1.0, 1.57}, 14.0}, {{0.0, 0.0, 1.57}, 10.0}};
+  for (const Move& m : moves)
+    for (double steer : {0.0, M_PI / 2})
+      for (double anchor : {0.8, 1.5}) {
+        ExperimentConfig c = cfg();
+        c.move = m.d;
+        c.move_time = m.T;
+        c.duration = m.T + 10.0;
+        c.rig.initial_steer = steer;
+        c.rig.anchors = {icart::control::Vec3(0.0, anchor, 0.0), icart::control::Vec3(0.0, -anchor, 0.0)};
+        const Summary s = run(c, Compensation::kOn, false).summary;
+        const std::string what = "move (" + std::to_string(m.d.x()) + ", " + std::to_string(m.d.y()) + ", " +
+                                 std::to_string(m.d.z()) + ") in " + std::to_string(m.T) + " s, steer " +
+                                 std::to_string(steer) + ", anchors +-" + std::to_string(anchor);
+        ASSERT_TRUE(s.converged) << what << ": " << s.abort_reason << " at " << s.abort_time << " s";
+        EXPECT_LT(s.max_estimation_error_mm, 300.0) << what;  // the agents' tracking-error limit
+        EXPECT_LT(s.max_internal_force_N, 2.5 * F()) << what;
+      }
 }

@@ -8,12 +8,13 @@ namespace icart::control {
 /// Gains of G(s) = (a s + b) / s^2; the closed loop from x_d to x_ef is
 /// H(s) = (a s + b) / (s^2 + a s + b), stable for a > 0, b > 0.
 /// The paper gives no values. a = b = 4 tracked the paper's move best but,
-/// with the casters' steering-rate limit, left the pair unstable in 30 of 64
-/// sample moves (docs/control.md, "Estimator gains"); a = b = 2 is stable in
-/// 61 of 64 and keeps the paper's pattern.
+/// with the casters' steering-rate limit, left the pair unstable in most of
+/// the garage's moves (turns in place, moves along the robots' long axis);
+/// a = b = 1.5 keeps 190 of 192 sample moves stable and the paper's pattern
+/// (docs/control.md, "What the steering limits cost").
 struct EstimatorGains {
-  double a = 2.0;
-  double b = 2.0;
+  double a = 1.5;
+  double b = 1.5;
 };
 
 /// The double integrator G = (a s + b)/s^2 in a form that needs no

@@ -67,16 +67,11 @@ class RobotFrontEnd {
     return m;
   }
 
-  /// Caster commands that move the base so the control point follows target.
-  /// Each wheel is driven with the part of its velocity along where its
-  /// caster points now, so a caster still turning does not fight the other.
+  /// Caster commands that move the base so the control point follows target
+  /// (each wheel drives the part of its velocity along where its caster
+  /// points now: CasterKinematics::inverse).
   CasterState command(const ControlTarget& target, const CasterState& encoders) const noexcept {
-    CasterState cmd = kin_->inverse(tracker_->bodyTwist(target, anchor_, odom_), encoders.steer);
-    for (std::size_t i = 0; i < 2; ++i) {
-      const double c = std::cos(wrapAngle(cmd.steer[i] - encoders.steer[i]));
-      cmd.wheel_rate[i] *= c > 0.0 ? c : 0.0;
-    }
-    return cmd;
+    return kin_->inverse(tracker_->bodyTwist(target, anchor_, odom_), encoders.steer);
   }
 
   const Vec3& odometry() const noexcept { return odom_; }
