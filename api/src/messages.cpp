@@ -359,9 +359,10 @@ std::optional<VehicleState> vehicle_state_from(std::string_view s) {
 }
 
 std::string encode(const VehicleView& v) {
-  return json{{"plate", v.plate},   {"state", to_string(v.state)}, {"slot", v.slot},
-              {"car", car_json(v.car)}, {"job_id", v.job_id},    {"updated_ms", v.updated_ms}}
-      .dump();
+  json j{{"plate", v.plate},   {"state", to_string(v.state)}, {"slot", v.slot},
+         {"car", car_json(v.car)}, {"job_id", v.job_id},    {"updated_ms", v.updated_ms}};
+  if (v.position) j["position"] = pose_json(*v.position);
+  return j.dump();
 }
 Parsed<VehicleView> decode_vehicle(std::string_view text) {
   return parse_with<VehicleView>(text, [](Reader& r) {
@@ -377,6 +378,7 @@ Parsed<VehicleView> decode_vehicle(std::string_view text) {
     }
     v.job_id = r.integer("job_id", false).value_or(0);
     v.updated_ms = r.integer("updated_ms", false).value_or(0);
+    if (r.obj("position", false)) v.position = read_pose(r, "position");
     return v;
   });
 }

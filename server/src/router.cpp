@@ -216,6 +216,10 @@ void Router::handle(const ApiRequest& r, Reply done) {
     if (!plate) return done(400, err(400, "invalid_value", "plate", "malformed plate"));
     auto v = store_.vehicle(*plate);
     if (!v) return done(404, err(404, "vehicle_not_found", "plate", "no car " + *plate));
+    if (v->state == api::VehicleState::stranded) {
+      for (const auto& c : store_.stranded_cars())
+        if (c.plate == *plate) v->position = c.pose;
+    }
     return done(200, api::encode(*v));
   }
   if (res == "vehicles" && seg.size() == 5 && seg[4] == "clear") {

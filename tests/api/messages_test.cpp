@@ -64,6 +64,26 @@ TEST(JobRequest, RejectsBadInputNamingTheField) {
   }
 }
 
+TEST(Views, AStrandedVehicleCarriesWhereItWasLeft) {
+  VehicleView v;
+  v.plate = "ST-1";
+  v.state = VehicleState::stranded;
+  v.car = {4.5, 1.8};
+  v.position = Pose2{3.5, 8.9, 1.2};
+  auto back = decode_vehicle(encode(v));
+  ASSERT_TRUE(back.ok()) << back.error.message;
+  ASSERT_TRUE(back.value->position);
+  EXPECT_DOUBLE_EQ(back.value->position->x, 3.5);
+  EXPECT_DOUBLE_EQ(back.value->position->y, 8.9);
+  EXPECT_DOUBLE_EQ(back.value->position->theta, 1.2);
+  v.position.reset();
+  v.state = VehicleState::parked;
+  EXPECT_EQ(encode(v).find("position"), std::string::npos);
+  back = decode_vehicle(encode(v));
+  ASSERT_TRUE(back.ok());
+  EXPECT_FALSE(back.value->position);
+}
+
 TEST(Views, RoundTrip) {
   JobView j;
   j.id = 5;

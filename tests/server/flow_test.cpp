@@ -943,6 +943,10 @@ TEST(Engine, AStrandedCarStaysAnObstacleAcrossARestartUntilAnAdminClearsIt) {
   EXPECT_EQ(http(s.ports.http, "POST", "/api/v1/jobs", s.op, R"({"kind":"retrieve","plate":"STRAND-1","exit_bay":"OUT1"})").status, 409);
 
   const auto [bx, by] = s.bay_xy("IN1");
+  const json where = vehicle("STRAND-1");  // the operator is told where it was left
+  ASSERT_TRUE(where.contains("position")) << where.dump();
+  EXPECT_NEAR(where["position"]["x"].get<double>(), bx, 0.05);
+  EXPECT_NEAR(where["position"]["y"].get<double>(), by, 0.05);
   h = s.homes();
   auto r1 = s.robot("R1", h);
   auto r2 = s.robot("R2", h);
@@ -977,6 +981,7 @@ TEST(Engine, AStrandedCarStaysAnObstacleAcrossARestartUntilAnAdminClearsIt) {
   const auto c = http(s.ports.http, "POST", clear, s.admin);
   ASSERT_EQ(c.status, 200) << c.body;
   EXPECT_EQ(json::parse(c.body)["state"], "retrieved");  // taken out of the garage by hand
+  EXPECT_FALSE(json::parse(c.body).contains("position"));
   EXPECT_EQ(http(s.ports.http, "POST", clear, s.admin).status, 409);
 
   // Gone for good: after another restart no plan has it, and IN1 works again.
