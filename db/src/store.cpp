@@ -96,6 +96,11 @@ class Stmt {
   }
   Stmt(const Stmt&) = delete;
   Stmt& operator=(const Stmt&) = delete;
+  /// Ready to run again with new bindings.
+  void reset() {
+    sqlite3_reset(s_);
+    sqlite3_clear_bindings(s_);
+  }
 
   Stmt& bind(int i, std::int64_t v) { return check(sqlite3_bind_int64(s_, i, v)); }
   Stmt& bind(int i, int v) { return check(sqlite3_bind_int64(s_, i, v)); }
@@ -659,6 +664,20 @@ std::optional<api::VehicleView> Store::vehicle(const std::string& plate) {
   s.bind(1, plate);
   if (!s.step()) return std::nullopt;
   return read_vehicle_row(s);
+}
+
+std::vector<std::optional<api::VehicleView>> Store::vehicles(const std::vector<std::string>& plates) {
+  std::vector<std::optional<api::VehicleView>> out;
+  out.reserve(plates.size());
+  Conn& r = impl_->reader;
+  std::lock_guard lk(r.mu);
+  Stmt s = r.prepare(cat("SELECT ", kVehicleCols, " FROM vehicles WHERE plate=?"));
+  for (const auto& p : plates) {
+    s.reset();
+    s.bind(1, p);
+    out.push_back(s.step() ? std::optional(read_vehicle_row(s)) : std::nullopt);
+  }
+  return out;
 }
 
 std::optional<TokenRow> Store::find_token(const std::string& token_hash) {

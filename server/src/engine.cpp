@@ -265,23 +265,29 @@ void Engine::commit_batch(std::vector<Pending>& all) {
   // Only this thread admits jobs, so a car absent or busy now stays so until
   // a later batch; a park earlier in this batch is not committed yet, and
   // what follows it for the same plate is decided in the transaction.
+  // One read for the whole batch: a read per item would take the read
+  // connection thousands of times in a row and keep API reads waiting.
   std::vector<Pending> batch;
   batch.reserve(all.size());
+  std::vector<std::optional<api::VehicleView>> known;
+  try {
+    std::vector<std::string> plates;
+    plates.reserve(all.size());
+    for (const auto& p : all) plates.push_back(p.req.plate);
+    known = store_.vehicles(plates);
+  } catch (const std::exception&) {
+    known.clear();  // everything is decided in the transaction
+  }
   std::set<std::string> parks_in_batch;
   std::size_t refused_early = 0;
-  for (auto& p : all) {
-    if (!parks_in_batch.count(p.req.plate)) {
-      try {
-        int st = 0;
-        std::string b;
-        if (refused_by_vehicle(p.req, store_.vehicle(p.req.plate), st, b)) {
-          ++refused_early;
-          p.reply(st, std::move(b));
-          continue;
-        }
-      } catch (const std::exception&) {
-        // decided in the transaction
-      }
+  for (std::size_t i = 0; i < all.size(); ++i) {
+    auto& p = all[i];
+    int st = 0;
+    std::string b;
+    if (i < known.size() && !parks_in_batch.count(p.req.plate) && refused_by_vehicle(p.req, known[i], st, b)) {
+      ++refused_early;
+      p.reply(st, std::move(b));
+      continue;
     }
     if (p.req.kind == JobKind::park) parks_in_batch.insert(p.req.plate);
     batch.push_back(std::move(p));

@@ -148,6 +148,24 @@ TEST(Store, MigratesFromVersionFourKeepingStrandedCars) {
   EXPECT_EQ(s.vehicle("PARKED-1")->state, api::VehicleState::parked);
 }
 
+TEST(Store, ReadsSeveralVehiclesInOneGo) {
+  TempDb t;
+  db::Store s(t.path());
+  seed_garage(s);
+  s.write([&](db::Tx& tx) {
+    tx.put_vehicle({"V-1", api::VehicleState::parked, "S1", {4.4, 1.8}, 0, 0});
+    tx.put_vehicle({"V-2", api::VehicleState::retrieving, "", {4.0, 1.7}, 0, 0});
+  });
+  const auto v = s.vehicles({"V-2", "NONE", "V-1", "V-2"});
+  ASSERT_EQ(v.size(), 4u);
+  ASSERT_TRUE(v[0] && v[2] && v[3]);
+  EXPECT_FALSE(v[1]);
+  EXPECT_EQ(v[0]->state, api::VehicleState::retrieving);
+  EXPECT_EQ(v[2]->slot, "S1");
+  EXPECT_EQ(v[3]->plate, "V-2");
+  EXPECT_TRUE(s.vehicles({}).empty());
+}
+
 TEST(Store, StrandedCarsAreRecordedMovedAndCleared) {
   TempDb t;
   {

@@ -173,6 +173,9 @@ class Store {
   std::vector<SlotRow> slots();
   std::vector<BayRow> bays();
   std::optional<api::VehicleView> vehicle(const std::string& plate);
+  /// The records of several cars (nothing where there is none), in one go:
+  /// the read connection is taken once, not once per car.
+  std::vector<std::optional<api::VehicleView>> vehicles(const std::vector<std::string>& plates);
   std::optional<TokenRow> find_token(const std::string& token_hash);
   std::optional<std::string> robot_secret(const std::string& id);
   std::vector<RobotRow> robots();
