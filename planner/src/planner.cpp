@@ -496,6 +496,29 @@ JobPlan Planner::plan_job(const JobRequest& req, const ReservationTable& table) 
   else ins_app.exclude_slot = si;
   ins_ret.exclude_extra = static_cast<int>(ctx_ret.extra.size()) - 1;
 
+  // Entry and exit bays are for cars: a car may be set down in one at any time after this
+  // plan is made, so a segment keeps out of every bay's footprint except the job's own bay
+  // where it works there (park: the approaches and the transport out of it; retrieve: the
+  // transport into it and the returns out of it) and a bay its start already lies in (it
+  // leaves it). The bays are extras of the segment's context: the lattice search, the fast
+  // checks and the dense FCL validation all see them.
+  auto keep_out = [&](Context c, const Shape& s, const std::vector<Pose2>& starts, bool own_bay) {
+    if (!I.opt.bays_for_cars) return c;
+    for (const auto& b : I.L.bays) {
+      if (own_bay && &b == bay) continue;
+      const Box box{b.pose, b.length, b.width};
+      bool inside = false;
+      for (const auto& q : starts) {
+        const auto parts = s.at(q, 0);
+        for (int pi = 0; pi < s.n && !inside; ++pi) inside = layout::overlaps(parts[static_cast<std::size_t>(pi)], box);
+      }
+      if (inside) continue;
+      c.add(box);
+      c.kept_out += (c.kept_out.empty() ? "" : ", ") + b.id;
+    }
+    return c;
+  };
+
   const double m = I.opt.safety_margin;
   auto pose_ok = [&](const Shape& s, const Context& c, const Pose2& q) {
     Checker chk{&I.fast, &s, &c, m, I.opt.validation_step, 0};
@@ -581,7 +604,8 @@ JobPlan Planner::plan_job(const JobRequest& req, const ReservationTable& table) 
         why = what + (st == Status::Timeout                             ? ": deadline reached while planning"
                       : seg.outcome == Segment::Outcome::StartBlocked ? ": its start is blocked by its partner or a place reserved for good"
                       : seg.outcome == Segment::Outcome::GoalBlocked  ? ": its goal is blocked by its partner or a place reserved for good"
-                                                                      : ": no collision-free path");
+                                                                      : ": no collision-free path") +
+              (st != Status::Timeout && !ctx.kept_out.empty() ? " keeping out of bay(s) " + ctx.kept_out : std::string());
         break;
       }
       std::vector<Pose2> path = prefix;
@@ -722,8 +746,9 @@ JobPlan Planner::plan_job(const JobRequest& req, const ReservationTable& table) 
         const RobotStart& r = *R[n];
         Context cx = ctx_app;
         if (k == 0) cx.add(layout::inflated(layout::robot_box(I.L.robot, R[1 - n]->pose), table.margin()));
-        run(Part::Approach, r.id, r.pose, predock(car_from, sides[n]), rshape, I.robot_lat.get(), true, cx, {},
-            {dock(car_from, sides[n])}, ins_app, rlim, req.start_time, inf, own, app[n], st, why, !quick);
+        run(Part::Approach, r.id, r.pose, predock(car_from, sides[n]), rshape, I.robot_lat.get(), true,
+            keep_out(cx, rshape, {r.pose}, park), {}, {dock(car_from, sides[n])},
+            keep_out(ins_app, rshape, {r.pose}, park), rlim, req.start_time, inf, own, app[n], st, why, !quick);
         if (!app[n] || own.commit({Reservation{req.job_id, r.id + " approach", app[n]->traj, rfp, req.start_time, inf}})) {
           ok = false;
           if (order == 0 || failed.empty()) failed = r.id;
@@ -743,7 +768,8 @@ JobPlan Planner::plan_job(const JobRequest& req, const ReservationTable& table) 
     // (their returns, planned next, check the rest).
     const std::vector<Reservation> drop_off{
         {req.job_id, car_label, standing(car_to, T1, dt), footprint_of(Shape::car(car)), T1, inf}};
-    run(Part::Transport, "", car_from, car_to, asm_shape, I.asm_lat.get(), park, ctx_tr, {}, {}, ctx_tr, tlim, T1,
+    const Context tr_ctx = keep_out(ctx_tr, asm_shape, {car_from}, true);
+    run(Part::Transport, "", car_from, car_to, asm_shape, I.asm_lat.get(), park, tr_ctx, {}, {}, tr_ctx, tlim, T1,
         I.opt.time_clearance, none, tr, st, why, true, drop_off);
     if (!tr) return fail(Part::Transport, "");
     T2 = tr->traj.end_time();
@@ -760,8 +786,10 @@ JobPlan Planner::plan_job(const JobRequest& req, const ReservationTable& table) 
       for (int k = 0; k < 2 && ok; ++k) {
         const int n = order == 0 ? k : 1 - k;
         const RobotStart& r = *R[n];
-        run(Part::Return, r.id, predock(car_to, sides[n]), r.home, rshape, I.robot_lat.get(), false, ctx_ret,
-            {dock(car_to, sides[n])}, {}, ins_ret, rlim, T2, inf, own_ret, ret[n], st, why, !quick);
+        const std::vector<Pose2> from{dock(car_to, sides[n]), predock(car_to, sides[n])};
+        run(Part::Return, r.id, predock(car_to, sides[n]), r.home, rshape, I.robot_lat.get(), false,
+            keep_out(ctx_ret, rshape, from, !park), {dock(car_to, sides[n])}, {}, keep_out(ins_ret, rshape, from, !park),
+            rlim, T2, inf, own_ret, ret[n], st, why, !quick);
         if (!ret[n] || own_ret.commit({Reservation{req.job_id, r.id + " return", ret[n]->traj, rfp, T2, inf}})) {
           ok = false;
           if (order == 0 || failed.empty()) failed = r.id;

@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <memory>
 #include <optional>
+#include <string>
 #include <vector>
 
 #include "icart/layout/layout.hpp"
@@ -45,6 +46,7 @@ struct Context {
   std::vector<Box> extra;
   std::vector<Obb> extra_obb;  ///< the same boxes, for the fast world
   int exclude_extra = -1;  ///< index into extra not to collide with (the car being docked to)
+  std::string kept_out;  ///< ids of the bays among the extras (for messages), comma-separated
   void add(const Box& b) {
     extra.push_back(b);
     extra_obb.push_back(to_obb(b));

@@ -46,6 +46,15 @@ planner::JobRequest job(const layout::Layout& L, const std::string& id, planner:
 
 std::vector<Box> robot_fp(const layout::Layout& L) { return {Box{{0, 0, 0}, L.robot.length, L.robot.width}}; }
 
+// A world with nothing but the bay's footprint (and the outline): a sweep against it tells
+// whether a trajectory enters the bay.
+sweep::World sweep_bay(const layout::Layout& L, const std::string& bay_id) {
+  const auto* b = L.find_bay(bay_id);
+  sweep::World w{L.outline_min, L.outline_max, {}};
+  w.add(Box{b->pose, b->length, b->width});
+  return w;
+}
+
 // Re-validates a found plan against its own FCL world at 1 cm: approaches with the car at
 // its pick-up pose, the transport with the car and both robots, the returns with the car
 // at its drop-off pose; checks rest at both ends, limits and the docking geometry.
@@ -588,8 +597,12 @@ TEST(PlanJob, CarAtItsDropOffIsCheckedWhilePlanningNotOnlyAtCommit) {
   // through the exit bay's end of the aisle. Job B (P1) fetches the car in B04 to the exit
   // bay OUT1: its car, set down there before A's robots have passed, stays in their way.
   // Checked only at commit, B was "found" and then refused ("conflicts with job A (R3 return)").
+  // Bays are free space here (with the default bays_for_cars, A's returns keep out of OUT1
+  // and the car set down there meets nothing of A's: checked at the end).
   const auto& L = demo();
-  planner::Planner P(L);
+  planner::PlannerOptions free_bays;
+  free_bays.bays_for_cars = false;
+  planner::Planner P(L, free_bays);
   const std::vector<std::string> parked{"A04", "B05", "B04"};
   planner::ReservationTable table;
   const auto pa = first_job(P, table, parked, "A10", L.pairs[1]);
@@ -619,4 +632,88 @@ TEST(PlanJob, CarAtItsDropOffIsCheckedWhilePlanningNotOnlyAtCommit) {
   const auto free_plan = P.plan_job(b, empty);
   ASSERT_TRUE(free_plan.found());
   EXPECT_LT(free_plan.transport.end_time(), last_a_pass);
+  // With the bays kept for cars, A's robots never enter OUT1 and B's plan commits.
+  planner::Planner K(L);
+  planner::ReservationTable kt;
+  const auto ka = first_job(K, kt, parked, "A10", L.pairs[1]);
+  ASSERT_TRUE(ka.found());
+  for (const auto& rp : ka.robots)
+    EXPECT_LT(sweep::first_collision(sweep_bay(L, "OUT1"), rp.ret, robot_fp(L)), 0) << rp.robot_id;
+  const auto kb = K.plan_job(b, kt);
+  expect_valid(K, b, kb, parked);
+  EXPECT_FALSE(planner::ReservationTable(kt).commit(kb.reservations).has_value());
+}
+
+
+TEST(PlanJob, ReturnsGoAroundAnEntryBayWhereTheNextCarMayStand) {
+  // P1 parks from IN1 into B01; its robots live in the west corner below IN1, and their
+  // shortest way home runs straight through IN1, where the next job's car may be set down
+  // any time after this plan is made (the one-pair demo: R1 drove into car DEMO-03).
+  const auto& L = demo();
+  const auto b = job(L, "A", planner::JobKind::Park, "B01", "IN1", L.pairs[0]);
+  const auto in1 = sweep_bay(L, "IN1");
+  planner::ReservationTable table;
+  planner::PlannerOptions free_bays;
+  free_bays.bays_for_cars = false;
+  planner::Planner Q(L, free_bays);
+  const auto before = Q.plan_job(b, table);
+  ASSERT_TRUE(before.found()) << before.message;
+  bool crossed = false;  // the premise: with bays as free space, a return crosses IN1
+  for (const auto& rp : before.robots) crossed = crossed || sweep::first_collision(in1, rp.ret, robot_fp(L)) >= 0;
+  ASSERT_TRUE(crossed);
+  planner::Planner P(L);
+  const auto plan = P.plan_job(b, table);
+  expect_valid(P, b, plan, {});
+  for (const auto& rp : plan.robots) {
+    EXPECT_LT(sweep::first_collision(in1, rp.ret, robot_fp(L)), 0) << rp.robot_id << " return enters IN1";
+    EXPECT_LT(sweep::first_collision(sweep_bay(L, "OUT1"), rp.ret, robot_fp(L)), 0) << rp.robot_id;
+    EXPECT_LT(sweep::first_collision(sweep_bay(L, "OUT1"), rp.approach, robot_fp(L)), 0) << rp.robot_id;
+  }
+}
+
+TEST(PlanJob, AParksOwnApproachesEnterItsBayAndOthersKeepOut) {
+  // The approaches dock to the car standing in IN1: they end inside the bay (the docked
+  // robot reaches past the bay's 3 m width). A retrieve from A01 to OUT1 by the same pair
+  // works at OUT1 only: its approaches keep out of IN1, its returns start in OUT1.
+  const auto& L = demo();
+  planner::Planner P(L);
+  planner::ReservationTable table;
+  const auto park = job(L, "A", planner::JobKind::Park, "A01", "IN1", L.pairs[0]);
+  const auto pp = P.plan_job(park, table);
+  expect_valid(P, park, pp, {});
+  for (const auto& rp : pp.robots)
+    EXPECT_GE(sweep::first_collision(sweep_bay(L, "IN1"), rp.approach, robot_fp(L)), 0) << rp.robot_id;
+  P.park_car("A01", L.max_car);
+  auto ret = job(L, "B", planner::JobKind::Retrieve, "A01", "OUT1", L.pairs[0]);
+  ret.car = L.max_car;
+  const auto pr = P.plan_job(ret, table);
+  expect_valid(P, ret, pr, {"A01"});
+  for (const auto& rp : pr.robots) {
+    EXPECT_LT(sweep::first_collision(sweep_bay(L, "IN1"), rp.approach, robot_fp(L)), 0) << rp.robot_id;
+    EXPECT_LT(sweep::first_collision(sweep_bay(L, "IN1"), rp.ret, robot_fp(L)), 0) << rp.robot_id;
+    EXPECT_GE(sweep::first_collision(sweep_bay(L, "OUT1"), rp.ret, robot_fp(L)), 0) << rp.robot_id;
+  }
+}
+
+TEST(PlanJob, AGoalReachableOnlyThroughABayIsNoPathNamingThePart) {
+  // OUT1 moved and stretched across the whole garage west of the slots: a park from IN1
+  // can reach its slot only through it, and says so rather than cross the bay.
+  layout::Layout L = demo();
+  for (auto& b : L.bays)
+    if (b.id == "OUT1") {
+      b.pose = {8.2, 8.9, M_PI / 2};
+      b.length = 17.0;
+      b.width = 1.5;
+    }
+  planner::Planner P(L);
+  planner::ReservationTable table;
+  const auto r = job(L, "A", planner::JobKind::Park, "A05", "IN1", L.pairs[0]);
+  const auto plan = P.plan_job(r, table);
+  EXPECT_EQ(plan.status, planner::Status::NoPath) << plan.message;
+  EXPECT_EQ(plan.failed_part, planner::Part::Transport);
+  EXPECT_NE(plan.message.find("keeping out of bay(s) OUT1"), std::string::npos) << plan.message;
+  planner::PlannerOptions free_bays;
+  free_bays.bays_for_cars = false;
+  planner::Planner Q(L, free_bays);
+  EXPECT_TRUE(Q.plan_job(r, table).found());  // the premise: through the bay it is plannable
 }

@@ -130,6 +130,12 @@ struct PlannerOptions {
   /// 0 places plans flush against other jobs' motions. Within the job (a robot against its
   /// partner) no slack is added.
   double time_clearance = 2.0;
+  /// Entry and exit bays are for cars: a segment keeps out of every bay's footprint (a car
+  /// may be set down there any time after the plan is made) except the job's own bay where
+  /// it works there (a park's approaches and transport, a retrieve's transport and returns)
+  /// and a bay it starts in. A goal reachable only through a bay is then NoPath for that
+  /// part. false: bays are free space (the planner before; kept for comparison).
+  bool bays_for_cars = true;
   double dt = 0.1;                    ///< trajectory sample step (s)
   double fallback_budget = 0.25;      ///< s of OMPL RRTConnect after the lattice found nothing
 };
