@@ -605,7 +605,8 @@ JobPlan Planner::plan_job(const JobRequest& req, const ReservationTable& table) 
                       : seg.outcome == Segment::Outcome::StartBlocked ? ": its start is blocked by its partner or a place reserved for good"
                       : seg.outcome == Segment::Outcome::GoalBlocked  ? ": its goal is blocked by its partner or a place reserved for good"
                                                                       : ": no collision-free path") +
-              (st != Status::Timeout && !ctx.kept_out.empty() ? " keeping out of bay(s) " + ctx.kept_out : std::string());
+              (seg.outcome == Segment::Outcome::NoPath && !ctx.kept_out.empty() ? " keeping out of bay(s) " + ctx.kept_out
+                                                                                  : std::string());
         break;
       }
       std::vector<Pose2> path = prefix;
