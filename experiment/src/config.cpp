@@ -17,7 +17,7 @@ ExperimentConfig defaultConfig() {
   c.controller.impedance.M = Vec3(40.0, 40.0, 10.0).asDiagonal();
   c.controller.impedance.D = Vec3(566.0, 566.0, 200.0).asDiagonal();
   c.controller.impedance.K = Vec3(2000.0, 2000.0, 1000.0).asDiagonal();
-  c.controller.estimator = {1.5, 1.5};  // see EstimatorGains
+  c.controller.estimator = {2.0, 2.0};  // see EstimatorGains
   c.controller.dt = 1.0 / c.control_rate;
   c.controller.improved_tau = 2.0;
   c.controller.force_deadband = Vec3(1.5, 1.5, 0.6);

@@ -104,7 +104,7 @@ TEST(AgentProcesses, TransportCompletesAtZeroTenAndThirtyPercentLinkDrop) {
     std::cout << "drop " << d << ": final y " << y << " m, max |x_d - x_ef| over the transport " << 1000 * err[i]
               << " mm, over the whole run " << 1000 * maxEstimationError(r.log, 1e9) << " mm\n";
   }
-  // ~12.4 mm without loss with the estimator gains a = b = 1.5 (5.9 mm with 4, 4).
+  // ~9.7 mm without loss with the estimator gains a = b = 2 (5.9 mm with 4, 4).
   EXPECT_LT(err[0], 0.016);
   EXPECT_LT(err[1], 0.016);  // bounded at 10 %: the 50 Hz hold barely matters during the move
   EXPECT_LT(err[2], 0.020);
@@ -171,7 +171,7 @@ TEST(AgentProcesses, SensorNoiseLeavesTheTransportBounded) {
   EXPECT_EQ(causeOf(r.report, 1), "none");
   EXPECT_EQ(r.report["collisions"], 0);
   EXPECT_NEAR(r.report["final_car_pose"][1].get<double>(), 1.0, 0.04);
-  EXPECT_LT(maxEstimationError(r.log), 0.016);  // 12.3 mm at the estimator gains a = b = 1.5 (as without noise)
+  EXPECT_LT(maxEstimationError(r.log), 0.016);  // ~10 mm at the estimator gains a = b = 2 (as without noise)
 }
 
 TEST(AgentProcesses, TwoLockstepRunsGiveIdenticalLogs) {

@@ -10,11 +10,12 @@ namespace icart::control {
 /// The paper gives no values. a = b = 4 tracked the paper's move best but,
 /// with the casters' steering-rate limit, left the pair unstable in most of
 /// the garage's moves (turns in place, moves along the robots' long axis);
-/// a = b = 1.5 keeps 190 of 192 sample moves stable and the paper's pattern
-/// (docs/control.md, "What the steering limits cost").
+/// a = b = 2 keeps 182 of 192 sample moves stable (1.5: 190, but the
+/// garage's transports ended less settled and brushed their own robots)
+/// and the paper's pattern (docs/control.md, "What the steering limits cost").
 struct EstimatorGains {
-  double a = 1.5;
-  double b = 1.5;
+  double a = 2.0;
+  double b = 2.0;
 };
 
 /// The double integrator G = (a s + b)/s^2 in a form that needs no
