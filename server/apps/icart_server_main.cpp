@@ -116,7 +116,7 @@ int main(int argc, char** argv) {
     o.robot_clock = plan_clock == "robots";
     if (no_web) o.web_root.clear();
     else if (o.web_root.empty()) o.web_root = server::default_web_root();
-    server::Server srv(o, server::make_planner_adapter);
+    server::Server srv(o, [](const layout::Layout& l) { return server::make_planner_adapter(l); });
     const auto p = srv.start();
     std::cout << "icart-server listening http=" << p.http << " tcp=" << p.tcp << " robots=" << p.robots
               << std::endl;

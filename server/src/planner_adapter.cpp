@@ -56,7 +56,12 @@ PlanOutput::Status map_status(planner::Status s) {
 
 class PlannerAdapter final : public JobPlanner {
  public:
-  explicit PlannerAdapter(const layout::Layout& l) : layout_(l), planner_(l) {}
+  PlannerAdapter(const layout::Layout& l, const PlannerAdapterOptions& o)
+      : layout_(l), planner_(l, [&] {
+          planner::PlannerOptions po;
+          po.bays_for_cars = o.bays_for_cars;
+          return po;
+        }()) {}
 
   PlanOutput plan(const PlanInput& in) override {
     planner::JobRequest rq;
@@ -218,8 +223,8 @@ class PlannerAdapter final : public JobPlanner {
 };
 }  // namespace
 
-std::unique_ptr<JobPlanner> make_planner_adapter(const layout::Layout& garage) {
-  return std::make_unique<PlannerAdapter>(garage);
+std::unique_ptr<JobPlanner> make_planner_adapter(const layout::Layout& garage, const PlannerAdapterOptions& options) {
+  return std::make_unique<PlannerAdapter>(garage, options);
 }
 
 }  // namespace icart::server

@@ -473,18 +473,23 @@ std::map<std::string, rp::StepAssign> by_kind(const std::vector<rp::StepAssign>&
 
 // The server times both robots' trajectories of a step from one instant (the
 // step's planned start), so a robot the planner made wait for its partner
-// still waits: in this park the planner has one robot wait at the start of
-// its return until the other has passed. Re-basing each robot on its own
+// still waits: in this retrieve the planner has one robot wait at the start
+// of its approach until the other has passed. Re-basing each robot on its own
 // first sample (what the server once did) would have them overlap.
 TEST_F(Flow, RobotClock_BothRobotsOfAStepAreTimedFromOneInstantSoPlannedWaitsHold) {
   start_server({"--plan-clock", "robots"});
   const json h = homes();
   auto r1 = std::make_unique<TestRobot>(srv->robots(), "R1", secret("R1"), h["R1"], true);
   auto r2 = std::make_unique<TestRobot>(srv->robots(), "R2", secret("R2"), h["R2"], true);
+  // The retrieve from A01 has it (R2 waits 3 s at the start of its
+  // approach); the park had one too until the robots kept out of the bays.
   const int64_t id = submit(park("WAIT-1", "A01"));
   json j = wait_state(id, {"done", "failed"}, 20s);
   ASSERT_EQ(j["state"], "done") << j.dump();
-  const auto a = by_kind(r1->steps()), b = by_kind(r2->steps());
+  const int64_t rid = submit(R"({"kind":"retrieve","plate":"WAIT-1","exit_bay":"OUT1"})");
+  j = wait_state(rid, {"done", "failed"}, 20s);
+  ASSERT_EQ(j["state"], "done") << j.dump();
+  const auto a = by_kind(r1->steps()), b = by_kind(r2->steps());  // the retrieve's steps (the later)
   ASSERT_EQ(a.size(), 6u);
   ASSERT_EQ(b.size(), 6u);
   double last_start = -1, longest_wait = 0;
@@ -595,11 +600,15 @@ struct InProcessServer {
     o.heartbeat_timeout = 2000ms;
     o.robot_clock = true;
     if (tweak) tweak(o);
+    // The gate garage's traffic goes through its exit bay (the gate), which
+    // the planner otherwise keeps robots out of unless they work there.
+    planner_options.bays_for_cars = o.garage_file.find("gate.json") == std::string::npos;
     start();
   }
+  icart::server::PlannerAdapterOptions planner_options;
   void start() {
     srv = std::make_unique<icart::server::Server>(o, [this](const icart::layout::Layout& l) {
-      auto p = std::make_unique<RecordingPlanner>(icart::server::make_planner_adapter(l));
+      auto p = std::make_unique<RecordingPlanner>(icart::server::make_planner_adapter(l, planner_options));
       planner = p.get();
       return p;
     });
@@ -779,7 +788,8 @@ TEST(Engine, ARetrieveWaitsWhileAnotherDeliversToItsExitBay) {
 //
 // tests/server/garages/gate.json is the demo garage with a wall across its
 // east end and one gate in it, where the exit bay OUT1 now lies: a car
-// standing in OUT1 plugs the gate. P2's homes (R3, R4) are east of the wall,
+// standing in OUT1 plugs the gate (planned with bays_for_cars off, so robots
+// may pass through OUT1 at all). P2's homes (R3, R4) are east of the wall,
 // R1's west, R2's east (so P1 can deliver to OUT1 and both its robots still
 // get home).
 

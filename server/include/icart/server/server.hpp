@@ -44,8 +44,13 @@ struct BoundPorts {
 /// Makes the planner for a garage (production: make_planner_adapter).
 using PlannerFactory = std::function<std::unique_ptr<JobPlanner>(const layout::Layout&)>;
 
+struct PlannerAdapterOptions {
+  /// Robots keep out of the bays they do not work in (planner::PlannerOptions).
+  /// Off only for tests whose garage routes traffic through a bay.
+  bool bays_for_cars = true;
+};
 /// The planner adapter over icart::planner.
-std::unique_ptr<JobPlanner> make_planner_adapter(const layout::Layout& garage);
+std::unique_ptr<JobPlanner> make_planner_adapter(const layout::Layout& garage, const PlannerAdapterOptions& options = {});
 
 class Server {
  public:
