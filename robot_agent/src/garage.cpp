@@ -200,8 +200,14 @@ CommandSample GarageExecutor::step(const TickInput& in, PartnerLink& link) noexc
     }
     c.lift = lift_;
     if (core.state() != AgentState::kRunning) {
-      if (!core.pacedStop()) {  // a limit or a lost link: the frozen stop, given up at once
-        if (out.stopped_now) finish(StepEvent::kFailed, core.cause(), sim::hw::toString(core.cause()).data());
+      if (!core.pacedStop()) {
+        // A limit or a lost link: the controller's stop, the target
+        // decelerating from its last rate at the stop deceleration; the step
+        // is given up once it holds (giving it up at once had the robot hold
+        // its pose from one tick to the next: 1.28 m/s^2 on the car when the
+        // follower died mid-transport, 0.90 with the deceleration).
+        if (core.state() == AgentState::kHolding)
+          finish(StepEvent::kFailed, core.cause(), sim::hw::toString(core.cause()).data());
       } else if (core.state() == AgentState::kHolding) {
         // A paced stop is over (the car still, on its path). The leader goes
         // on for a moment so that the follower hears it holds.
