@@ -3,7 +3,8 @@
 // is no heap allocation and no mutex lock, and every step is noexcept.
 //
 // malloc/calloc/realloc and pthread_mutex_lock are replaced in this binary
-// (Drake's limit_malloc idea); they count while a guard is armed.
+// (tests/common/rt_counters.hpp); they count while a guard is armed.
+#include "../common/rt_counters.hpp"
 #include "icart/control/caster.hpp"
 #include "icart/control/controllers.hpp"
 #include "icart/control/quintic.hpp"
@@ -11,74 +12,25 @@
 
 #include <gtest/gtest.h>
 
-#include <atomic>
-#include <cstdlib>
-#include <dlfcn.h>
-#include <mutex>
-#include <pthread.h>
-#include <vector>
+#include <array>
+#include <cmath>
+#include <utility>
 
-extern "C" void* __libc_malloc(size_t);
-extern "C" void* __libc_calloc(size_t, size_t);
-extern "C" void* __libc_realloc(void*, size_t);
-
-namespace {
-std::atomic<bool> g_armed{false};
-std::atomic<long> g_allocs{0};
-std::atomic<long> g_locks{0};
-using LockFn = int (*)(pthread_mutex_t*);
-LockFn g_real_lock = nullptr;
-
-struct Guard {
-  Guard() {
-    g_allocs = 0;
-    g_locks = 0;
-    g_armed = true;
-  }
-  ~Guard() { g_armed = false; }
-};
-}  // namespace
-
-extern "C" void* malloc(size_t n) {
-  if (g_armed.load(std::memory_order_relaxed)) g_allocs.fetch_add(1, std::memory_order_relaxed);
-  return __libc_malloc(n);
-}
-extern "C" void* calloc(size_t a, size_t b) {
-  if (g_armed.load(std::memory_order_relaxed)) g_allocs.fetch_add(1, std::memory_order_relaxed);
-  return __libc_calloc(a, b);
-}
-extern "C" void* realloc(void* p, size_t n) {
-  if (g_armed.load(std::memory_order_relaxed)) g_allocs.fetch_add(1, std::memory_order_relaxed);
-  return __libc_realloc(p, n);
-}
-extern "C" int pthread_mutex_lock(pthread_mutex_t* m) {
-  if (g_armed.load(std::memory_order_relaxed)) g_locks.fetch_add(1, std::memory_order_relaxed);
-  return g_real_lock(m);
-}
+namespace rt = icart::test::rt;
 
 using namespace icart::control;
 
 class RealTime : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    g_real_lock = reinterpret_cast<LockFn>(dlsym(RTLD_NEXT, "pthread_mutex_lock"));
-    ASSERT_NE(g_real_lock, nullptr);
+    ASSERT_NE(rt::realLock(), nullptr);
   }
 };
 
 TEST_F(RealTime, TheCountersSeeAllocationsAndLocks) {
-  std::mutex m;
-  long allocs = 0, locks = 0;
-  {
-    Guard g;
-    std::vector<double> v(100);
-    { std::lock_guard<std::mutex> l(m); }
-    allocs = g_allocs;
-    locks = g_locks;
-    (void)v;
-  }
-  EXPECT_GE(allocs, 1);
-  EXPECT_GE(locks, 1);
+  const auto c = rt::countAVectorAndAMutex();
+  EXPECT_GE(c.allocs, 1);
+  EXPECT_GE(c.locks, 1);
 }
 
 TEST_F(RealTime, ControlStepsNeverAllocateLockOrThrow) {
@@ -127,10 +79,10 @@ TEST_F(RealTime, ControlStepsNeverAllocateLockOrThrow) {
   tick(0);  // warm up outside the guard
   long allocs = 0, locks = 0;
   {
-    Guard g;
+    rt::Guard g;
     for (int k = 1; k <= 20000; ++k) tick(k);
-    allocs = g_allocs;
-    locks = g_locks;
+    allocs = rt::allocs;
+    locks = rt::locks;
   }
   EXPECT_EQ(allocs, 0);
   EXPECT_EQ(locks, 0);

@@ -4,51 +4,17 @@
 // events), a cancel with its paced stop along the path, and the hold, does
 // no heap allocation and takes no mutex. The same counting technique as
 // tests/control/realtime_test.cpp (malloc/calloc/realloc and
-// pthread_mutex_lock replaced in this binary), armed only around the
-// executors' steps: the simulated garage around them may allocate.
+// pthread_mutex_lock replaced in this binary, tests/common/rt_counters.hpp),
+// armed only around the executors' steps: the simulated garage around them
+// may allocate.
+#include "../common/rt_counters.hpp"
 #include "pair_rig.hpp"
 
 #include <gtest/gtest.h>
 
-#include <array>
-#include <atomic>
-#include <cmath>
-#include <cstdio>
-#include <cstdlib>
-#include <dlfcn.h>
-#include <mutex>
-#include <pthread.h>
-#include <vector>
+#include <utility>
 
-extern "C" void* __libc_malloc(size_t);
-extern "C" void* __libc_calloc(size_t, size_t);
-extern "C" void* __libc_realloc(void*, size_t);
-
-namespace {
-std::atomic<bool> g_armed{false};
-std::atomic<long> g_allocs{0};
-std::atomic<long> g_locks{0};
-using LockFn = int (*)(pthread_mutex_t*);
-LockFn g_real_lock = nullptr;
-}  // namespace
-
-extern "C" void* malloc(size_t n) {
-  if (g_armed.load(std::memory_order_relaxed)) g_allocs.fetch_add(1, std::memory_order_relaxed);
-  return __libc_malloc(n);
-}
-extern "C" void* calloc(size_t a, size_t b) {
-  if (g_armed.load(std::memory_order_relaxed)) g_allocs.fetch_add(1, std::memory_order_relaxed);
-  return __libc_calloc(a, b);
-}
-extern "C" void* realloc(void* p, size_t n) {
-  if (g_armed.load(std::memory_order_relaxed)) g_allocs.fetch_add(1, std::memory_order_relaxed);
-  return __libc_realloc(p, n);
-}
-extern "C" int pthread_mutex_lock(pthread_mutex_t* m) {
-  if (g_armed.load(std::memory_order_relaxed)) g_locks.fetch_add(1, std::memory_order_relaxed);
-  if (!g_real_lock) g_real_lock = reinterpret_cast<LockFn>(dlsym(RTLD_NEXT, "pthread_mutex_lock"));
-  return g_real_lock(m);
-}
+namespace rt = icart::test::rt;
 
 using namespace icart::robot_agent;
 using icart::robot_agent::test::CarArc;
@@ -58,28 +24,21 @@ namespace {
 long g_steps = 0, g_step_allocs = 0, g_step_locks = 0;
 void aroundStep(bool begin) {
   if (begin) {
-    g_allocs = 0;
-    g_locks = 0;
-    g_armed = true;
+    rt::arm();
     return;
   }
-  g_armed = false;
-  g_step_allocs += g_allocs;
-  g_step_locks += g_locks;
+  rt::disarm();
+  g_step_allocs += rt::allocs;
+  g_step_locks += rt::locks;
   ++g_steps;
 }
 }  // namespace
 
 TEST(AgentRealTime, TheCountersSeeAllocationsAndLocks) {
-  std::mutex m;
-  g_allocs = 0;
-  g_locks = 0;
-  g_armed = true;
-  std::vector<double> v(100);
-  { std::lock_guard<std::mutex> l(m); }
-  g_armed = false;
-  EXPECT_GE(g_allocs.load(), 1);
-  EXPECT_GE(g_locks.load(), 1);
+  ASSERT_NE(rt::realLock(), nullptr);
+  const auto c = rt::countAVectorAndAMutex();
+  EXPECT_GE(c.allocs, 1);
+  EXPECT_GE(c.locks, 1);
 }
 
 TEST(AgentRealTime, GarageExecutorStepsThroughATransportAndItsPacedStopNeverAllocateOrLock) {
