@@ -1,4 +1,4 @@
-#include "child.hpp"
+#include "icart/launch/child.hpp"
 
 #include <fcntl.h>
 #include <signal.h>
@@ -12,7 +12,7 @@
 #include <stdexcept>
 #include <thread>
 
-namespace icart::launch::detail {
+namespace icart::launch {
 
 Child::Child(std::string name, const std::vector<std::string>& argv, const std::string& out_path,
              const std::string& err_path)
@@ -187,4 +187,4 @@ std::string Child::err_tail(std::size_t bytes) const {
   return s.size() > bytes ? s.substr(s.size() - bytes) : s;
 }
 
-}  // namespace icart::launch::detail
+}  // namespace icart::launch

@@ -1,6 +1,6 @@
 #include "icart/launch/garage.hpp"
 
-#include "child.hpp"
+#include "icart/launch/child.hpp"
 
 #include <arpa/inet.h>
 #include <netinet/in.h>
@@ -19,7 +19,6 @@
 namespace icart::launch {
 
 namespace fs = std::filesystem;
-using detail::Child;
 using nlohmann::json;
 using namespace std::chrono_literals;
 
@@ -59,6 +58,24 @@ SimStatus parse_sim_status(const std::string& line) {
   if (j.contains("contacts"))
     for (const auto& c : j["contacts"]) s.contacts.push_back({c.value("t", 0.0), c.value("a", ""), c.value("b", "")});
   return s;
+}
+
+bool wait_until(const std::function<bool()>& pred, std::chrono::milliseconds timeout, std::chrono::milliseconds every) {
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  while (std::chrono::steady_clock::now() < deadline) {
+    if (pred()) return true;
+    std::this_thread::sleep_for(every);
+  }
+  return pred();
+}
+
+std::optional<SimPorts> wait_sim_listening(Child& sim, std::chrono::milliseconds timeout) {
+  std::string line;
+  if (!sim.wait_line([](const std::string& l) { return l.find("\"listening\"") != std::string::npos; }, timeout, line))
+    return std::nullopt;
+  const json j = json::parse(line, nullptr, false);
+  if (!j.is_object() || !j.contains("port") || !j.contains("control_port")) return std::nullopt;
+  return SimPorts{j["port"].get<int>(), j["control_port"].get<int>()};
 }
 
 namespace {
@@ -132,14 +149,10 @@ struct Garage::Impl {
                                   opt.lockstep ? "lockstep" : "realtime", "--listen", "127.0.0.1:0", "--control-port", "0"};
     a.insert(a.end(), opt.sim_args.begin(), opt.sim_args.end());
     sim = spawn("sim", a);
-    std::string line;
-    if (!sim.wait_line([](const std::string& l) { return l.find("\"listening\"") != std::string::npos; }, opt.start_timeout,
-                       line))
-      fail(sim, "did not print its ports");
-    const json j = json::parse(line, nullptr, false);
-    if (!j.is_object() || !j.contains("port") || !j.contains("control_port")) fail(sim, "bad start line '" + line + "'");
-    sim_port = j["port"];
-    control = j["control_port"];
+    const auto ports = wait_sim_listening(sim, opt.start_timeout);
+    if (!ports) fail(sim, "did not print its ports (a \"listening\" line with port and control_port)");
+    sim_port = ports->port;
+    control = ports->control_port;
   }
 
   void spawn_agent(const std::string& id, const std::vector<std::string>& extra) {
@@ -337,6 +350,18 @@ std::string Garage::place_car(const std::string& id, const std::string& at, doub
   return r.is_object() ? r.value("error", "refused") : "bad answer";
 }
 
+Submitted Garage::arrive_and_park(const std::string& plate, const std::string& bay, double length_m,
+                                  double width_m) const {
+  const std::string err = place_car(plate, bay, length_m, width_m);
+  if (!err.empty()) {
+    Submitted s;
+    s.error_code = "place_car";
+    s.body = "place_car " + plate + "@" + bay + ": " + err;
+    return s;
+  }
+  return rest().submit_park(plate, length_m, width_m, bay);
+}
+
 std::string Garage::remove_car(const std::string& id) const {
   const json r = json::parse(sim_command(json{{"cmd", "remove_car"}, {"id", id}}.dump()), nullptr, false);
   if (r.is_object() && r.value("ok", false)) return "";
@@ -384,6 +409,8 @@ void Garage::restart_agent(const std::string& robot, const std::vector<std::stri
 std::vector<std::string> Garage::agent_lines(const std::string& robot) const {
   return impl_->agents.at(robot).lines();
 }
+
+std::vector<std::string> Garage::lines(Proc p) const { return impl_->proc(p).lines(); }
 
 SimStatus Garage::stop() { return impl_->stop_all(); }
 const std::optional<SimStatus>& Garage::final_report() const noexcept { return impl_->final_report; }

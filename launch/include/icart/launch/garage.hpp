@@ -17,6 +17,7 @@
 
 #include <chrono>
 #include <cstdint>
+#include <functional>
 #include <map>
 #include <memory>
 #include <optional>
@@ -76,6 +77,17 @@ struct SimStatus {
   const SimCar* car(const std::string& id) const;
 };
 
+class Child;
+
+/// The ports icart-sim prints on its {"event":"listening"} line.
+struct SimPorts {
+  int port = 0;          ///< the robots' hardware protocol
+  int control_port = 0;  ///< the NDJSON control channel
+};
+/// Waits for that line on the simulator's stdout; nullopt if it exits or
+/// the timeout passes first, or the line lacks a port.
+std::optional<SimPorts> wait_sim_listening(Child& sim, std::chrono::milliseconds timeout);
+
 /// The processes a Garage runs, for fault injection.
 enum class Proc { server, sim };
 
@@ -116,6 +128,11 @@ class Garage {
   /// Returns "" or the simulator's error.
   std::string place_car(const std::string& id, const std::string& at, double length_m, double width_m) const;
   std::string remove_car(const std::string& id) const;
+  /// A car arrives: driven into the bay (place_car), then its park submitted
+  /// through the REST API (operator token). The server's answer; if the
+  /// simulator refused the car, nothing is submitted and the answer has
+  /// status 0, error_code "place_car" and the simulator's error as body.
+  Submitted arrive_and_park(const std::string& plate, const std::string& bay, double length_m, double width_m) const;
 
   // --- waiting ---
   /// Until every agent's robot reports `idle` through the API; false on timeout.
@@ -139,6 +156,9 @@ class Garage {
   void restart_agent(const std::string& robot, const std::vector<std::string>& extra = {});
   /// The lines an agent printed on stdout so far (JSON events).
   std::vector<std::string> agent_lines(const std::string& robot) const;
+  /// The lines the server (its log) or the simulator (status lines, after
+  /// its exit the end report) printed on stdout so far.
+  std::vector<std::string> lines(Proc p) const;
 
   /// Orderly stop: the simulator first (SIGTERM: it prints its end report,
   /// whose contacts this returns, and the agents see the hardware end),
@@ -152,6 +172,12 @@ class Garage {
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
+
+/// Asks pred every `every` until it says true (then true) or the timeout
+/// passes (then its answer asked once more): a hang guard for tests and
+/// tools that wait on a garage, not a measure of time.
+bool wait_until(const std::function<bool()>& pred, std::chrono::milliseconds timeout,
+                std::chrono::milliseconds every = std::chrono::milliseconds(50));
 
 /// Parses a simulator status/end JSON line; throws std::runtime_error if it is not one.
 SimStatus parse_sim_status(const std::string& json_line);

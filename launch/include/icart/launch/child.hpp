@@ -1,9 +1,10 @@
 #pragma once
-// A child process of the launcher: stdout and stderr go to files in the run
-// directory (nothing to drain, everything left for inspection), its own
-// process group (a terminal's Ctrl-C reaches the launcher alone, which then
-// stops the children in order), PR_SET_PDEATHSIG so it dies with the
-// launcher. Lines of stdout are read back from the file.
+/// @file A child process of the launcher (and of tests that start one
+/// program alone): stdout and stderr go to files (nothing to drain,
+/// everything left for inspection), its own process group (a terminal's
+/// Ctrl-C reaches the launcher alone, which then stops the children in
+/// order), PR_SET_PDEATHSIG so it dies with the launcher. Lines of stdout are
+/// read back from the file. Killed (SIGKILL) and reaped when the handle goes.
 #include <sys/types.h>
 
 #include <chrono>
@@ -11,11 +12,14 @@
 #include <string>
 #include <vector>
 
-namespace icart::launch::detail {
+namespace icart::launch {
 
 class Child {
  public:
   Child() = default;
+  /// Starts argv[0] (a path) with its arguments, stdout to out_path and
+  /// stderr to err_path (both truncated). Throws std::runtime_error if it
+  /// cannot start.
   Child(std::string name, const std::vector<std::string>& argv, const std::string& out_path, const std::string& err_path);
   ~Child();
   Child(Child&& o) noexcept;
@@ -54,4 +58,4 @@ class Child {
   std::size_t scanned_ = 0;
 };
 
-}  // namespace icart::launch::detail
+}  // namespace icart::launch
