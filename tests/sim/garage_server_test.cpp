@@ -2,20 +2,25 @@
 // hardware protocol as robot R1 drives it into the west wall in lockstep,
 // and the final report records the contact; an unknown robot is refused.
 #include "icart/control/caster.hpp"
+#include "icart/launch/child.hpp"
+#include "icart/launch/garage.hpp"
 #include "icart/sim/hw_protocol.hpp"
 #include "icart/sim/net.hpp"
-#include "icart/sim/process.hpp"
 
 #include <gtest/gtest.h>
 #include <sys/socket.h>
+#include <unistd.h>
 
 #include <cstdlib>
 #include <cstring>
+#include <filesystem>
 #include <nlohmann/json.hpp>
 
+namespace fs = std::filesystem;
 namespace hw = icart::sim::hw;
-using icart::sim::ChildProcess;
+using icart::launch::Child;
 using nlohmann::json;
+using namespace std::chrono_literals;
 
 namespace {
 
@@ -28,14 +33,29 @@ std::string garage() {
   return std::string(s ? s : ".") + "/garages/demo.json";
 }
 
-int listeningPort(ChildProcess& p) {
-  std::string line;
-  while (p.readLine(line, 10000)) {
-    const auto j = json::parse(line, nullptr, false);
-    if (j.is_object() && j.value("event", "") == "listening") return j["port"];
+// icart-sim --garage started alone (icart::launch's Child: stdout and
+// stderr in a directory of the test's own) and its printed ports.
+class GarageServer : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() / ("icart-garage-server-" + std::to_string(::getpid()) + "-" +
+                                        ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
   }
-  return 0;
-}
+  void TearDown() override {
+    sim_ = Child();  // killed and reaped before its files go
+    if (!std::getenv("ICART_TEST_KEEP")) fs::remove_all(dir_);
+  }
+  // Starts the simulator with these options; its ports (0 if it printed none).
+  icart::launch::SimPorts start(std::vector<std::string> args) {
+    args.insert(args.begin(), {bin(), "--garage", garage()});
+    sim_ = Child("sim", args, (dir_ / "sim.out").string(), (dir_ / "sim.err").string());
+    return icart::launch::wait_sim_listening(sim_, 10s).value_or(icart::launch::SimPorts{});
+  }
+  Child sim_;
+  fs::path dir_;
+};
 
 bool next(int fd, hw::FrameReader& r, hw::Frame& f) {
   for (;;) {
@@ -61,9 +81,8 @@ icart::sim::net::Fd hello(int port, const char* id, hw::FrameReader& r, hw::Fram
 
 }  // namespace
 
-TEST(GarageServer, LockstepClientDrivesIntoTheWallAndTheMonitorRecordsIt) {
-  ChildProcess sim({bin(), "--garage", garage(), "--car", "C1@A01", "--agents", "1", "--ticks", "4000"});
-  const int port = listeningPort(sim);
+TEST_F(GarageServer, LockstepClientDrivesIntoTheWallAndTheMonitorRecordsIt) {
+  const int port = start({"--car", "C1@A01", "--agents", "1", "--ticks", "4000"}).port;
   ASSERT_GT(port, 0);
   hw::FrameReader r;
   hw::Frame f;
@@ -85,19 +104,19 @@ TEST(GarageServer, LockstepClientDrivesIntoTheWallAndTheMonitorRecordsIt) {
   }
   EXPECT_EQ(f.type, hw::MsgType::kEnd);
   EXPECT_EQ(ticks, 4000);
-  std::string line, last;
-  while (sim.readLine(line, 10000)) last = line;
+  const int status = sim_.wait(10s);
+  ASSERT_FALSE(sim_.lines().empty());
+  const std::string last = sim_.lines().back();
   const json rep = json::parse(last);
   ASSERT_GE(rep["collisions"].get<int>(), 1) << last;
   EXPECT_EQ(rep["contacts"][0]["a"], "wall west");
   EXPECT_EQ(rep["contacts"][0]["b"], "robot R1");
   EXPECT_EQ(rep["cars"][0]["pose"][0], 11.7);  // the parked car did not move
-  EXPECT_EQ(sim.wait(10000), 0);
+  EXPECT_EQ(status, 0);
 }
 
-TEST(GarageServer, RefusesAnUnknownRobot) {
-  ChildProcess sim({bin(), "--garage", garage()}, "/dev/null");  // open-ended: waits for agents
-  const int port = listeningPort(sim);
+TEST_F(GarageServer, RefusesAnUnknownRobot) {
+  const int port = start({}).port;  // open-ended: waits for agents
   ASSERT_GT(port, 0);
   hw::FrameReader r;
   hw::Frame f;
@@ -110,17 +129,8 @@ TEST(GarageServer, RefusesAnUnknownRobot) {
   EXPECT_FALSE(next(fd.get(), r, f));  // closed without a Welcome
 }
 
-TEST(GarageServer, ControlChannelPlacesAndRemovesCars) {
-  ChildProcess sim({bin(), "--garage", garage()}, "/dev/null");
-  std::string line;
-  int control = 0;
-  while (sim.readLine(line, 10000)) {
-    const auto j = json::parse(line, nullptr, false);
-    if (j.is_object() && j.value("event", "") == "listening") {
-      control = j["control_port"];
-      break;
-    }
-  }
+TEST_F(GarageServer, ControlChannelPlacesAndRemovesCars) {
+  const int control = start({}).control_port;
   ASSERT_GT(control, 0);
   auto fd = icart::sim::net::connectTcp("127.0.0.1", control, 5000);
   icart::sim::net::setRecvTimeout(fd.get(), 5000);
@@ -157,18 +167,8 @@ TEST(GarageServer, ControlChannelPlacesAndRemovesCars) {
 // a client asking for the status got nothing until the agent answered or
 // was dropped, which the launcher reported as "no answer on the
 // simulator's control channel").
-TEST(GarageServer, ControlChannelAnswersWhileWaitingForASlowAgent) {
-  ChildProcess sim({bin(), "--garage", garage(), "--agents", "1", "--agent-timeout-ms", "8000"});
-  int port = 0, control = 0;
-  std::string line;
-  while (sim.readLine(line, 10000)) {
-    const auto j = json::parse(line, nullptr, false);
-    if (j.is_object() && j.value("event", "") == "listening") {
-      port = j["port"];
-      control = j["control_port"];
-      break;
-    }
-  }
+TEST_F(GarageServer, ControlChannelAnswersWhileWaitingForASlowAgent) {
+  const auto [port, control] = start({"--agents", "1", "--agent-timeout-ms", "8000"});
   ASSERT_GT(port, 0);
   hw::FrameReader r;
   hw::Frame f;
