@@ -1,15 +1,15 @@
-// The whole chain on 127.0.0.1: icart-server, icart-sim --garage (lockstep)
-// and two icart-agent in garage mode park a car from the entry bay and
-// retrieve it to the exit bay; the simulator's own record says where the
-// car is, that nothing touched and how close the robots came. The server
-// runs on the robots' clock (--plan-clock robots): every step starts at its
-// planned instant of simulated time, both robots on the same tick, so the
-// outcome does not depend on how fast the machine runs the lockstep; the
-// wall-clock waits below are hang guards only. Skipped if icart-server is
-// not built.
+// The whole chain on 127.0.0.1, brought up by icart::launch: icart-server,
+// icart-sim --garage (lockstep) and two icart-agent in garage mode park a
+// car from the entry bay and retrieve it to the exit bay; the simulator's
+// own record says where the car is, that nothing touched and how close the
+// robots came. The server runs on the robots' clock (--plan-clock robots):
+// every step starts at its planned instant of simulated time, both robots
+// on the same tick, so the outcome does not depend on how fast the machine
+// runs the lockstep; the wall-clock waits below are hang guards only.
+// Skipped if icart-server is not built.
+#include "icart/launch/garage.hpp"
 #include "icart/layout/layout.hpp"
 #include "icart/sim/net.hpp"
-#include "icart/sim/process.hpp"
 
 #include <gtest/gtest.h>
 #include <sys/socket.h>
@@ -19,13 +19,14 @@
 #include <csignal>
 #include <cstdlib>
 #include <filesystem>
+#include <iostream>
 #include <nlohmann/json.hpp>
-#include <regex>
 #include <thread>
 
 namespace fs = std::filesystem;
-using icart::sim::ChildProcess;
+namespace launch = icart::launch;
 using nlohmann::json;
+using namespace std::chrono_literals;
 
 namespace {
 
@@ -81,104 +82,27 @@ TEST(GarageJob, ParkThenRetrieveThroughServerSimulatorAndAgents) { runParkRetrie
 TEST(GarageJob, CancelInTheMiddleOfATransportKeepsTheCarLiftedAndStill) { runParkRetrieve(true); }
 
 namespace {
-json status(int control) {
-  auto fd = icart::sim::net::connectTcp("127.0.0.1", control, 5000);
-  icart::sim::net::setRecvTimeout(fd.get(), 5000);
-  const std::string l = "{\"cmd\":\"status\"}\n";
-  if (!icart::sim::net::sendAll(fd.get(), l.data(), l.size())) return {};
-  std::string in;
-  char buf[8192];
-  while (in.find('\n') == std::string::npos) {
-    const ssize_t n = ::recv(fd.get(), buf, sizeof buf, 0);
-    if (n <= 0) return {};
-    in.append(buf, static_cast<std::size_t>(n));
-  }
-  return json::parse(in.substr(0, in.find('\n')), nullptr, false);
-}
+// The simulator's status through its control channel.
+json status(const launch::Garage& g) { return json::parse(g.sim_command(R"({"cmd":"status"})"), nullptr, false); }
 }  // namespace
 
 void runParkRetrieve(bool cancel_in_transport) {
   if (!fs::exists(bin("icart-server"))) GTEST_SKIP() << "icart-server is not built";
-  const fs::path dir = fs::temp_directory_path() /
-                       ("icart-garage-job-" + std::to_string(::getpid()) + (cancel_in_transport ? "-cancel" : ""));
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  const std::string db = (dir / "db.sqlite").string();
-  for (const char* id : {"R1", "R2"}) {
-    ChildProcess add({bin("icart-server"), "robot", "add", "--id", id, "--db", db, "--secret-file",
-                      (dir / (std::string(id) + ".secret")).string()});
-    ASSERT_EQ(add.wait(20000), 0);
-  }
-  std::string token;
-  {
-    ChildProcess t({bin("icart-server"), "token", "create", "--role", "operator", "--db", db});
-    std::string line;
-    while (t.readLine(line, 20000))
-      if (line.rfind("icart_", 0) == 0) token = line;
-    ASSERT_EQ(t.wait(20000), 0);
-  }
-  ASSERT_FALSE(token.empty());
-  ChildProcess server({bin("icart-server"), "--garage", src("garages/demo.json"), "--db", db, "--bind", "127.0.0.1",
-                       "--http", "0", "--tcp", "0", "--robots", "0", "--plan-clock", "robots",
-                       // Liveness is judged on the wall clock: under load a
-                       // lockstep agent may be starved for a moment.
-                       "--heartbeat-timeout-ms", "10000"},
-                      (dir / "server.err").string());
-  int tcp = 0, robots = 0;
-  {
-    std::string line;
-    const std::regex re("tcp=([0-9]+) robots=([0-9]+)");
-    while (server.readLine(line, 20000)) {
-      std::smatch m;
-      if (std::regex_search(line, m, re)) {
-        tcp = std::stoi(m[1]);
-        robots = std::stoi(m[2]);
-        break;
-      }
-    }
-  }
-  ASSERT_GT(robots, 0);
-  // The server logs to stdout: keep reading it, or a full pipe would block it.
-  std::thread server_reader([&server] { server.drain(600000); });
-  struct Joiner {
-    ChildProcess& p;
-    std::thread& t;
-    ~Joiner() {
-      p.kill(SIGKILL);
-      if (t.joinable()) t.join();
-    }
-  } join_server{server, server_reader};
-  ChildProcess sim({bin("icart-sim"), "--garage", src("garages/demo.json"), "--car", "C1@IN1", "--status-every",
-                    std::getenv("ICART_TEST_STATUS") ? std::getenv("ICART_TEST_STATUS") : "0"},
-                   (dir / "sim.err").string());
-  int port = 0, control = 0;
-  {
-    std::string line;
-    while (sim.readLine(line, 10000)) {
-      const auto j = json::parse(line, nullptr, false);
-      if (j.is_object() && j.value("event", "") == "listening") {
-        port = j["port"];
-        control = j["control_port"];
-        break;
-      }
-    }
-  }
-  ASSERT_GT(port, 0);
-  std::thread sim_reader([&sim] { sim.drain(600000); });
-  Joiner join_sim{sim, sim_reader};
-  std::vector<std::unique_ptr<ChildProcess>> agents;
-  for (const char* id : {"R1", "R2"})
-    agents.push_back(std::make_unique<ChildProcess>(
-        std::vector<std::string>{bin("icart-agent"), "--id", id, "--hardware", "sim://127.0.0.1:" + std::to_string(port),
-                                 "--server", "127.0.0.1:" + std::to_string(robots), "--secret-file",
-                                 (dir / (std::string(id) + ".secret")).string()},
-        (dir / (std::string(id) + ".err")).string()));
-  for (auto& a : agents) {
-    std::string line;
-    bool configured = false;
-    while (!configured && a->readLine(line, 15000)) configured = line.find("configured") != std::string::npos;
-    ASSERT_TRUE(configured);
-  }
+  // icart::launch brings the garage up: the robots added to a fresh DB, an
+  // operator token, icart-server on the robots' clock, icart-sim --garage in
+  // lockstep with the car in IN1, and one icart-agent for R1 and for R2,
+  // each configured and idle.
+  launch::GarageOptions o;
+  o.garage_file = src("garages/demo.json");
+  o.pairs = {"P1"};
+  o.remove_run_dir = std::getenv("ICART_TEST_KEEP") == nullptr;  // ICART_TEST_KEEP=1 keeps DB and logs
+  // Liveness is judged on the wall clock: under load a lockstep agent may be
+  // starved for a moment.
+  o.server_args = {"--heartbeat-timeout-ms", "10000"};
+  o.sim_args = {"--car", "C1@IN1", "--status-every", std::getenv("ICART_TEST_STATUS") ? std::getenv("ICART_TEST_STATUS") : "0"};
+  launch::Garage g(o);
+  const int tcp = g.tcp_port();
+  const std::string& token = g.operator_token();
   const json park = request(tcp, {{"id", 1}, {"token", token}, {"method", "POST"}, {"path", "/api/v1/jobs"},
                                   {"body", {{"kind", "park"}, {"plate", "AB-123"}, {"car", {{"length_m", 5.0}, {"width_m", 1.9}}}, {"entry_bay", "IN1"}}}});
   ASSERT_EQ(park.value("status", 0), 201) << park.dump();
@@ -200,15 +124,15 @@ void runParkRetrieve(bool cancel_in_transport) {
     // Both robots stop under control; the car stays up and comes to rest.
     // Judged in simulated time: 5 s after the job ended, then 1 s apart.
     auto status_after = [&](long tick) {
-      json st = status(control);
+      json st = status(g);
       const auto guard = std::chrono::steady_clock::now() + std::chrono::seconds(120);
       while (st.value("tick", 0L) < tick && std::chrono::steady_clock::now() < guard) {
         std::this_thread::sleep_for(std::chrono::milliseconds(20));
-        st = status(control);
+        st = status(g);
       }
       return st;
     };
-    const json now = status(control);
+    const json now = status(g);
     const json a = status_after(now.value("tick", 0L) + 5000);
     const json b = status_after(a.value("tick", 0L) + 1000);
     ASSERT_TRUE(a.contains("cars") && b.contains("cars"));
@@ -230,19 +154,16 @@ void runParkRetrieve(bool cancel_in_transport) {
   ASSERT_EQ(retrieve.value("status", 0), 201) << retrieve.dump();
   EXPECT_EQ(waitJob(tcp, token, retrieve["body"]["id"]), "done");
 
-  sim.kill(SIGTERM);  // the simulator prints its record and exits
-  sim_reader.join();
+  g.signal(launch::Proc::sim, SIGTERM);  // the simulator prints its record and exits
+  (void)g.wait_exit(launch::Proc::sim, 60s);
   std::string last;
-  for (const auto& line : sim.lines()) {
+  for (const auto& line : g.lines(launch::Proc::sim)) {
     last = line;
     if (std::getenv("ICART_TEST_STATUS")) std::cout << line << "\n";
   }
-  if (std::getenv("ICART_TEST_STATUS")) {  // the server's log of late steps and re-timing
-    server.kill(SIGTERM);
-    server_reader.join();
-    for (const auto& line : server.lines())
+  if (std::getenv("ICART_TEST_STATUS"))  // the server's log of late steps and re-timing
+    for (const auto& line : g.lines(launch::Proc::server))
       if (line.find("behind") != std::string::npos || line.find("re-timed") != std::string::npos) std::cout << line << "\n";
-  }
   const json rep = json::parse(last, nullptr, false);
   ASSERT_TRUE(rep.is_object()) << last;
   // Nothing touched: no car, wall, pillar or robot.
