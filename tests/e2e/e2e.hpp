@@ -86,15 +86,7 @@ inline std::string col(const Db::Row& r, const std::string& k) {
 
 inline std::string q(const std::string& s) { return "'" + s + "'"; }
 
-inline bool wait_until(const std::function<bool()>& pred, std::chrono::milliseconds timeout,
-                       std::chrono::milliseconds every = 50ms) {
-  const auto deadline = std::chrono::steady_clock::now() + timeout;
-  while (std::chrono::steady_clock::now() < deadline) {
-    if (pred()) return true;
-    std::this_thread::sleep_for(every);
-  }
-  return pred();
-}
+using launch::wait_until;
 
 inline double angle_diff(double a, double b) { return std::remainder(a - b, 2 * M_PI); }
 
@@ -113,12 +105,12 @@ inline ::testing::AssertionResult car_at(const launch::SimStatus& s, const std::
   return ::testing::AssertionSuccess() << d * 100 << " cm, " << a << " deg";
 }
 
-/// Drives a car into a bay and submits its park; the job id (0 on failure, with a test failure).
+/// Drives a car into a bay and submits its park; the job id (0 on failure,
+/// with a test failure: the car refused by the simulator or the park by the
+/// server, as the message says).
 inline std::int64_t arrive_and_park(const launch::Garage& g, const std::string& plate, const std::string& bay,
                                     double length = 4.6, double width = 1.85) {
-  const std::string err = g.place_car(plate, bay, length, width);
-  EXPECT_EQ(err, "") << "place_car " << plate << "@" << bay;
-  const auto s = g.rest().submit_park(plate, length, width, bay);
+  const auto s = g.arrive_and_park(plate, bay, length, width);
   EXPECT_EQ(s.status, 201) << s.body;
   return s.job ? s.job->id : 0;
 }

@@ -27,6 +27,7 @@
 using namespace std::chrono_literals;
 using nlohmann::json;
 namespace launch = icart::launch;
+using launch::wait_until;
 
 namespace {
 
@@ -49,16 +50,6 @@ launch::GarageOptions options() {
   // 2 s of heartbeats on a loaded machine.
   o.server_args = {"--heartbeat-timeout-ms", "10000"};
   return o;
-}
-
-bool wait_until(const std::function<bool()>& pred, std::chrono::milliseconds timeout,
-                std::chrono::milliseconds every = 50ms) {
-  const auto deadline = std::chrono::steady_clock::now() + timeout;
-  while (std::chrono::steady_clock::now() < deadline) {
-    if (pred()) return true;
-    std::this_thread::sleep_for(every);
-  }
-  return pred();
 }
 
 const launch::SimRobot* robot(const launch::SimStatus& s, const std::string& id) {
@@ -135,11 +126,10 @@ void kill_and_restart(launch::Garage& g) {
         << id << " did not reconnect";
 }
 
-// Drives a car into IN1 and submits its park: the job id, 0 on failure.
+// Drives a car into IN1 and submits its park: the job id, 0 on failure
+// (the car or its park refused, with a test failure that says which).
 std::int64_t park(const launch::Garage& g, const std::string& plate) {
-  const std::string err = g.place_car(plate, "IN1", 4.6, 1.85);
-  EXPECT_EQ(err, "");
-  const auto sub = g.rest().submit_park(plate, 4.6, 1.85, "IN1");
+  const auto sub = g.arrive_and_park(plate, "IN1", 4.6, 1.85);
   EXPECT_EQ(sub.status, 201) << sub.body;
   return sub.job ? sub.job->id : 0;
 }
