@@ -261,6 +261,8 @@ struct GarageServer::Impl {
       robots.push_back({{"id", world.robotId(r)},
                         {"pose", pose(world.basePose(r))},
                         {"lifted", world.lifted(r)},
+                        {"casters", {world.encoders(r).steer[0], world.encoders(r).steer[1],
+                                     world.encoders(r).wheel_rate[0], world.encoders(r).wheel_rate[1]}},
                         {"connected", by_robot[static_cast<std::size_t>(r)] != nullptr}});
     j["robots"] = robots;
     auto cars = nlohmann::ordered_json::array();
