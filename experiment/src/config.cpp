@@ -15,8 +15,16 @@ using nlohmann::json;
 ExperimentConfig defaultConfig() {
   ExperimentConfig c;
   c.controller.impedance.M = Vec3(40.0, 40.0, 10.0).asDiagonal();
-  c.controller.impedance.D = Vec3(566.0, 566.0, 200.0).asDiagonal();
-  c.controller.impedance.K = Vec3(2000.0, 2000.0, 1000.0).asDiagonal();
+  // Yaw 1600 N m/rad (damping 253, the same damping ratio as 1000 / 200):
+  // in the garage a robot pulls the car along its length from 1.475 m to its
+  // side, so its own pull is a moment at the car centre (100 N: 148 N m);
+  // at 1000 each robot's yaw gave way to it, the two robots turned against
+  // the car and each other at the start of a transport and touched it (4 of
+  // 12 docked starts in GarageExecutor's probe), or the pair went unstable.
+  // 1500-1750 gave no contact in 12 of 12; 2000 and above lost the follower
+  // on a 3 m arc (tracking error limit), 6000 touched in every start.
+  c.controller.impedance.D = Vec3(566.0, 566.0, 253.0).asDiagonal();
+  c.controller.impedance.K = Vec3(2000.0, 2000.0, 1600.0).asDiagonal();
   c.controller.estimator = {2.0, 2.0};  // see EstimatorGains
   c.controller.dt = 1.0 / c.control_rate;
   c.controller.improved_tau = 2.0;
