@@ -125,6 +125,43 @@ void GarageExecutor::begin(double t, PartnerLink& link) noexcept {
   if (p->kind == StepKind::kLower) lift_ = sim::hw::Lift::kDown;
 }
 
+void GarageExecutor::beginAlign(const control::CasterState& encoders) noexcept {
+  aligning_ = false;
+  const StepPlan& p = *active_;
+  if (p.kind != StepKind::kApproach && p.kind != StepKind::kDock && p.kind != StepKind::kReturn) return;
+  // Its first motion: the first sample that moves (a planned wait may come first).
+  const TrajPoint* first = nullptr;
+  for (const auto& q : p.traj)
+    if (std::hypot(q.vx, q.vy) > 1e-3 || std::abs(q.omega) > 1e-3) {
+      first = &q;
+      break;
+    }
+  if (!first) return;
+  const double th = solo_.odometry().z();
+  const double c = std::cos(th), s = std::sin(th);
+  const Vec3 body(c * first->vx + s * first->vy, -s * first->vx + c * first->vy, first->omega);
+  if (alignTo(body, encoders) <= kAlignStart) return;
+  aligning_ = true;
+  align_until_ = now_ + kAlignMaxTime;
+}
+
+double GarageExecutor::alignTo(const Vec3& body, const control::CasterState& encoders) noexcept {
+  // Both casters turn to their wheel's direction of travel, or both to the
+  // reversed one, whichever needs the smaller turn: never one of each, which
+  // would leave them 180 degrees apart for the next step.
+  std::array<double, 2> fwd{}, rev{};
+  double turn_fwd = 0.0, turn_rev = 0.0;
+  for (std::size_t i = 0; i < 2; ++i) {
+    const control::Vec2& r = params_.geometry.positions[i];
+    fwd[i] = std::atan2(body.y() + body.z() * r.x(), body.x() - body.z() * r.y());
+    rev[i] = control::wrapAngle(fwd[i] + 3.14159265358979323846);
+    turn_fwd = std::max(turn_fwd, std::abs(control::wrapAngle(fwd[i] - encoders.steer[i])));
+    turn_rev = std::max(turn_rev, std::abs(control::wrapAngle(rev[i] - encoders.steer[i])));
+  }
+  align_steer_ = turn_fwd <= turn_rev ? fwd : rev;
+  return std::min(turn_fwd, turn_rev);
+}
+
 // A path step's stop. The robot keeps to its path; what changes is the pace
 // (StopPace, agent.hpp): its speed falls at the stop deceleration, reached
 // with a bounded jerk, then the step fails with the cause once it is still.
@@ -159,6 +196,7 @@ CommandSample GarageExecutor::step(const TickInput& in, PartnerLink& link) noexc
     if (ready_.pop(p)) {
       active_ = p;
       started_ = false;
+      beginAlign(in.sensor.encoders);  // turns the casters while it waits for its start, too
     }
   }
   // A step with a start instant waits for it. One that arrives a little late
@@ -238,11 +276,29 @@ CommandSample GarageExecutor::step(const TickInput& in, PartnerLink& link) noexc
                                      active_->kind == StepKind::kReturn);
   if (active_ && (cancel_ || lost) && !path_stopping_) {
     const StopCause why = cancel_ ? StopCause::kCancel : StopCause::kServerLost;
-    if (path_step && started_ && !active_->traj.empty()) {
+    if (path_step && started_ && !aligning_ && !active_->traj.empty()) {
       beginPathStop(why, rel, dt);  // slow down along the path, then give the step up
     } else {  // not moving (waiting to start, lifting, lowering): give it up at once
       hold_ = solo_.odometry();
       finish(StepEvent::kFailed, why, sim::hw::toString(why).data());
+    }
+  }
+  if (active_ && aligning_ && !path_stopping_) {
+    // Turning the casters to the path's first motion, wheels still (before
+    // its start instant too). A path that started meanwhile catches up as a
+    // late one does (kLateStartCatchUp), else it starts that much later.
+    bool done = t >= align_until_;
+    for (std::size_t i = 0; i < 2; ++i)
+      done = done && std::abs(control::wrapAngle(align_steer_[i] - in.sensor.encoders.steer[i])) < kAlignDone;
+    aligning_ = !done;
+    if (!aligning_ && started_) start_t_ = std::max(start_t_, t - kLateStartCatchUp);
+    if (aligning_) {
+      c.casters.steer = align_steer_;
+      c.casters.wheel_rate = {0.0, 0.0};
+      c.lift = lift_;
+      c.state = state();
+      c.cause = cause_;
+      return c;
     }
   }
   if (active_ && !started_) {
@@ -267,7 +323,13 @@ CommandSample GarageExecutor::step(const TickInput& in, PartnerLink& link) noexc
           next_progress_ += 1.0;
           progress(end_t_ > 0 ? rel / end_t_ : 1.0);
         }
-        if (rel >= end_t_ && err.head<2>().norm() < 0.05 && std::abs(err.z()) < 0.05) {
+        // A dock ends only once the robot has settled on its docked pose: the
+        // lifter takes the car wherever the robot stands (within the
+        // simulator's 5 cm), and a transport from a robot 1.3 cm out of its
+        // place (a dock that ended on the old 5 cm test) failed at once.
+        const bool dock = p.kind == StepKind::kDock;
+        const double tol_xy = dock ? kDockSettle : 0.05, tol_th = dock ? kDockSettleRad : 0.05;
+        if (rel >= end_t_ && err.head<2>().norm() < tol_xy && std::abs(err.z()) < tol_th) {
           hold_ = target.pose;
           finish(StepEvent::kCompleted, StopCause::kNone, nullptr);
         } else if (rel > end_t_ + 15.0) {

@@ -80,6 +80,17 @@ struct Rig {
     world->setRobotPose(0, Vec3(5.0, 9.0, 0.0));
     world->setRobotPose(1, Vec3(30.0, 9.0, 0.0));  // out of the way
     params = icart::robot_agent::test::agentParams(kDt);
+    // The garage's robots start with their casters across (90 degrees); the
+    // paths here start along +x. These tests are about a step's time base,
+    // so the casters point along the path first (else the executor turns
+    // them before it moves, kAlignStart, and the path starts later).
+    for (int k = 0; k < 1000; ++k) {
+      icart::control::CasterState c;
+      c.steer = {0.0, 0.0};
+      c.wheel_rate = {0.0, 0.0};
+      world->command(0, c, icart::sim::hw::Lift::kKeep);
+      world->step(kDt);
+    }
     exec = std::make_unique<GarageExecutor>(params, world->basePose(0));
   }
   void submit(StepKind kind, std::vector<TrajPoint> traj, double start_s = -1) {
@@ -389,4 +400,169 @@ TEST(GarageExecutor, QuarterOfTheFollowersHeartbeatsLostTheTransportStillComplet
   }
   std::cout << "25 % heartbeat loss: " << completed << " of 12 transports completed, " << link_lost
             << " stopped by 'link lost'\n";
+}
+
+namespace {
+/// A straight move of `dist` from `p0` along the world direction `dir`
+/// (heading kept), trapezoidal at `v`, `a`; samples every 0.1 s.
+std::vector<TrajPoint> straight(const Vec3& p0, double dir, double dist, double v, double a) {
+  const double ta = std::min(v / a, std::sqrt(dist / a));
+  const double vp = a * ta, tc = (dist - a * ta * ta) / vp, T = 2 * ta + tc;
+  std::vector<TrajPoint> out;
+  for (double t = 0;; t += 0.1) {
+    const double tt = std::min(t, T);
+    double s, sp;
+    if (tt < ta) {
+      s = 0.5 * a * tt * tt;
+      sp = a * tt;
+    } else if (tt < ta + tc) {
+      s = 0.5 * a * ta * ta + vp * (tt - ta);
+      sp = vp;
+    } else {
+      const double td = T - tt;
+      s = dist - 0.5 * a * td * td;
+      sp = a * td;
+    }
+    out.push_back({t, p0.x() + s * std::cos(dir), p0.y() + s * std::sin(dir), p0.z(), sp * std::cos(dir),
+                   sp * std::sin(dir), 0.0});
+    if (t >= T) break;
+  }
+  return out;
+}
+
+/// The garage's docking in process: both robots of a PairRig start 0.3 m
+/// out from their docked poses, with their casters at `steer` (as the last
+/// step left them, wheels still), and drive sideways in.
+struct DockedPair {
+  const Vec3 car{20.0, 6.0, M_PI / 2};
+  PairRig rig{car};
+  std::array<Vec3, 2> docked{};
+  std::array<std::optional<StepEvent>, 2> end;
+  explicit DockedPair(std::array<double, 2> steer) {
+    for (int i = 0; i < 2; ++i) {
+      const auto u = static_cast<std::size_t>(i);
+      docked[u] = rig.world->basePose(i);
+      const double out = car.z() + (i == 0 ? M_PI / 2 : -M_PI / 2);
+      rig.world->setRobotPose(i, docked[u] + Vec3(0.3 * std::cos(out), 0.3 * std::sin(out), 0));
+    }
+    for (int k = 0; k < 1000; ++k) {  // casters to `steer` (3 rad/s), wheels still
+      for (int i = 0; i < 2; ++i) {
+        icart::control::CasterState c;
+        c.steer = steer;
+        c.wheel_rate = {0, 0};
+        rig.world->command(i, c, icart::sim::hw::Lift::kKeep);
+      }
+      rig.world->step(PairRig::kDt);
+      ++rig.tick;
+    }
+    for (int i = 0; i < 2; ++i)
+      rig.exec[static_cast<std::size_t>(i)] = std::make_unique<GarageExecutor>(rig.params, rig.world->basePose(i));
+  }
+  void events() {
+    for (std::size_t i = 0; i < 2; ++i) {
+      StepEvent e;
+      while (rig.exec[i]->popEvent(e))
+        if (e.kind != StepEvent::kProgress) end[i] = e;
+    }
+  }
+  bool runUntilBothEnd(double limit) {
+    while (rig.t() < limit && !(end[0] && end[1])) {
+      rig.step();
+      events();
+    }
+    return end[0] && end[1];
+  }
+  void dock() {
+    end = {};
+    for (int i = 0; i < 2; ++i) {
+      const Vec3 pre = rig.world->basePose(i);
+      const double in = car.z() + (i == 0 ? -M_PI / 2 : M_PI / 2);
+      GarageExecutor& e = *rig.exec[static_cast<std::size_t>(i)];
+      StepPlan* p = e.acquire();
+      ASSERT_NE(p, nullptr);
+      p->job_id = 1;
+      std::snprintf(p->step_id.data(), p->step_id.size(), "1:dock");
+      p->kind = StepKind::kDock;
+      p->role = i == 0 ? Role::kLeader : Role::kFollower;
+      p->traj = straight(pre, in, 0.3, 0.3, 0.5);
+      e.prepare(*p, e.params());
+      e.submit(p);
+    }
+    ASSERT_TRUE(runUntilBothEnd(rig.t() + 10.0));
+    EXPECT_EQ(end[0]->kind, StepEvent::kCompleted);
+    EXPECT_EQ(end[1]->kind, StepEvent::kCompleted);
+  }
+};
+}  // namespace
+
+// Casters left 180 degrees apart (one wheel reversed) by the step before: a
+// robot that drove sideways at once had them turn opposite ways, the wheels
+// pushing its two ends apart while they turned, and it swerved into the car
+// it was docking to (robot R1 / car C1 at t = 4.15 s before the executor
+// turned its casters first). Now both turn to one direction, wheels still,
+// then it docks: no contact, both casters of each robot alike.
+TEST(GarageExecutor, ADockFromCastersLeftHalfATurnApartTurnsThemFirstAndDoesNotTouchTheCar) {
+  DockedPair pair({20.0 * M_PI / 180, -150.0 * M_PI / 180});
+  pair.dock();
+  for (int i = 0; i < 2; ++i) {
+    const auto& e = pair.rig.world->encoders(i).steer;
+    EXPECT_LT(std::abs(std::remainder(e[0] - e[1], 2 * M_PI)), 3.0 * M_PI / 180) << "robot " << i << "'s casters apart";
+    EXPECT_LT((pair.rig.world->basePose(i) - pair.docked[static_cast<std::size_t>(i)]).head<2>().norm(), 0.01);
+  }
+  for (const auto& c : pair.rig.world->contacts()) ADD_FAILURE() << "contact at t=" << c.t << ": " << c.a << " / " << c.b;
+}
+
+// Every transport of the garage starts like this: the robots docked
+// sideways, casters across their long axis, and the car driven along it (out
+// of its bay or its slot), so each robot pulls from 1.475 m to the car's
+// side. 6 m at 0.6 m/s from each of 12 caster states the step before may
+// have left (wheels forward, reversed, one of each): every dock and
+// transport completes, on its line, with nothing touched. (At the old yaw
+// stiffness, 1000 N m/rad, 4 of the 12 touched the car at the start of the
+// transport; without the casters turned before the dock, 5 touched it while
+// docking.)
+TEST(GarageExecutor, DocksAndTransportsAlongTheLongAxisFromAnyCasterStateWithoutContact) {
+  const std::array<std::array<double, 2>, 12> starts{{{0, 0}, {20, -150}, {90, 90}, {45, 45}, {-30, 150}, {170, -170},
+                                                      {60, -120}, {120, 120}, {-100, -100}, {10, 10}, {-60, -60},
+                                                      {135, -45}}};
+  double worst_off = 0, worst_heading = 0, worst_end = 0;
+  for (const auto& st : starts) {
+    SCOPED_TRACE("casters at " + std::to_string(st[0]) + ", " + std::to_string(st[1]) + " deg");
+    DockedPair pair({st[0] * M_PI / 180, st[1] * M_PI / 180});
+    pair.dock();
+    PairRig& rig = pair.rig;
+    pair.end = {};
+    rig.submit(0, StepKind::kLift, {}, -1, "1:lift");
+    rig.submit(1, StepKind::kLift, {}, -1, "1:lift");
+    ASSERT_TRUE(pair.runUntilBothEnd(rig.t() + 5.0));
+    ASSERT_TRUE(rig.world->carCarried(0));
+    pair.end = {};
+    const double start = rig.t() + 0.5;
+    rig.submit(0, StepKind::kTransport, straight(pair.car, pair.car.z(), 6.0, 0.6, 0.25), start, "1:transport");
+    rig.submit(1, StepKind::kTransport, {}, start, "1:transport");
+    double off_line = 0, heading = 0;
+    while (rig.t() < start + 40 && !(pair.end[0] && pair.end[1])) {
+      rig.step();
+      pair.events();
+      const Vec3 c = rig.world->carPose(0);
+      off_line = std::max(off_line, std::abs(c.x() - pair.car.x()));
+      heading = std::max(heading, std::abs(std::remainder(c.z() - pair.car.z(), 2 * M_PI)));
+    }
+    ASSERT_TRUE(pair.end[0] && pair.end[1]);
+    EXPECT_EQ(pair.end[0]->kind, StepEvent::kCompleted) << pair.end[0]->reason.data();
+    EXPECT_EQ(pair.end[1]->kind, StepEvent::kCompleted) << pair.end[1]->reason.data();
+    EXPECT_LT(off_line, 0.02);
+    EXPECT_LT(heading, 1.0 * M_PI / 180);
+    // Where the car ends along the move when the step ends: up to 6.6 cm
+    // past the path's end here (the car still settling; the garage's parks
+    // are checked at the slot, after the lowering, in the e2e tests).
+    const double end_err = std::abs(rig.world->carPose(0).y() - (pair.car.y() + 6.0));
+    EXPECT_LT(end_err, 0.08);
+    for (const auto& c : rig.world->contacts()) ADD_FAILURE() << "contact at t=" << c.t << ": " << c.a << " / " << c.b;
+    worst_off = std::max(worst_off, off_line);
+    worst_heading = std::max(worst_heading, heading);
+    worst_end = std::max(worst_end, end_err);
+  }
+  std::cout << "12 docked starts: off the line at most " << worst_off * 1000 << " mm, heading " << worst_heading * 180 / M_PI
+            << " deg, the car's end " << worst_end * 1000 << " mm from the path's\n";
 }

@@ -137,6 +137,18 @@ class GarageExecutor {
   static constexpr long kHoldFlagTicks = 200;
   /// A step received up to this long after its start instant still runs from it [s].
   static constexpr double kLateStartCatchUp = 0.5;
+  /// A path step that starts from rest first turns its casters (wheels
+  /// still) to its first motion when one is further off than kAlignStart,
+  /// until both are within kAlignDone or for at most kAlignMaxTime; its path
+  /// then starts that much later. (A robot that drove sideways from casters
+  /// left 180 degrees apart by its last step, one wheel reversed, swerved
+  /// into the car it was docking to.)
+  static constexpr double kAlignStart = 15.0 * 3.14159265358979323846 / 180.0;
+  static constexpr double kAlignDone = 3.0 * 3.14159265358979323846 / 180.0;
+  static constexpr double kAlignMaxTime = 1.0;
+  /// A dock completes when the robot is this close to its docked pose [m, rad].
+  static constexpr double kDockSettle = 0.003;
+  static constexpr double kDockSettleRad = 0.003;
 
  private:
   void begin(double t, PartnerLink& link) noexcept;
@@ -144,6 +156,11 @@ class GarageExecutor {
   void progress(double fraction) noexcept;
   void beginPathStop(StopCause why, double rel, double dt) noexcept;
   void pathStop(double dt, control::ControlTarget& target) noexcept;
+  /// Begins the caster alignment of a path step starting now if it needs one.
+  void beginAlign(const control::CasterState& encoders) noexcept;
+  /// Both casters to the twist `body` (base frame), both forward or both
+  /// reversed, whichever needs the smaller turn; returns that turn [rad].
+  double alignTo(const Vec3& body, const control::CasterState& encoders) noexcept;
 
   AgentParams params_;
   control::CasterKinematics kin_;
@@ -170,6 +187,10 @@ class GarageExecutor {
   StopCause stop_why_ = StopCause::kNone;
   StopPace pace_;
   long held_ticks_ = 0;  ///< a transport's paced stop: ticks the leader has held
+  // A path step's caster alignment before it moves (kAlignStart).
+  bool aligning_ = false;
+  double align_until_ = 0.0;
+  std::array<double, 2> align_steer_{};
 };
 
 }  // namespace icart::robot_agent
