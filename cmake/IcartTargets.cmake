@@ -44,19 +44,51 @@ endfunction()
 
 # icart_add_gtest(<name> SOURCES ... DEPS ... [LABELS ...] [TIMEOUT s]):
 # a GoogleTest binary registered with ctest, one ctest entry per test case.
+# Every label also gets a build target, icart-tests-<label>, that builds the
+# binaries carrying it (and what they depend on): a build of one set of
+# tests, as ctest -L <label> runs them (scripts/sanitize.sh uses it).
 function(icart_add_gtest name)
   cmake_parse_arguments(A "" "TIMEOUT" "SOURCES;DEPS;LABELS" ${ARGN})
   add_executable(${name} ${A_SOURCES})
   target_link_libraries(${name} PRIVATE ${A_DEPS} GTest::gtest GTest::gtest_main GTest::gmock)
   icart_target_options(${name})
+  # GCC 12 with the sanitizers' instrumentation reports
+  # -Wmismatched-new-delete on a replaced global operator new/delete pair
+  # built on malloc/free (tests/robot_agent/agent_core_test.cpp counts
+  # allocations so), a valid replacement. ASan checks every allocation and
+  # deallocation pair at run time (alloc_dealloc_mismatch), so in sanitizer
+  # builds of the tests it stays a warning.
+  if(ICART_SANITIZE AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+    target_compile_options(${name} PRIVATE -Wno-error=mismatched-new-delete)
+  endif()
   if(NOT A_TIMEOUT)
     set(A_TIMEOUT 120)
   endif()
+  foreach(label IN LISTS A_LABELS)
+    if(NOT TARGET icart-tests-${label})
+      add_custom_target(icart-tests-${label})
+    endif()
+    add_dependencies(icart-tests-${label} ${name})
+  endforeach()
+  # gtest_discover_tests splits list values, so its PROPERTIES take no list:
+  # two labels (LABELS planner unit) used to shift every later property by
+  # one (the tests lost their second label, TIMEOUT and environment). The
+  # labels are set afterwards, from the list of discovered tests, by a
+  # script ctest includes after gtest's own.
   gtest_discover_tests(${name}
     WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}
-    PROPERTIES LABELS "${A_LABELS}" TIMEOUT ${A_TIMEOUT}
-               # One variable each: gtest_discover_tests splits list values.
+    TEST_LIST ${name}_TESTS
+    PROPERTIES TIMEOUT ${A_TIMEOUT}
+               # One variable each, for the same reason.
                ENVIRONMENT "ICART_SOURCE_DIR=${CMAKE_SOURCE_DIR}"
                ENVIRONMENT_MODIFICATION "ICART_BIN_DIR=set:${CMAKE_BINARY_DIR}/bin"
     DISCOVERY_TIMEOUT 60)
+  if(A_LABELS)
+    set(labels_file ${CMAKE_CURRENT_BINARY_DIR}/${name}_labels.cmake)
+    file(WRITE ${labels_file}
+      "if(${name}_TESTS)\n"
+      "  set_tests_properties(\${${name}_TESTS} PROPERTIES LABELS \"${A_LABELS}\")\n"
+      "endif()\n")
+    set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES ${labels_file})
+  endif()
 endfunction()

@@ -1,15 +1,34 @@
 #!/usr/bin/env bash
-# Installs what is missing, builds, and runs every test (ctest).
+# Installs what is missing, builds, and runs every test (ctest), then the
+# tests again in an AddressSanitizer + UndefinedBehaviorSanitizer build.
+#
+# 1. Release build of everything in build/, and ctest there: every test,
+#    the end-to-end garage tests (label e2e) and the browser tests included.
+# 2. Short, bounded fuzzing (clang, libFuzzer + ASan + UBSan), build-fuzz/.
+# 3. scripts/sanitize.sh: GCC ASan + UBSan (leak detection on, any report
+#    fails the run) in build-asan/, building and running every test but the
+#    labels e2e and browser: the unit, db, api, layout, planner, server and
+#    integration tests, which start real icart-server, icart-sim and
+#    icart-agent processes of the sanitized build. The e2e tests (several
+#    minutes of whole-garage runs each, about 6.5 min of the Release run's
+#    test time) and the browser tests (node + Chromium against the server)
+#    run in the Release build only: under the sanitizers they would about
+#    double CI's time. Run them sanitized by hand:
+#      ICART_ASAN_EXCLUDE= scripts/sanitize.sh -L e2e
+# Every step runs even if an earlier one failed; the script fails if any did.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 "$root/scripts/install-deps.sh"
 "$root/scripts/build.sh" "$root/build"
+status=0
 # Short, bounded fuzzing of the frame decoder and the JSON request parsing
 # (clang, ASan + UBSan); longer by hand with scripts/fuzz.sh SECONDS.
-"$root/scripts/fuzz.sh" "${ICART_FUZZ_SECONDS:-30}"
-cd "$root/build"
+"$root/scripts/fuzz.sh" "${ICART_FUZZ_SECONDS:-30}" || status=1
 # A failed test is run once more (and the failure stays in the log): the
 # whole-system tests still hit a known, intermittent instability at the
 # start of a transport ("tracking error limit" / "link lost"; README, Known
-# problems). Remove the retry once that is fixed.
-ctest -j2 --output-on-failure --timeout 900 --repeat until-pass:2
+# problems). Remove the retry once that is fixed. The sanitized run retries
+# the same way, but a sanitizer report fails it even if the retry passes.
+(cd "$root/build" && ctest -j2 --output-on-failure --timeout 900 --repeat until-pass:2) || status=1
+ICART_ASAN_DIR=$root/build-asan "$root/scripts/sanitize.sh" --repeat until-pass:2 || status=1
+exit "$status"
