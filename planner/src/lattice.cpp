@@ -16,6 +16,38 @@ constexpr float kInf = std::numeric_limits<float>::infinity();
 // Cache bit pairs: 0 state, 1..8 translations, 9 rotation to k+1.
 inline bool known(std::uint32_t c, int i) { return (c >> (2 * i)) & 1u; }
 inline bool freebit(std::uint32_t c, int i) { return (c >> (2 * i + 1)) & 1u; }
+
+// Calls f(m, neighbour) for each of cell c's 8 neighbours (move m, kDx/kDy) on an nx x ny grid.
+template <class F>
+void for_each_neighbour(int c, int nx, int ny, F&& f) {
+  const int i = c % nx, j = c / nx;
+  for (int m = 0; m < 8; ++m) {
+    const int ii = i + kDx[m], jj = j + kDy[m];
+    if (ii < 0 || jj < 0 || ii >= nx || jj >= ny) continue;
+    f(m, jj * nx + ii);
+  }
+}
+
+using Queue = std::priority_queue<std::pair<float, int>, std::vector<std::pair<float, int>>, std::greater<>>;
+
+// Dijkstra over the grid's cells (8-connected, steps res and res * sqrt 2) from the cells
+// queued in q with their values in d, entering only cells where enter(cell) holds.
+template <class Enter>
+void grid_dijkstra(int nx, int ny, double res, std::vector<float>& d, Queue& q, Enter&& enter) {
+  while (!q.empty()) {
+    const auto [dc, c] = q.top();
+    q.pop();
+    if (dc > d[static_cast<std::size_t>(c)]) continue;
+    for_each_neighbour(c, nx, ny, [&](int m, int cc) {
+      if (!enter(static_cast<std::size_t>(cc))) return;
+      const float nd = dc + static_cast<float>(res * ((m & 1) ? std::numbers::sqrt2 : 1.0));
+      if (nd < d[static_cast<std::size_t>(cc)]) {
+        d[static_cast<std::size_t>(cc)] = nd;
+        q.push({nd, cc});
+      }
+    });
+  }
+}
 }  // namespace
 
 Lattice::Lattice(const FastWorld& world, Shape shape, double resolution, int headings, double margin, double weight)
@@ -163,30 +195,13 @@ std::vector<float> Lattice::distance_map(const std::vector<Seed>& seeds) const {
 
 void Lattice::extend(std::vector<float>& d, float need, const std::vector<float>& clearance) const {
   std::vector<char> fixed(d.size(), 0);
-  using Item = std::pair<float, int>;
-  std::priority_queue<Item, std::vector<Item>, std::greater<>> q;
+  Queue q;
   for (std::size_t c = 0; c < d.size(); ++c)
     if (d[c] < kInf) {
       fixed[c] = 1;
       q.push({d[c], static_cast<int>(c)});
     }
-  while (!q.empty()) {
-    const auto [dc, c] = q.top();
-    q.pop();
-    if (dc > d[static_cast<std::size_t>(c)]) continue;
-    const int i = c % nx_, j = c / nx_;
-    for (int m = 0; m < 8; ++m) {
-      const int ii = i + kDx[m], jj = j + kDy[m];
-      if (ii < 0 || jj < 0 || ii >= nx_ || jj >= ny_) continue;
-      const auto cc = static_cast<std::size_t>(jj * nx_ + ii);
-      if (fixed[cc] || clearance[cc] < need) continue;
-      const float nd = dc + static_cast<float>(res_ * ((m & 1) ? std::numbers::sqrt2 : 1.0));
-      if (nd < d[cc]) {
-        d[cc] = nd;
-        q.push({nd, static_cast<int>(cc)});
-      }
-    }
-  }
+  grid_dijkstra(nx_, ny_, res_, d, q, [&](std::size_t cc) { return !fixed[cc] && clearance[cc] >= need; });
 }
 
 std::vector<float> Lattice::roomy_map(const std::vector<Seed>& seeds) const {
@@ -195,8 +210,7 @@ std::vector<float> Lattice::roomy_map(const std::vector<Seed>& seeds) const {
 
 std::vector<float> Lattice::dijkstra(const std::vector<Seed>& seeds, float need, const std::vector<float>& clearance) const {
   std::vector<float> d(static_cast<std::size_t>(nx_ * ny_), kInf);
-  using Item = std::pair<float, int>;
-  std::priority_queue<Item, std::vector<Item>, std::greater<>> q;
+  Queue q;
   for (const auto& s : seeds) {
     const int c = cell_of(s.state);
     if (clearance[static_cast<std::size_t>(c)] < need) continue;
@@ -205,23 +219,7 @@ std::vector<float> Lattice::dijkstra(const std::vector<Seed>& seeds, float need,
       q.push({static_cast<float>(s.cost), c});
     }
   }
-  while (!q.empty()) {
-    const auto [dc, c] = q.top();
-    q.pop();
-    if (dc > d[static_cast<std::size_t>(c)]) continue;
-    const int i = c % nx_, j = c / nx_;
-    for (int m = 0; m < 8; ++m) {
-      const int ii = i + kDx[m], jj = j + kDy[m];
-      if (ii < 0 || jj < 0 || ii >= nx_ || jj >= ny_) continue;
-      const int cc = jj * nx_ + ii;
-      if (clearance[static_cast<std::size_t>(cc)] < need) continue;
-      const float nd = dc + static_cast<float>(res_ * ((m & 1) ? std::numbers::sqrt2 : 1.0));
-      if (nd < d[static_cast<std::size_t>(cc)]) {
-        d[static_cast<std::size_t>(cc)] = nd;
-        q.push({nd, cc});
-      }
-    }
-  }
+  grid_dijkstra(nx_, ny_, res_, d, q, [&](std::size_t cc) { return clearance[cc] >= need; });
   return d;
 }
 
@@ -250,29 +248,28 @@ bool Lattice::disc_separated(const std::vector<Seed>& a, const std::vector<Seed>
         queue.push_back(c);
       }
     }
-    for (std::size_t head = 0; head < queue.size(); ++head) {
+    bool met = false;
+    for (std::size_t head = 0; head < queue.size() && !met; ++head) {
       if (queue.size() > budget) return false;  // unsure
-      const int c = queue[head];
-      const int i = c % nx_, j = c / nx_;
-      for (int m = 0; m < 8; ++m) {
-        const int ii = i + kDx[m], jj = j + kDy[m];
-        if (ii < 0 || jj < 0 || ii >= nx_ || jj >= ny_) continue;
-        const int cc = jj * nx_ + ii;
+      for_each_neighbour(queue[head], nx_, ny_, [&](int, int cc) {
         const std::uint8_t mk = mark(cc);
-        if (mk == 2) return false;  // met the other side
-        if (mk == 1) continue;
+        if (met || mk == 1) return;
+        if (mk == 2) {  // met the other side
+          met = true;
+          return;
+        }
         // (tolerance: blocked only where the disc surely meets something, so that this stays a
         // relaxation of the states' exact checks)
         if (static_clearance_[static_cast<std::size_t>(cc)] < static_cast<float>(need) - 1e-4f ||
-            !world_.disc_free_dynamic({x0_ + ii * res_, y0_ + jj * res_}, need, ctx)) {
+            !world_.disc_free_dynamic({x0_ + (cc % nx_) * res_, y0_ + (cc / nx_) * res_}, need, ctx)) {
           stamp(cc, 3);  // blocked
-          continue;
+          return;
         }
         stamp(cc, 1);
         queue.push_back(cc);
-      }
+      });
     }
-    return true;  // the flood ended without meeting the other side
+    return !met;  // true: the flood ended without meeting the other side
   };
   return flood(b, a) || flood(a, b);
 }
@@ -283,20 +280,16 @@ std::vector<layout::Vec2> Lattice::descend(int state, const std::vector<float>& 
   if (!(h[static_cast<std::size_t>(c)] < kInf)) return out;
   for (int guard = 0; guard < nx_ * ny_; ++guard) {
     out.push_back({x0_ + (c % nx_) * res_, y0_ + (c / nx_) * res_});
-    const int i = c % nx_, j = c / nx_;
     int best = -1;
     float bv = h[static_cast<std::size_t>(c)];
-    for (int m = 0; m < 8; ++m) {
-      const int ii = i + kDx[m], jj = j + kDy[m];
-      if (ii < 0 || jj < 0 || ii >= nx_ || jj >= ny_) continue;
-      const int cc = jj * nx_ + ii;
+    for_each_neighbour(c, nx_, ny_, [&](int, int cc) {
       // Only moves consistent with the map (a step of exactly one edge cost) lead to a seed.
       const float v = h[static_cast<std::size_t>(cc)];
       if (v < bv - 1e-4f) {
         bv = v;
         best = cc;
       }
-    }
+    });
     if (best < 0) return out;  // a local minimum of the map is a seed cell
     c = best;
   }
