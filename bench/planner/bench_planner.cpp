@@ -19,7 +19,9 @@
 #include <cstdlib>
 #include <iostream>
 #include <optional>
+#include <map>
 #include <random>
+#include <regex>
 
 #include <time.h>
 
@@ -46,6 +48,17 @@ double cpu_ms() {
   return static_cast<double>(ts.tv_sec) * 1e3 + static_cast<double>(ts.tv_nsec) * 1e-6;
 }
 
+// A failure message without its ids, so that failures of one kind count together:
+// "robot R5's approach: blocked by reserved motion 'R1 return' of job busy6" ->
+// "approach: blocked by reserved motion 'return'".
+std::string failure_kind(const std::string& msg) {
+  static const std::regex robot("robot R[0-9]+'s "), label("'R[0-9]+ "), job(" of job [^ ]+"), slot("(slot|bay) [A-Z]+[0-9]+");
+  std::string k = std::regex_replace(msg, robot, "");
+  k = std::regex_replace(k, label, "'");
+  k = std::regex_replace(k, job, "");
+  return std::regex_replace(k, slot, "$1");
+}
+
 struct Run {
   std::vector<bool> ok;
   std::vector<double> ms, cpu, length;
@@ -60,7 +73,7 @@ struct Run {
 // on, a retrieve's slot is emptied when its job is released. (Cars waiting in entry bays are
 // not modelled: the server adds those as obstacles.)
 nlohmann::json busy_sequence(const layout::Layout& L, unsigned seed, double occupancy, int jobs, double gap,
-                             double clearance) {
+                             double clearance, bool in_time_order) {
   planner::PlannerOptions o;
   o.time_clearance = clearance;
   planner::Planner P(L, o);
@@ -80,15 +93,23 @@ nlohmann::json busy_sequence(const layout::Layout& L, unsigned seed, double occu
     std::vector<planner::Reservation> reservations;
   };
   std::vector<std::optional<Running>> running(L.pairs.size());
+  std::vector<double> home_at(L.pairs.size(), 0.0);  // when each pair is home after its last job
   std::vector<double> ms, ms_found, ms_failed;
   int found = 0, refused = 0, fragile = 0, planned = 0;
   double wait = 0;
   std::vector<std::string> failures;
+  std::map<std::string, int> kinds;
+  const bool trace = std::getenv("ICART_BENCH_TRACE") != nullptr;  // one line per job on stderr
   for (int q = 0; q < jobs; ++q) {
-    const std::size_t pi = static_cast<std::size_t>(q) % L.pairs.size();
-    double free_from = 0;  // the pair is home again
+    // Round robin: pair q mod n, each from when it is home again (a pair whose job failed
+    // starts its next one at q * gap, maybe long before the jobs planned meanwhile: the
+    // sequence plans out of time order). In time order, as the server plans (a job for a
+    // free pair, at the time it is planned): the pair home first takes the job.
+    std::size_t pi = static_cast<std::size_t>(q) % L.pairs.size();
+    if (in_time_order)
+      pi = static_cast<std::size_t>(std::min_element(home_at.begin(), home_at.end()) - home_at.begin());
+    double free_from = home_at[pi];  // the pair is home again
     if (auto& r = running[pi]) {
-      for (const auto& x : r->reservations) free_from = std::max(free_from, x.trajectory.end_time());
       table.release(r->id);
       if (!r->park) {
         P.remove_car(L.slots[r->slot].id);
@@ -134,12 +155,21 @@ nlohmann::json busy_sequence(const layout::Layout& L, unsigned seed, double occu
     ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
     (plan.found() ? ms_found : ms_failed).push_back(ms.back());
     if (!plan.found()) {
+      if (trace) std::cerr << req.job_id << " " << req.slot_id << " start " << req.start_time << ": " << plan.message << "\n";
       if (failures.size() < 5)
         failures.push_back(req.job_id + " " + req.slot_id + ": " + planner::to_string(plan.status) + ": " + plan.message);
+      ++kinds[std::string(planner::to_string(plan.status)) + ": " + failure_kind(plan.message)];
       continue;
     }
     ++found;
     for (const auto& sg : plan.segments) wait += sg.wait_s;
+    if (trace) {
+      std::cerr << req.job_id << " " << req.slot_id << " start " << req.start_time << ":";
+      for (const auto& sg : plan.segments)
+        std::cerr << " " << planner::to_string(sg.part) << (sg.robot_id.empty() ? "" : " " + sg.robot_id) << " wait "
+                  << sg.wait_s << " dur " << sg.duration_s << ";";
+      std::cerr << " ends " << plan.robots[0].ret.end_time() << "/" << plan.robots[1].ret.end_time() << "\n";
+    }
     // Would it meet a running job that is up to 2 s late or early?
     bool meets = false;
     for (double sh = -2.0; sh <= 2.0 + 1e-9 && !meets; sh += 0.5) {
@@ -167,9 +197,11 @@ nlohmann::json busy_sequence(const layout::Layout& L, unsigned seed, double occu
     }
     busy_slot[target] = true;
     running[pi] = Running{req.job_id, target, park, req.bay_id, plan.reservations};
+    for (const auto& x : plan.reservations) home_at[pi] = std::max(home_at[pi], x.trajectory.end_time());
   }
   nlohmann::json j;
   j["time_clearance_s"] = clearance;
+  j["order"] = in_time_order ? "time (the pair home first takes the job)" : "round robin";
   j["planned"] = planned;
   j["success_rate"] = planned ? static_cast<double>(found) / planned : 0.0;
   j["commit_refused"] = refused;
@@ -182,6 +214,7 @@ nlohmann::json busy_sequence(const layout::Layout& L, unsigned seed, double occu
   j["found_p95_ms"] = quantile(ms_found, 0.95);
   j["failed_median_ms"] = quantile(ms_failed, 0.5);
   if (!failures.empty()) j["first_failures"] = failures;
+  if (!kinds.empty()) j["failure_kinds"] = kinds;
   return j;
 }
 
@@ -337,7 +370,9 @@ int main(int argc, char** argv) {
     busy["gap_s"] = busy_gap;
     busy["jobs_running_at_once"] = L.pairs.size();
     for (const double clearance : {planner::PlannerOptions{}.time_clearance, 0.0})
-      busy[clearance > 0 ? "clearance" : "flush"] = busy_sequence(L, seed, occupancy, busy_jobs, busy_gap, clearance);
+      busy[clearance > 0 ? "clearance" : "flush"] = busy_sequence(L, seed, occupancy, busy_jobs, busy_gap, clearance, false);
+    busy["clearance_in_time_order"] =
+        busy_sequence(L, seed, occupancy, busy_jobs, busy_gap, planner::PlannerOptions{}.time_clearance, true);
     out["with_reservations"] = busy;
   }
   std::cout << out.dump(2) << std::endl;

@@ -322,6 +322,7 @@ struct Planner::Impl {
     std::optional<double> delay;
     std::optional<Conflict> conflict;
     std::string tail;
+    bool at_start = false;  ///< the last conflict was met while waiting at its first pose
     bool timed_out = false;
   };
   Wait find_wait(const layout::Trajectory& traj, const std::vector<Box>& fp, double hold_from, double hold_after,
@@ -367,6 +368,7 @@ struct Planner::Impl {
         std::fprintf(stderr, "wait %.1f: conflict with %s at t=%.2f%s (candidate %.2f..%.2f)\n", d, c->label.c_str(), c->time, c->permanent ? " permanent" : "",
                      cand.trajectory.start_time(), cand.trajectory.end_time());
       w.conflict = c;
+      w.at_start = w.tail.empty() && c->time <= cand.trajectory.start_time() + 1e-9;
       if (c->permanent) break;  // standing still for good against standing still for good
     }
     return w;
@@ -479,8 +481,36 @@ JobPlan Planner::plan_job(const JobRequest& req, const ReservationTable& table) 
 
   const Shape asm_shape = Shape::assembly(I.L.robot, car);
   const Shape& rshape = I.robot_shape;
+  // Docking geometry on both sides of the car, at pick-up and drop-off.
+  const double off = layout::dock_offset(I.L.robot, car);
+  auto dock = [&](const Pose2& car_pose, int side) { return layout::compose(car_pose, {0, side * off, 0}); };
+  auto predock = [&](const Pose2& car_pose, int side) {
+    return layout::compose(car_pose, {0, side * (off + I.L.robot.insertion), 0});
+  };
+  // A box standing for a reservation (an idle robot, the partner at its start, a place
+  // held for good) is grown so that the checks, which add the safety margin, keep the
+  // reservation table's margin from it: what a reservation check would refuse later.
+  const double held_extra = std::max(0.0, table.margin() - I.opt.safety_margin);
   Context base;
-  for (const auto& p : req.standing_robots) base.add(layout::robot_box(I.L.robot, p));
+  // Idle robots are future starts: their next job's first motion is checked against every
+  // reservation with the table's margin, so a plan passing one closer than that would block
+  // its next job (or pass it that close as it leaves). One standing closer than that to a
+  // place this job must reach (its robots' starts and homes, the docking places, the
+  // assembly at the pick-up and the drop-off) keeps its plain footprint: the job is still
+  // possible, as before.
+  std::vector<Box> ends;
+  for (const auto& r : req.robots)
+    for (const Pose2& q : {r.pose, r.home}) ends.push_back(rshape.at(q, I.opt.safety_margin)[0]);
+  for (const Pose2& c : {car_from, car_to}) {
+    for (int side : {+1, -1}) ends.push_back(rshape.at(predock(c, side), I.opt.safety_margin)[0]);
+    const auto parts = asm_shape.at(c, I.opt.safety_margin);
+    ends.insert(ends.end(), parts.begin(), parts.begin() + asm_shape.n);
+  }
+  for (const auto& p : req.standing_robots) {
+    const Box plain = layout::robot_box(I.L.robot, p), grown = layout::inflated(plain, held_extra);
+    const bool near_end = std::any_of(ends.begin(), ends.end(), [&](const Box& e) { return layout::overlaps(e, grown); });
+    base.add(near_end ? plain : grown);
+  }
   for (const auto& c : req.extra_cars) base.add(layout::car_box(c.car, c.pose));
   Context ctx_app = base, ctx_tr = base, ctx_ret = base;
   if (park) {
@@ -539,12 +569,6 @@ JobPlan Planner::plan_job(const JobRequest& req, const ReservationTable& table) 
   for (const auto& r : req.robots)
     if (!pose_ok(rshape, ctx_ret, r.home))
       return finish(Status::InvalidGoal, Part::Return, r.id, "robot " + r.id + "'s home is blocked or outside the garage");
-  // Docking geometry on both sides of the car, at pick-up and drop-off.
-  const double off = layout::dock_offset(I.L.robot, car);
-  auto dock = [&](const Pose2& car_pose, int side) { return layout::compose(car_pose, {0, side * off, 0}); };
-  auto predock = [&](const Pose2& car_pose, int side) {
-    return layout::compose(car_pose, {0, side * (off + I.L.robot.insertion), 0});
-  };
   for (int side : {+1, -1}) {
     const char* sn = side > 0 ? "left" : "right";
     if (!pose_ok(rshape, ctx_app, predock(car_from, side)) || !seg_ok(rshape, ins_app, predock(car_from, side), dock(car_from, side)))
@@ -696,14 +720,14 @@ JobPlan Planner::plan_job(const JobRequest& req, const ReservationTable& table) 
           if (e.job_id != req.job_id || tb == &own_tbl)
             if (!std::isfinite(e.end())) {
               for (const auto& bx : e.at(e.trajectory.end_time())) {
-                ctx.add(layout::inflated(bx, table.margin()));
+                ctx.add(layout::inflated(bx, held_extra));
                 added = true;
               }
             }
       st = Status::NoPath;
       why = what + (w.tail.empty() ? std::string() : " (" + w.tail + ")") + ": blocked by reserved motion '" +
             (w.conflict ? w.conflict->label : std::string("?")) + "' of job " +
-            (w.conflict ? w.conflict->job_id : std::string("?"));
+            (w.conflict ? w.conflict->job_id : std::string("?")) + (w.at_start ? " where it stands before it moves" : "");
       if (!added || attempt == 1) break;
     }
     rep.planning_ms = ms_since(t0);
@@ -746,7 +770,7 @@ JobPlan Planner::plan_job(const JobRequest& req, const ReservationTable& table) 
         const int n = order == 0 ? k : 1 - k;
         const RobotStart& r = *R[n];
         Context cx = ctx_app;
-        if (k == 0) cx.add(layout::inflated(layout::robot_box(I.L.robot, R[1 - n]->pose), table.margin()));
+        if (k == 0) cx.add(layout::inflated(layout::robot_box(I.L.robot, R[1 - n]->pose), held_extra));
         run(Part::Approach, r.id, r.pose, predock(car_from, sides[n]), rshape, I.robot_lat.get(), true,
             keep_out(cx, rshape, {r.pose}, park), {}, {dock(car_from, sides[n])},
             keep_out(ins_app, rshape, {r.pose}, park), rlim, req.start_time, inf, own, app[n], st, why, !quick);

@@ -223,10 +223,14 @@ std::optional<Conflict> ReservationTable::first_conflict(const Reservation& c, c
         const double t = a + static_cast<double>(k - 1) * dt_;
         if (!first || t < first->time) {
           // Delaying the candidate cannot help while it waits at its start (hold_from stays,
-          // so it waits there in every later timing too), nor where it stays for good on a
-          // place they hold for good.
+          // so it waits there in every later timing too), nor where it meets the last pose
+          // of a reservation held for good when that one stands there for good from t on
+          // (its motion over, moved by any s within the clearance) or it stays there for good
+          // too: delayed, it comes there later, and they are still there.
           bool permanent = t <= c_start + 1e-9;
-          if (!permanent && t >= c.trajectory.end_time() && !std::isfinite(c.end()) && !std::isfinite(e.end()))
+          const bool they_stay = !std::isfinite(e.end()) &&
+                                 (t - clearance >= ete - 1e-9 || (t >= c.trajectory.end_time() && !std::isfinite(c.end())));
+          if (!permanent && they_stay)
             permanent = any_overlap(mine, ct.at(t, margin_, mine), their_last, et.pose_at(ete, 0.0, their_last));
           first = Conflict{e.job_id, e.label, t, permanent};
         }

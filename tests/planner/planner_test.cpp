@@ -717,3 +717,61 @@ TEST(PlanJob, AGoalReachableOnlyThroughABayIsNoPathNamingThePart) {
   planner::Planner Q(L, free_bays);
   EXPECT_TRUE(Q.plan_job(r, table).found());  // the premise: through the bay it is plannable
 }
+
+TEST(PlanJob, IdleRobotsAreKeptClearByTheReservationMargin) {
+  // An idle robot is a future start: its next job's first motion is checked against every
+  // reservation with the table's margin (0.15 m). A plan passing it closer than that (the
+  // static checks' 0.05 m allowed it) would block that job, or pass the robot that close as
+  // it leaves. Here a robot stands beside R1's approach as planned without it, 0.10 m from
+  // the path's footprints; planned with it, the job keeps 0.15 m.
+  const auto& L = demo();
+  planner::Planner P(L);
+  planner::ReservationTable table;
+  auto req = job(L, "j", planner::JobKind::Park, "A08", "IN1", L.pairs[0]);
+  const auto blind = P.plan_job(req, table);
+  ASSERT_TRUE(blind.found()) << blind.message;
+  const auto& path = plan_of(blind, "R1").approach_path;
+  // The longest piece of the path, and a robot beside its middle, parallel to it.
+  std::size_t k = 1;
+  for (std::size_t i = 1; i < path.size(); ++i)
+    if (std::hypot(path[i].x - path[i - 1].x, path[i].y - path[i - 1].y) >
+        std::hypot(path[k].x - path[k - 1].x, path[k].y - path[k - 1].y))
+      k = i;
+  const double dir = std::atan2(path[k].y - path[k - 1].y, path[k].x - path[k - 1].x);
+  const Pose2 mid{(path[k].x + path[k - 1].x) / 2, (path[k].y + path[k - 1].y) / 2, dir};
+  const auto& tr = plan_of(blind, "R1").approach;
+  auto gap_at_least = [&](const Pose2& q, double gap) {
+    const Box b = layout::inflated(layout::robot_box(L.robot, q), gap);
+    for (const auto& s : tr.samples)
+      if (layout::overlaps(b, layout::robot_box(L.robot, {s.x, s.y, s.theta}))) return false;
+    return true;
+  };
+  std::optional<Pose2> idle;
+  for (int side : {+1, -1}) {
+    for (double d = 0.5; d < 3.0 && !idle; d += 0.01) {
+      const Pose2 q = layout::compose(mid, {0, side * d, 0});
+      if (gap_at_least(q, 0.10)) {
+        if (P.footprint_free({layout::inflated(layout::robot_box(L.robot, q), 0.05)})) idle = q;
+        break;
+      }
+    }
+    if (idle) break;
+  }
+  ASSERT_TRUE(idle.has_value()) << "no free place beside the approach";
+  ASSERT_FALSE(gap_at_least(*idle, 0.15));  // the blind plan passes it closer than the margin
+  req.standing_robots = {*idle};
+  const auto plan = P.plan_job(req, table);
+  expect_valid(P, req, plan, {});
+  // The idle robot as its next job will reserve it (standing from now on): no conflict.
+  planner::ReservationTable next(table.check_dt(), table.margin());
+  layout::Trajectory stand;
+  stand.dt = 0.1;
+  stand.samples.push_back({});
+  stand.samples.back().x = idle->x;
+  stand.samples.back().y = idle->y;
+  stand.samples.back().theta = idle->theta;
+  ASSERT_FALSE(next.commit({planner::Reservation{"next", "idle robot", stand, robot_fp(L), 0,
+                                                 std::numeric_limits<double>::infinity()}})
+                   .has_value());
+  for (const auto& r : plan.reservations) EXPECT_FALSE(next.first_conflict(r).has_value()) << r.label;
+}

@@ -143,3 +143,22 @@ TEST(Reservations, WaitingAtTheStartIsCheckedAtTheSameInstantAndCannotBeWaitedOu
   EXPECT_FALSE(t.first_conflict(Reservation{"b", "b1", off, kRobot, 11, 16}).has_value());
   EXPECT_TRUE(t.first_conflict(Reservation{"b", "b1", off, kRobot, 11, 16}, "", 2.0).has_value());
 }
+
+TEST(Reservations, MeetingAPlaceHeldForGoodCannotBeWaitedOut) {
+  ReservationTable t;
+  // a drives along y = 0 from x = 0 to 10 during [0, 10] and stays at x = 10 for good.
+  ASSERT_FALSE(t.commit({Reservation{"a", "a1", run(0, 0, 0, 10), kRobot, 0, std::numeric_limits<double>::infinity()}})
+                   .has_value());
+  // b crosses x = 10 going north from t = 30, long after a has stopped there: no delay of b
+  // helps, a is still there, so the wait search may stop at once (and detour).
+  layout::Trajectory b = run_y(10, -5, 30, 10);
+  const auto c = t.first_conflict(Reservation{"b", "b1", b, kRobot, 30, 40}, "", 2.0);
+  ASSERT_TRUE(c.has_value());
+  EXPECT_TRUE(c->permanent);
+  EXPECT_GT(c->time, 30.0);
+  // Crossing x = 5 instead, b leaving at t = 1 meets a passing there, which a later start
+  // of b avoids.
+  const auto m = t.first_conflict(Reservation{"b", "b1", run_y(5, -5, 1, 10), kRobot, 1, 11}, "", 2.0);
+  ASSERT_TRUE(m.has_value());
+  EXPECT_FALSE(m->permanent);
+}

@@ -60,7 +60,10 @@ struct JobRequest {
   std::optional<layout::Pose2> car_pose;  ///< park: measured pose in the bay (default: the bay's pose)
   std::array<RobotStart, 2> robots;
   double start_time = 0.0;  ///< s, on the reservation clock: the robots may leave from then on
-  std::vector<layout::Pose2> standing_robots;  ///< idle robots of other pairs (static obstacles)
+  /// Idle robots of other pairs: static obstacles kept clear by the ReservationTable's margin
+  /// (their next job's start is checked with it), not only the safety margin; one standing
+  /// closer than that to a place this job must reach is kept clear by the safety margin only.
+  std::vector<layout::Pose2> standing_robots;
   std::vector<CarObstacle> extra_cars;         ///< cars outside the slots (static obstacles)
   std::chrono::steady_clock::time_point deadline;  ///< planning must end by then
 };

@@ -33,8 +33,9 @@ struct Conflict {
   std::string label;
   double time = 0.0;  ///< when the candidate is in the way
   /// Delaying the candidate cannot resolve it: the candidate is waiting at its first pose
-  /// then (its hold_from stays, so it waits there in every later timing too), or it stands
-  /// still for good on a place the other reservation holds for good.
+  /// then (its hold_from stays, so it waits there in every later timing too), or it meets
+  /// the last pose of a reservation held for good while that one stands there for good (or
+  /// the candidate too stands still for good there): later, they are still there.
   bool permanent = false;
 };
 
