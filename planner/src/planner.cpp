@@ -79,9 +79,11 @@ struct Planner::Impl {
       : L(std::move(layout)), opt(o), fast(L), fcl(L), cars(L.slots.size()), robot_shape(Shape::robot(L.robot)) {
     if (!(opt.safety_margin >= 0) || !(opt.validation_step > 0) || !(opt.lattice_resolution > 0) ||
         opt.lattice_headings < 4 || !(opt.dt > 0) || !(opt.wait_step > 0) || !(opt.max_wait >= 0) ||
-        !(opt.time_clearance >= 0) || !std::isfinite(opt.time_clearance))
+        !(opt.time_clearance >= 0) || !std::isfinite(opt.time_clearance) || !(opt.lift_s >= 0) ||
+        !std::isfinite(opt.lift_s) || !(opt.lower_s >= 0) || !std::isfinite(opt.lower_s))
       throw std::invalid_argument(
-          "PlannerOptions: margins >= 0, steps > 0, a finite time_clearance >= 0 and at least 4 headings are required");
+          "PlannerOptions: margins >= 0, steps > 0, finite time_clearance, lift_s and lower_s >= 0 and at least 4 "
+          "headings are required");
     if (opt.method == Method::Lattice || opt.method == Method::Reference) {
       const double res = opt.method == Method::Reference ? 0.25 : opt.lattice_resolution;
       const int K = opt.method == Method::Reference ? 32 : opt.lattice_headings;
@@ -791,13 +793,17 @@ JobPlan Planner::plan_job(const JobRequest& req, const ReservationTable& table) 
     // fails naming it) rather than commit refusing the plan: the car, set down there for
     // good, and the assembly held there a little longer while the robots lower and undock
     // (their returns, planned next, check the rest).
+    // The transport starts lift_s after both are docked (the assembly stands at the pick-up
+    // meanwhile: the approaches hold the robots there until it starts), and the returns
+    // lower_s after it ends (the transport's hold at the drop-off).
+    const double T_lifted = T1 + I.opt.lift_s;
     const std::vector<Reservation> drop_off{
-        {req.job_id, car_label, standing(car_to, T1, dt), footprint_of(Shape::car(car)), T1, inf}};
+        {req.job_id, car_label, standing(car_to, T_lifted, dt), footprint_of(Shape::car(car)), T_lifted, inf}};
     const Context tr_ctx = keep_out(ctx_tr, asm_shape, {car_from}, true);
-    run(Part::Transport, "", car_from, car_to, asm_shape, I.asm_lat.get(), park, tr_ctx, {}, {}, tr_ctx, tlim, T1,
-        I.opt.time_clearance, none, tr, st, why, true, drop_off);
+    run(Part::Transport, "", car_from, car_to, asm_shape, I.asm_lat.get(), park, tr_ctx, {}, {}, tr_ctx, tlim, T_lifted,
+        std::max(I.opt.lower_s, I.opt.time_clearance), none, tr, st, why, true, drop_off);
     if (!tr) return fail(Part::Transport, "");
-    T2 = tr->traj.end_time();
+    T2 = tr->traj.end_time() + I.opt.lower_s;
     // 3. Returns: straight out sideways, then home; the second keeps clear of the first
     // (and of its home once it is there: one home may lie behind the other). Both orders.
     ok = false;

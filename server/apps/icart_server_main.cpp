@@ -58,6 +58,15 @@ int main(int argc, char** argv) {
                  "time in lockstep), so steps go out at their planned simulated time")
       ->check(CLI::IsMember({"wall", "robots"}))
       ->capture_default_str();
+  server::PlannerAdapterOptions po;
+  app.add_option("--lift-s", po.lift_s,
+                 "s each plan keeps from both robots docked to the transport (lift and hand-overs)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  app.add_option("--lower-s", po.lower_s,
+                 "s each plan keeps from the transport's end to the returns (its completion, lower, hand-overs)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   bool no_web = false;
   app.add_option("--web-root", o.web_root,
                  "the dashboard's folder, served at / (default: <bin>/../share/icart/dashboard)");
@@ -116,7 +125,7 @@ int main(int argc, char** argv) {
     o.robot_clock = plan_clock == "robots";
     if (no_web) o.web_root.clear();
     else if (o.web_root.empty()) o.web_root = server::default_web_root();
-    server::Server srv(o, [](const layout::Layout& l) { return server::make_planner_adapter(l); });
+    server::Server srv(o, [po](const layout::Layout& l) { return server::make_planner_adapter(l, po); });
     const auto p = srv.start();
     std::cout << "icart-server listening http=" << p.http << " tcp=" << p.tcp << " robots=" << p.robots
               << std::endl;

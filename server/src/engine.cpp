@@ -500,7 +500,8 @@ void Engine::start_planning(JobRt& j, const std::string& slot, const std::string
   in.bay_id = j.view.bay;
   in.leader_id = leader;
   in.follower_id = follower;
-  in.start_time_s = plan_now();
+  // The robots may leave once their first step can reach them (its start lead).
+  in.start_time_s = earliest_start();
   const auto* s = garage_.slot(slot);
   const auto bay = garage_.bay(j.view.bay)->pose;
   in.car_pickup = park ? bay : s->pose;
@@ -642,10 +643,12 @@ void Engine::wake_blocked() {
 // planner made wait (its first sample after T) still waits, by the same amount
 // relative to its partner.
 //
-// A step can only go out when the previous one has completed; lift and lower
-// are not timed in the plan, and robots finish a little after their planned
-// end. So a job may fall behind its plan: its delay D (s) only grows, and every
-// later step starts at T + D (the whole remainder of the job shifted as one).
+// A step can only go out when the previous one has completed, and robots
+// finish a little after their planned end. Lift and lower have no instant of
+// their own: they go out at once, within the time the plan keeps for them
+// before the transport and before the returns. So a job may fall behind its
+// plan: its delay D (s) only grows, and every later step starts at T + D (the
+// whole remainder of the job shifted as one).
 // When D grows by more than kRetimeTolerance the engine asks the planner to
 // re-time the job's remaining reservations (JobPlanner::retime): the planner
 // moves them by D, or by more if that is what keeps them clear of every other
@@ -671,11 +674,14 @@ double Engine::planned_instant(const JobRt& j, rp::StepKind kind) const {
     // the later of the two planned dock starts (the robot that arrived first
     // docks at once, see send_step).
     case rp::StepKind::dock: return firstmax(p.leader_dock, p.follower_dock);
-    // Not timed by the plan: the plan has the transport start as soon as both
-    // are docked, and the returns as soon as it ends.
-    case rp::StepKind::lift: return first(p.transport);
+    // Lift and lower go out as soon as the step before has completed: the
+    // plan keeps time for them (PlannerOptions::lift_s between the docks' end
+    // and the transport's start, lower_s between its end and the returns'),
+    // so the transport and the returns, timed by the plan, start on time if
+    // they took no longer than that.
+    case rp::StepKind::lift: return kInf;
     case rp::StepKind::transport: return first(p.transport);
-    case rp::StepKind::lower: return p.transport.empty() ? kInf : p.transport.back().t;
+    case rp::StepKind::lower: return kInf;
     case rp::StepKind::ret: return std::min(first(p.leader_return), first(p.follower_return));
   }
   return kInf;
@@ -689,7 +695,7 @@ void Engine::dispatch_step(JobRt& j) {
   j.fraction.clear();
   j.retimes = 0;
   double t = planned_instant(j, *kind);
-  if (!std::isfinite(t)) t = plan_now() - j.delay_s;  // nothing planned: now
+  if (!std::isfinite(t)) t = earliest_start() - j.delay_s;  // not timed by the plan: as soon as it can go
   j.step_t0 = t;
   time_step(j);
 }

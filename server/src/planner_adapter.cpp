@@ -54,14 +54,18 @@ PlanOutput::Status map_status(planner::Status s) {
   return PlanOutput::Status::invalid_input;
 }
 
+planner::PlannerOptions planner_options(const PlannerAdapterOptions& o) {
+  planner::PlannerOptions po;
+  po.bays_for_cars = o.bays_for_cars;
+  po.lift_s = o.lift_s;
+  po.lower_s = o.lower_s;
+  return po;
+}
+
 class PlannerAdapter final : public JobPlanner {
  public:
   PlannerAdapter(const layout::Layout& l, const PlannerAdapterOptions& o)
-      : layout_(l), planner_(l, [&] {
-          planner::PlannerOptions po;
-          po.bays_for_cars = o.bays_for_cars;
-          return po;
-        }()) {}
+      : layout_(l), planner_(l, planner_options(o)) {}
 
   PlanOutput plan(const PlanInput& in) override {
     planner::JobRequest rq;
@@ -159,7 +163,7 @@ class PlannerAdapter final : public JobPlanner {
     };
     // Prefer a delay that stays clear when this job, or the job it is placed
     // next to, runs up to kSlack later still: every step of a job ends a
-    // little late (lift and lower are not in the plan), and a delay chosen
+    // little late, and a delay chosen
     // flush against another job's motion (e.g. passing right behind a pair
     // that is about to leave a bay) has no clear re-timing at all once either
     // job is a few tenths of a second later (the 3-pair run: job 3's transport

@@ -775,3 +775,38 @@ TEST(PlanJob, IdleRobotsAreKeptClearByTheReservationMargin) {
                    .has_value());
   for (const auto& r : plan.reservations) EXPECT_FALSE(next.first_conflict(r).has_value()) << r.label;
 }
+
+TEST(PlanJob, LiftAndLowerAreInThePlansTiming) {
+  // The transport starts lift_s after the later docking ends and the returns lower_s after
+  // the transport's end; the reservations hold the robots docked and the assembly at the
+  // drop-off meanwhile. 0 and 0 give the transport right after the docks, the returns right
+  // after the transport.
+  const auto& L = demo();
+  for (const auto& [lift, lower] : {std::pair{0.0, 0.0}, std::pair{2.0, 4.0}}) {
+    planner::PlannerOptions o;
+    o.lift_s = lift;
+    o.lower_s = lower;
+    planner::Planner P(L, o);
+    planner::ReservationTable table;
+    const auto req = job(L, "j", planner::JobKind::Park, "A05", "IN1", L.pairs[0]);
+    const auto plan = P.plan_job(req, table);
+    expect_valid(P, req, plan, {});
+    const double docked = std::max(plan.robots[0].approach.end_time(), plan.robots[1].approach.end_time());
+    const double wait = [&] {
+      for (const auto& s : plan.segments)
+        if (s.part == planner::Part::Transport) return s.wait_s;
+      return -1.0;
+    }();
+    EXPECT_NEAR(plan.transport.start_time(), docked + lift + wait, 1e-6) << lift;
+    const double first_return = std::min(plan.robots[0].ret.start_time(), plan.robots[1].ret.start_time());
+    EXPECT_GE(first_return, plan.transport.end_time() + lower - 1e-6) << lower;
+    for (const auto& r : plan.reservations)
+      if (r.label == "transport") {
+        EXPECT_NEAR(r.hold_from, docked, 1e-6);
+        EXPECT_NEAR(r.hold_until, plan.transport.end_time() + lower, 1e-6);
+      }
+  }
+  planner::PlannerOptions bad;
+  bad.lift_s = -1;
+  EXPECT_THROW(planner::Planner(L, bad), std::invalid_argument);
+}

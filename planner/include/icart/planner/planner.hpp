@@ -129,10 +129,19 @@ struct PlannerOptions {
   /// (and what follows the transport: the car set down at its drop-off for good) stays clear
   /// of every committed reservation moved by up to this much either way, as the server's
   /// re-timing moves a late job (see ReservationTable). 2 s matches the slack the server's
-  /// re-timing keeps and covers a lift or a lower (1.5-2 s each, not in the plans' timing).
-  /// 0 places plans flush against other jobs' motions. Within the job (a robot against its
-  /// partner) no slack is added.
+  /// re-timing keeps. 0 places plans flush against other jobs' motions. Within the job (a
+  /// robot against its partner) no slack is added.
   double time_clearance = 2.0;
+  /// Time (s) the plan keeps from both robots docked to the transport's start, for the lift
+  /// and the hand-overs around it (the server sends a step once the one before has completed
+  /// on both robots, with a start lead). The robots stand docked meanwhile: the approaches'
+  /// reservations hold them there until the transport starts. 0: the transport starts as
+  /// soon as both are docked.
+  double lift_s = 2.0;
+  /// Time (s) the plan keeps from the transport's end to the returns' start, for the
+  /// transport's completion, the lower and the hand-overs; the transport's reservation holds
+  /// the assembly at the drop-off meanwhile (and at least time_clearance in its wait search).
+  double lower_s = 4.0;
   /// Entry and exit bays are for cars: a segment keeps out of every bay's footprint (a car
   /// may be set down there any time after the plan is made) except the job's own bay where
   /// it works there (a park's approaches and transport, a retrieve's transport and returns)

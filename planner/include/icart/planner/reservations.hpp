@@ -43,8 +43,8 @@ struct Conflict {
 /// planning and commits. Overlap is judged by sampling both motions every `check_dt`
 /// seconds with footprints grown by `margin` (defaults cover two robots at 1 m/s).
 ///
-/// Time clearance. Jobs run late (lift and lower are not in the plans' timing, each step
-/// ends a few tenths of a second late), and the server then moves a job's reservations
+/// Time clearance. Jobs run late (each step ends a few tenths of a second late, a lift or a
+/// lower may take longer than the plan keeps for it), and the server then moves a job's reservations
 /// later as a whole (trajectories and finite holds later, hold_from kept). A check with a
 /// `time_clearance` of c seconds finds every conflict the candidate would have with any
 /// other reservation moved that way by any s in [-c, +c] (so: either job up to c seconds

@@ -48,6 +48,10 @@ struct PlannerAdapterOptions {
   /// Robots keep out of the bays they do not work in (planner::PlannerOptions).
   /// Off only for tests whose garage routes traffic through a bay.
   bool bays_for_cars = true;
+  /// Time the plans keep for a lift (from both docked to the transport) and a
+  /// lower (from the transport's end to the returns), s (planner::PlannerOptions).
+  double lift_s = 2.0;
+  double lower_s = 4.0;
 };
 /// The planner adapter over icart::planner.
 std::unique_ptr<JobPlanner> make_planner_adapter(const layout::Layout& garage, const PlannerAdapterOptions& options = {});
