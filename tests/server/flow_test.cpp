@@ -146,6 +146,20 @@ class TestRobot {
   std::thread thread_;
 };
 
+/// Every robot's pose from GET /api/v1/robots, by id (their homes before any job).
+json robot_poses(unsigned short http_port, const std::string& token) {
+  json out;
+  const json all = json::parse(http(http_port, "GET", "/api/v1/robots", token).body);
+  for (const auto& r : all["robots"]) out[r["id"].get<std::string>()] = r["pose"];
+  return out;
+}
+
+/// A fake robot of the test DB (secret "<id>-secret-0123456789") at its pose in `poses`.
+std::unique_ptr<TestRobot> fake_robot(unsigned short robots_port, const std::string& id, const json& poses,
+                                      bool report_clock) {
+  return std::make_unique<TestRobot>(robots_port, id, id + "-secret-0123456789", poses[id], report_clock);
+}
+
 class Flow : public ::testing::Test {
  protected:
   void SetUp() override {
@@ -161,16 +175,10 @@ class Flow : public ::testing::Test {
     srv = std::make_unique<ServerProc>(dir.path, args);
   }
   static std::string secret(const std::string& id) { return id + "-secret-0123456789"; }
-  json homes() {
-    json out;
-    const json all = json::parse(http(srv->http(), "GET", "/api/v1/robots", op).body);
-    for (const auto& r : all["robots"]) {
-      out[r["id"].get<std::string>()] = r["pose"];
-    }
-    return out;
-  }
-  std::unique_ptr<TestRobot> robot(const std::string& id, const json& h) {
-    return std::make_unique<TestRobot>(srv->robots(), id, secret(id), h[id]);
+  json homes() { return robot_poses(srv->http(), op); }
+  /// A fake robot at its home from `h` (homes()); `report_clock`: it reports a clock (--plan-clock robots).
+  std::unique_ptr<TestRobot> robot(const std::string& id, const json& h, bool report_clock = false) {
+    return fake_robot(srv->robots(), id, h, report_clock);
   }
   json job(int64_t id) { return json::parse(http(srv->http(), "GET", "/api/v1/jobs/" + std::to_string(id), op).body); }
   json wait_state(int64_t id, const std::set<std::string>& states, std::chrono::seconds t = 30s) {
@@ -385,8 +393,8 @@ TEST_F(Flow, WaitingRetrieveGoesBeforeAWaitingPark) {
 TEST_F(Flow, RobotClock_StepsGoOutAtTheirPlannedSimulatedTime) {
   start_server({"--plan-clock", "robots"});
   const json h = homes();
-  auto r1 = std::make_unique<TestRobot>(srv->robots(), "R1", secret("R1"), h["R1"], true);
-  auto r2 = std::make_unique<TestRobot>(srv->robots(), "R2", secret("R2"), h["R2"], true);
+  auto r1 = robot("R1", h, true);
+  auto r2 = robot("R2", h, true);
   const auto t0 = std::chrono::steady_clock::now();
   const int64_t id = submit(park("CLOCK-1", "A05"));
   json j = wait_state(id, {"done", "failed"}, 20s);
@@ -479,8 +487,8 @@ std::map<std::string, rp::StepAssign> by_kind(const std::vector<rp::StepAssign>&
 TEST_F(Flow, RobotClock_BothRobotsOfAStepAreTimedFromOneInstantSoPlannedWaitsHold) {
   start_server({"--plan-clock", "robots"});
   const json h = homes();
-  auto r1 = std::make_unique<TestRobot>(srv->robots(), "R1", secret("R1"), h["R1"], true);
-  auto r2 = std::make_unique<TestRobot>(srv->robots(), "R2", secret("R2"), h["R2"], true);
+  auto r1 = robot("R1", h, true);
+  auto r2 = robot("R2", h, true);
   // The retrieve from A01 has it (R2 waits 3 s at the start of its
   // approach); the park had one too until the robots kept out of the bays.
   const int64_t id = submit(park("WAIT-1", "A01"));
@@ -520,8 +528,8 @@ TEST_F(Flow, RobotClock_BothRobotsOfAStepAreTimedFromOneInstantSoPlannedWaitsHol
 TEST_F(Flow, RobotClock_ALateStepShiftsTheRestOfTheJob) {
   start_server({"--plan-clock", "robots"});
   const json h = homes();
-  auto r1 = std::make_unique<TestRobot>(srv->robots(), "R1", secret("R1"), h["R1"], true);
-  auto r2 = std::make_unique<TestRobot>(srv->robots(), "R2", secret("R2"), h["R2"], true);
+  auto r1 = robot("R1", h, true);
+  auto r2 = robot("R2", h, true);
   r1->extra_s = 3.0;
   r2->extra_s = 3.0;
   const int64_t id = submit(park("LATE-1", "A01"));
@@ -588,7 +596,9 @@ struct InProcessServer {
   std::thread runner;
   std::string op, admin;
   icart::server::ServerOptions o;
-  explicit InProcessServer(const std::function<void(icart::server::ServerOptions&)>& tweak = {}) {
+  explicit InProcessServer(const std::function<void(icart::server::ServerOptions&)>& tweak = {},
+                           icart::server::PlannerAdapterOptions planner_opts = {})
+      : planner_options(planner_opts) {
     const std::string db = (dir.path / "garage.db").string();
     for (const char* id : {"R1", "R2", "R3", "R4"}) icart::server::set_robot_secret(db, id, std::string(id) + "-secret-0123456789");
     op = icart::server::create_token(db, "operator", "test");
@@ -600,9 +610,6 @@ struct InProcessServer {
     o.heartbeat_timeout = 2000ms;
     o.robot_clock = true;
     if (tweak) tweak(o);
-    // The gate garage's traffic goes through its exit bay (the gate), which
-    // the planner otherwise keeps robots out of unless they work there.
-    planner_options.bays_for_cars = o.garage_file.find("gate.json") == std::string::npos;
     start();
   }
   icart::server::PlannerAdapterOptions planner_options;
@@ -645,12 +652,7 @@ struct InProcessServer {
     EXPECT_EQ(r.status, 201) << r.body;
     return json::parse(r.body)["id"].get<int64_t>();
   }
-  json homes() {
-    json out;
-    const json all = json::parse(http(ports.http, "GET", "/api/v1/robots", op).body);
-    for (const auto& r : all["robots"]) out[r["id"].get<std::string>()] = r["pose"];
-    return out;
-  }
+  json homes() { return robot_poses(ports.http, op); }
   /// A bay's centre, from GET /api/v1/garage.
   std::pair<double, double> bay_xy(const std::string& id) {
     const json g = json::parse(http(ports.http, "GET", "/api/v1/garage", op).body);
@@ -659,9 +661,7 @@ struct InProcessServer {
     ADD_FAILURE() << "no bay " << id;
     return {0, 0};
   }
-  std::unique_ptr<TestRobot> robot(const std::string& id, const json& h) {
-    return std::make_unique<TestRobot>(ports.robots, id, id + "-secret-0123456789", h[id], true);
-  }
+  std::unique_ptr<TestRobot> robot(const std::string& id, const json& h) { return fake_robot(ports.robots, id, h, true); }
 };
 
 // A job that runs late asks the planner to re-time its reservations, and
@@ -794,6 +794,13 @@ TEST(Engine, ARetrieveWaitsWhileAnotherDeliversToItsExitBay) {
 // get home).
 
 std::string gate_garage() { return (source_dir() / "tests" / "server" / "garages" / "gate.json").string(); }
+/// The gate garage's traffic goes through its exit bay (the gate), which the
+/// planner otherwise keeps robots out of unless they work there.
+icart::server::PlannerAdapterOptions gate_planner() {
+  icart::server::PlannerAdapterOptions p;
+  p.bays_for_cars = false;
+  return p;
+}
 
 std::size_t plans_of(icart::server::JobPlanner* p, int64_t job) {
   auto* rp = static_cast<RecordingPlanner*>(p);
@@ -845,7 +852,7 @@ TEST(Engine, APlanBlockedByAnotherJobWaitsAndIsPlannedAgainWhenThatJobEnds) {
   InProcessServer s([](icart::server::ServerOptions& o) {
     o.garage_file = gate_garage();
     o.replan_backoff = 60s;
-  });
+  }, gate_planner());
   const json h = s.homes();
   std::unique_ptr<TestRobot> r1, r2;
   const int64_t plug = plug_the_gate(s, h, r1, r2);
@@ -881,7 +888,7 @@ TEST(Engine, APlanBlockedTooOftenFailsWithAReason) {
     o.garage_file = gate_garage();
     o.replan_backoff = 100ms;
     o.replan_max_tries = 3;
-  });
+  }, gate_planner());
   const json h = s.homes();
   std::unique_ptr<TestRobot> r1, r2;
   plug_the_gate(s, h, r1, r2);
@@ -910,7 +917,7 @@ TEST(Engine, AJobImpossibleWithoutOtherTrafficFailsAtOnce) {
   InProcessServer s([](icart::server::ServerOptions& o) {
     o.garage_file = gate_garage();
     o.replan_backoff = 100ms;
-  });
+  }, gate_planner());
   const json h = s.homes();
   auto r3 = s.robot("R3", h);
   auto r4 = s.robot("R4", h);
