@@ -7,14 +7,18 @@
 # 2. Short, bounded fuzzing (clang, libFuzzer + ASan + UBSan), build-fuzz/.
 # 3. scripts/sanitize.sh: GCC ASan + UBSan (leak detection on, any report
 #    fails the run) in build-asan/, building and running every test but the
-#    labels e2e and browser: the unit, db, api, layout, planner, server and
+#    labels e2e, browser and planner: the unit, db, api, layout, server and
 #    integration tests, which start real icart-server, icart-sim and
-#    icart-agent processes of the sanitized build. The e2e tests (several
-#    minutes of whole-garage runs each, about 6.5 min of the Release run's
-#    test time) and the browser tests (node + Chromium against the server)
-#    run in the Release build only: under the sanitizers they would about
-#    double CI's time. Run them sanitized by hand:
-#      ICART_ASAN_EXCLUDE= scripts/sanitize.sh -L e2e
+#    icart-agent processes of the sanitized build (the server's planning
+#    runs sanitized there). Release only:
+#    - e2e (whole-garage runs, about 6.5 min of the Release run's test
+#      time) and browser (node + Chromium): sanitized they would about
+#      double CI's time;
+#    - planner: its searches have wall-clock deadlines; sanitized, on a
+#      loaded 2-core machine, plans ran out of time (PlanJob.* not found,
+#      PlanSweep.* over their 120 s timeout) without any sanitizer report.
+#    Run them sanitized by hand:
+#      ICART_ASAN_EXCLUDE= scripts/sanitize.sh -L 'e2e|planner'
 # Every step runs even if an earlier one failed; the script fails if any did.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
