@@ -6,7 +6,7 @@
 # Environment:
 #   ICART_ASAN_DIR      build dir (default build-asan/)
 #   ICART_ASAN_EXCLUDE  ctest labels neither built nor run here (default
-#                       "e2e browser planner"); the set is chosen by label: every
+#                       "e2e browser planner server"); the set is chosen by label: every
 #                       icart-tests-<label> target (cmake/IcartTargets.cmake)
 #                       but these is built, ctest -LE runs all but these.
 #
@@ -19,7 +19,7 @@
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 bdir=${ICART_ASAN_DIR:-$root/build-asan}
-read -r -a exclude <<<"${ICART_ASAN_EXCLUDE-e2e browser planner}"
+read -r -a exclude <<<"${ICART_ASAN_EXCLUDE-e2e browser planner server}"
 
 # -O1 -g1: file:line in every report at less than half the compile time of
 # -O2 -g (server/src/router.cpp with ASan: 16 s CPU against 34 s).

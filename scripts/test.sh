@@ -7,7 +7,7 @@
 # 2. Short, bounded fuzzing (clang, libFuzzer + ASan + UBSan), build-fuzz/.
 # 3. scripts/sanitize.sh: GCC ASan + UBSan (leak detection on, any report
 #    fails the run) in build-asan/, building and running every test but the
-#    labels e2e, browser and planner: the unit, db, api, layout, server and
+#    labels e2e, browser, planner and server: the unit, db, api, layout and
 #    integration tests, which start real icart-server, icart-sim and
 #    icart-agent processes of the sanitized build (the server's planning
 #    runs sanitized there). Release only:
@@ -16,9 +16,13 @@
 #      double CI's time;
 #    - planner: its searches have wall-clock deadlines; sanitized, on a
 #      loaded 2-core machine, plans ran out of time (PlanJob.* not found,
-#      PlanSweep.* over their 120 s timeout) without any sanitizer report.
+#      PlanSweep.* over their 120 s timeout) without any sanitizer report;
+#    - server: sanitized at load 23-25, Gateway.SilentRobotIsDeclaredDead
+#      and .HeartbeatsKeepARobotAlive hung to their 120 s timeout and
+#      Flow.ParkThenRetrieve_* lost its robot to missed heartbeats (timing,
+#      no sanitizer report; api, db and the other server tests passed).
 #    Run them sanitized by hand:
-#      ICART_ASAN_EXCLUDE= scripts/sanitize.sh -L 'e2e|planner'
+#      ICART_ASAN_EXCLUDE= scripts/sanitize.sh -L 'e2e|planner|server'
 # Every step runs even if an earlier one failed; the script fails if any did.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
