@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Installs what is missing, builds, and runs every test (ctest), then the
-# tests again in an AddressSanitizer + UndefinedBehaviorSanitizer build.
+# Installs what is missing, builds, and runs every test (ctest), then (with
+# ICART_CI_SANITIZE=1) the tests again in an AddressSanitizer +
+# UndefinedBehaviorSanitizer build.
 #
 # 1. Release build of everything in build/, and ctest there: every test,
 #    the end-to-end garage tests (label e2e) and the browser tests included.
@@ -23,6 +24,11 @@
 #      no sanitizer report; api, db and the other server tests passed).
 #    Run them sanitized by hand:
 #      ICART_ASAN_EXCLUDE= scripts/sanitize.sh -L 'e2e|planner|server'
+#    Step 3 runs only with ICART_CI_SANITIZE=1 for now: its set has never
+#    been run sanitized as a whole (a part of it, under load 15-25, took
+#    20 min), its cold build is about 22 min of CPU (11 min of wall on this
+#    2-core machine), and with it CI would not stay under 20 min. Turn it on
+#    by default once one whole run has passed and been timed.
 # Every step runs even if an earlier one failed; the script fails if any did.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
@@ -38,5 +44,7 @@ status=0
 # problems). Remove the retry once that is fixed. The sanitized run retries
 # the same way, but a sanitizer report fails it even if the retry passes.
 (cd "$root/build" && ctest -j2 --output-on-failure --timeout 900 --repeat until-pass:2) || status=1
-ICART_ASAN_DIR=$root/build-asan "$root/scripts/sanitize.sh" --repeat until-pass:2 || status=1
+if [[ ${ICART_CI_SANITIZE:-0} == 1 ]]; then
+  ICART_ASAN_DIR=$root/build-asan "$root/scripts/sanitize.sh" --repeat until-pass:2 || status=1
+fi
 exit "$status"

@@ -26,6 +26,17 @@ using namespace icart::e2e;
 // flush against others, no slack), job 8 failed planning ("the transport:
 // blocked by reserved motion 'R2 return' of job 6") and left its car in
 // its bay, so the test could not go on; job 11 failed "tracking error limit".
+// Runs of 2026-12-13 07:17-08:46 (session 4), each 8-10 min of wall time at
+// load 8-18: (a) tree 657d26d: job 17's transport went unstable at its
+// start, both robots turning against the car in opposite senses (the yaw
+// fix below), 5 contacts, its car left in IN1 so the test could not go on;
+// (b) same tree: passed, 30 of 30, no contact, 1691 s simulated; (c) with
+// the yaw stiffness and caster fixes (724d642, b939f5c): 21 done and no
+// contact when a load spike (load average 32) left the server silent for
+// 81 s and the agents lost it; (d) same: all 30 parks done, every car within
+// 5 cm / 2 deg, no robot-car contact, but 2 robot-robot contacts (R3 / R5 at
+// t = 1144 s, R4 / R5 at 1146 s: job 24's approach to IN1 met job 22's
+// transport leaving it; job 22 ran 66 s late and had been re-timed).
 TEST(E2E, DISABLED_ThreePairsThirtyJobsNoCollisionEveryCarWhereTheDbSays) {
   constexpr int kJobs = 30;
   launch::Garage g(options("garages/large.json", {"P1", "P2", "P3"}));
