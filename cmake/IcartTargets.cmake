@@ -57,9 +57,12 @@ function(icart_add_gtest name)
   # built on malloc/free (tests/robot_agent/agent_core_test.cpp counts
   # allocations so), a valid replacement. ASan checks every allocation and
   # deallocation pair at run time (alloc_dealloc_mismatch), so in sanitizer
-  # builds of the tests it stays a warning.
+  # builds of the tests it stays a warning. So does -Wmaybe-uninitialized:
+  # at -O1 with ASan, GCC 12 reports it inside libstdc++'s std::regex
+  # (tests/robot_agent/server_test.cpp; a fresh clone's sanitized build
+  # stopped there).
   if(ICART_SANITIZE AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
-    target_compile_options(${name} PRIVATE -Wno-error=mismatched-new-delete)
+    target_compile_options(${name} PRIVATE -Wno-error=mismatched-new-delete -Wno-error=maybe-uninitialized)
   endif()
   if(NOT A_TIMEOUT)
     set(A_TIMEOUT 120)
