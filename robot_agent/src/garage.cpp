@@ -140,12 +140,6 @@ void GarageExecutor::beginAlign(const control::CasterState& encoders) noexcept {
   const double th = solo_.odometry().z();
   const double c = std::cos(th), s = std::sin(th);
   const Vec3 body(c * first->vx + s * first->vy, -s * first->vx + c * first->vy, first->omega);
-  if (alignTo(body, encoders) <= kAlignStart) return;
-  aligning_ = true;
-  align_until_ = now_ + kAlignMaxTime;
-}
-
-double GarageExecutor::alignTo(const Vec3& body, const control::CasterState& encoders) noexcept {
   // Both casters turn to their wheel's direction of travel, or both to the
   // reversed one, whichever needs the smaller turn: never one of each, which
   // would leave them 180 degrees apart for the next step.
@@ -158,8 +152,10 @@ double GarageExecutor::alignTo(const Vec3& body, const control::CasterState& enc
     turn_fwd = std::max(turn_fwd, std::abs(control::wrapAngle(fwd[i] - encoders.steer[i])));
     turn_rev = std::max(turn_rev, std::abs(control::wrapAngle(rev[i] - encoders.steer[i])));
   }
+  if (std::min(turn_fwd, turn_rev) <= kAlignStart) return;
   align_steer_ = turn_fwd <= turn_rev ? fwd : rev;
-  return std::min(turn_fwd, turn_rev);
+  aligning_ = true;
+  align_until_ = now_ + kAlignMaxTime;
 }
 
 // A path step's stop. The robot keeps to its path; what changes is the pace

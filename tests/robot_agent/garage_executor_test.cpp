@@ -84,13 +84,7 @@ struct Rig {
     // paths here start along +x. These tests are about a step's time base,
     // so the casters point along the path first (else the executor turns
     // them before it moves, kAlignStart, and the path starts later).
-    for (int k = 0; k < 1000; ++k) {
-      icart::control::CasterState c;
-      c.steer = {0.0, 0.0};
-      c.wheel_rate = {0.0, 0.0};
-      world->command(0, c, icart::sim::hw::Lift::kKeep);
-      world->step(kDt);
-    }
+    icart::robot_agent::test::turnCastersTo(*world, 1, {0.0, 0.0});
     exec = std::make_unique<GarageExecutor>(params, world->basePose(0));
   }
   void submit(StepKind kind, std::vector<TrajPoint> traj, double start_s = -1) {
@@ -445,16 +439,8 @@ struct DockedPair {
       const double out = car.z() + (i == 0 ? M_PI / 2 : -M_PI / 2);
       rig.world->setRobotPose(i, docked[u] + Vec3(0.3 * std::cos(out), 0.3 * std::sin(out), 0));
     }
-    for (int k = 0; k < 1000; ++k) {  // casters to `steer` (3 rad/s), wheels still
-      for (int i = 0; i < 2; ++i) {
-        icart::control::CasterState c;
-        c.steer = steer;
-        c.wheel_rate = {0, 0};
-        rig.world->command(i, c, icart::sim::hw::Lift::kKeep);
-      }
-      rig.world->step(PairRig::kDt);
-      ++rig.tick;
-    }
+    icart::robot_agent::test::turnCastersTo(*rig.world, 2, steer);
+    rig.tick += 1000;
     for (int i = 0; i < 2; ++i)
       rig.exec[static_cast<std::size_t>(i)] = std::make_unique<GarageExecutor>(rig.params, rig.world->basePose(i));
   }

@@ -73,6 +73,18 @@ struct CarArc {
   }
 };
 
+/// Turns the casters of robots 0 .. n-1 to `steer`, wheels still, over 1 s
+/// of world time (3 rad/s reaches any angle); no executor is stepped.
+inline void turnCastersTo(icart::sim::GarageWorld& world, int n, const std::array<double, 2>& steer) {
+  control::CasterState c;
+  c.steer = steer;
+  c.wheel_rate = {0.0, 0.0};
+  for (int k = 0; k < 1000; ++k) {
+    for (int i = 0; i < n; ++i) world.command(i, c, icart::sim::hw::Lift::kKeep);
+    world.step(1e-3);
+  }
+}
+
 /// Two executors (robots 0 and 1 of the demo garage, docked either side of
 /// a car) and their partner link over loopback UDP, stepped tick by tick.
 struct PairRig {

@@ -158,9 +158,6 @@ class GarageExecutor {
   void pathStop(double dt, control::ControlTarget& target) noexcept;
   /// Begins the caster alignment of a path step starting now if it needs one.
   void beginAlign(const control::CasterState& encoders) noexcept;
-  /// Both casters to the twist `body` (base frame), both forward or both
-  /// reversed, whichever needs the smaller turn; returns that turn [rad].
-  double alignTo(const Vec3& body, const control::CasterState& encoders) noexcept;
 
   AgentParams params_;
   control::CasterKinematics kin_;
