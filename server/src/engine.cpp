@@ -653,11 +653,18 @@ void Engine::wake_blocked() {
 // re-time the job's remaining reservations (JobPlanner::retime): the planner
 // moves them by D, or by more if that is what keeps them clear of every other
 // job's (the robots stand where they are meanwhile, and that standing is
-// reserved too); the step then starts at T + that delay. Without a planner
-// that can re-time, the late step goes out at T + D and is counted
-// (icart_steps_late_total) and logged.
+// reserved too); the step then starts at T + that delay. If the planner finds
+// no clear delay (another job's motion is in the way of every one it tries)
+// the step is held: the robots stay at rest where the last step left them,
+// and the engine asks again every kHeldRetry until a delay is clear (the
+// other job moves on meanwhile), counted in icart_steps_held_total. A late
+// step never goes out into motion the planner has not re-timed: in the 3-pair
+// run a return that went out 73 s late, unreserved, met another pair's
+// transport. Without a planner that can re-time at all, the late step goes
+// out at T + D and is counted (icart_steps_late_unreserved_total) and logged.
 namespace {
 constexpr double kRetimeTolerance = 0.1;  ///< s: what the reservations' 0.15 m margin covers at 1.5 m/s
+constexpr auto kHeldRetry = std::chrono::milliseconds(500);  ///< wall time between re-timings of a held step
 }
 
 double Engine::planned_instant(const JobRt& j, rp::StepKind kind) const {
@@ -694,6 +701,7 @@ void Engine::dispatch_step(JobRt& j) {
   j.waiting = {j.view.leader, j.view.follower};
   j.fraction.clear();
   j.retimes = 0;
+  j.held_tries = 0;
   double t = planned_instant(j, *kind);
   if (!std::isfinite(t)) t = earliest_start() - j.delay_s;  // not timed by the plan: as soon as it can go
   j.step_t0 = t;
@@ -714,34 +722,61 @@ void Engine::time_step(JobRt& j) {
     return;
   }
   const double behind = earliest_start() - j.step_t0;
-  if (behind > j.reserved_delay_s + kRetimeTolerance && j.retimes < 3) {
+  if ((behind > j.reserved_delay_s + kRetimeTolerance && j.retimes < 3) || j.held_tries > 0) {
     const double was = j.reserved_delay_s;
     j.delay_s = std::max(j.delay_s, behind);
     ++j.retimes;
-    ++metrics_.steps_late;
-    spdlog::info("job {} step {}: {:.2f} s behind its plan (was {:.2f} s); re-timing its reservations",
-                 j.view.id, j.step_id, j.delay_s, was);
+    if (j.held_tries == 0) {
+      ++metrics_.steps_late;
+      spdlog::info("job {} step {}: {:.2f} s behind its plan (was {:.2f} s); re-timing its reservations",
+                   j.view.id, j.step_id, j.delay_s, was);
+    }
     // The planner thread re-times the job's remaining reservations; the step
     // goes out when it answers (the robots are at rest until then).
     asio::post(planner_pool_, [this, id = j.view.id, step = j.step_id, from = j.step_t0, d = j.delay_s] {
-      std::optional<double> got;
+      Retimed got;
       try {
         got = planner_.retime(id, from, d);
       } catch (const std::exception& e) {
-        spdlog::warn("planner retime of job {}: {}", id, e.what());
+        got.status = Retimed::Status::blocked;
+        got.reason = e.what();
       }
       asio::post(strand_, [this, id, step, d, got] {
         auto it = active_.find(id);
         if (it == active_.end() || it->second.step_id != step) return;
         JobRt& jj = it->second;
-        jj.reserved_delay_s = std::max(jj.reserved_delay_s, got ? *got : d);
-        if (got) {
-          jj.delay_s = std::max(jj.delay_s, *got);
-          if (*got > d + 1e-9) spdlog::info("job {}: reservations re-timed by {:.2f} s (waits {:.2f} s more)", id, *got, *got - d);
-        } else {
-          ++metrics_.steps_late_unreserved;
-          spdlog::warn("job {} step {}: runs {:.2f} s behind its plan; the planner did not re-time its reservations",
-                       id, step, d);
+        switch (got.status) {
+          case Retimed::Status::retimed:
+            if (jj.held_tries > 0)
+              spdlog::info("job {} step {}: the way is clear after {} tries; it goes {:.2f} s behind its plan", id,
+                           step, jj.held_tries, got.delay_s);
+            else if (got.delay_s > d + 1e-9)
+              spdlog::info("job {}: reservations re-timed by {:.2f} s (waits {:.2f} s more)", id, got.delay_s,
+                           got.delay_s - d);
+            jj.held_tries = 0;
+            jj.reserved_delay_s = std::max(jj.reserved_delay_s, got.delay_s);
+            jj.delay_s = std::max(jj.delay_s, got.delay_s);
+            break;
+          case Retimed::Status::blocked:
+            // Held at rest; asked again after kHeldRetry (see above).
+            if (jj.held_tries == 0) ++metrics_.steps_held;
+            if (jj.held_tries % 20 == 0)
+              spdlog::warn("job {} step {}: held, {:.2f} s behind its plan: {}", id, step, d, got.reason);
+            ++jj.held_tries;
+            jj.step_timer = std::make_shared<asio::steady_timer>(strand_);
+            jj.step_timer->expires_after(kHeldRetry);
+            jj.step_timer->async_wait([this, id, step](const boost::system::error_code& ec) {
+              auto again = active_.find(id);
+              if (ec || again == active_.end() || again->second.step_id != step) return;
+              time_step(again->second);
+            });
+            return;
+          case Retimed::Status::unsupported:
+            jj.reserved_delay_s = std::max(jj.reserved_delay_s, d);
+            ++metrics_.steps_late_unreserved;
+            spdlog::warn("job {} step {}: runs {:.2f} s behind its plan; the planner did not re-time its reservations",
+                         id, step, d);
+            break;
         }
         time_step(jj);  // the clock went on meanwhile: it may need re-timing again
       });

@@ -143,6 +143,9 @@ class Engine {
     double delay_s = 0;     ///< how far the job runs behind its plan (only grows)
     double reserved_delay_s = 0;  ///< the delay its reservations were re-timed to
     int retimes = 0;        ///< re-timing requests for the current step
+    /// The planner found no clear re-timing for the current step: it is held
+    /// (the robots at rest) and the re-timing is asked again until one is.
+    int held_tries = 0;
     int blocked_plans = 0;  ///< plans blocked by other jobs so far
     std::chrono::steady_clock::time_point first_blocked{};
     std::chrono::steady_clock::time_point not_before{};  ///< back-off: not planned before

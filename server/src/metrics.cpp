@@ -40,6 +40,9 @@ std::string Metrics::render(db::Store& store) const {
   counter("icart_steps_late_total", "Steps that started behind their plan (job re-timed).", steps_late);
   counter("icart_steps_late_unreserved_total",
           "Late steps whose reservations the planner could not re-time.", steps_late_unreserved);
+  counter("icart_steps_held_total",
+          "Late steps held at rest until the planner found a clear re-timing (another job was in the way).",
+          steps_held);
   o << "# HELP icart_request_duration_ms Time from request read to response queued.\n"
        "# TYPE icart_request_duration_ms histogram\n";
   std::uint64_t cum = 0;

@@ -31,6 +31,7 @@ struct Metrics {
   std::atomic<std::uint64_t> plans_blocked{0};  ///< plans blocked by other jobs (the job waits)
   std::atomic<std::uint64_t> steps_late{0};             ///< steps that started behind their plan
   std::atomic<std::uint64_t> steps_late_unreserved{0};  ///< ... whose reservations were not re-timed
+  std::atomic<std::uint64_t> steps_held{0};  ///< ... held at rest until a re-timing was clear
   std::array<std::atomic<std::uint64_t>, kBucketsMs.size() + 1> latency{};
   std::atomic<std::uint64_t> latency_sum_us{0};
 

@@ -3,6 +3,7 @@
 // of dispatched jobs, and the cars standing in slots.
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <map>
 
 #include "icart/planner/planner.hpp"
@@ -33,6 +34,12 @@ std::size_t dock_split(const layout::Trajectory& t, double insertion) {
     --k;
   }
   return k > 0 ? k - 1 : 0;
+}
+
+std::string seconds(double s) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.2f", s);
+  return b;
 }
 
 std::string describe(const planner::JobPlan& jp) {
@@ -137,30 +144,57 @@ class PlannerAdapter final : public JobPlanner {
   }
 
   // The job runs delay_s behind its plan from from_s on. Its reservations as
-  // planned are moved: those whose motion ended before from_s only hold their
-  // last pose longer; the others move later as a whole. hold_from stays, so
-  // the robots (and the car) are held where they stand until they move. The
-  // smallest delay >= delay_s (in steps of the planner's wait step) that is
-  // clear of every other job's reservations is committed in their place.
-  std::optional<double> retime(std::int64_t job_id, double from_s, double delay_s) override {
+  // planned are moved: one standing still at from_s (its motion over) holds
+  // its last pose longer; one moving at from_s keeps only its rest, held at
+  // its pose at from_s until then; the later ones move later as a whole,
+  // hold_from kept, so the robots (and the car) are held where they stand
+  // until they move; those over before from_s stay. The smallest delay >=
+  // delay_s (in steps of the planner's wait step) that is clear of every
+  // other job's reservations is committed in their place; if there is none
+  // within kMaxExtraWait, the answer is blocked, with the first conflict.
+  Retimed retime(std::int64_t job_id, double from_s, double delay_s) override {
     const std::string id = std::to_string(job_id);
     const auto it = planned_.find(id);
-    if (it == planned_.end() || !std::isfinite(delay_s) || delay_s < 0) return std::nullopt;
+    if (it == planned_.end() || !std::isfinite(delay_s) || delay_s < 0) return {};
     const auto& base = it->second;
     const double step = planner_.options().wait_step;
+    // A motion under way at from_s (the approach, whose last part is the
+    // dock) keeps only what is left of it: from its pose at from_s, where the
+    // robot stands until it goes on d later. Moving it whole would put the
+    // part it has driven already back into the garage d later, across other
+    // jobs' later motions (the 3-pair run held a dock 900 s for a conflict of
+    // its own past approach).
     auto moved_by = [&](double d) {
       std::vector<planner::Reservation> moved = base;
       for (auto& r : moved) {
-        if (r.trajectory.end_time() > from_s + 1e-9) r.trajectory = layout::shifted(r.trajectory, d);
-        if (std::isfinite(r.hold_until)) r.hold_until += d;
+        auto& smp = r.trajectory.samples;
+        if (!smp.empty() && smp.front().t < from_s - 1e-9 && smp.back().t > from_s + 1e-9) {
+          std::size_t k = 0;
+          while (k + 1 < smp.size() && smp[k + 1].t <= from_s + 1e-9) ++k;
+          smp.erase(smp.begin(), smp.begin() + static_cast<std::ptrdiff_t>(k));
+          r.hold_from = std::max(r.hold_from, from_s);
+        }
+        if (r.trajectory.end_time() > from_s + 1e-9) {
+          r.trajectory = layout::shifted(r.trajectory, d);
+          r.hold_from = std::min(r.hold_from, r.trajectory.start_time());
+          if (std::isfinite(r.hold_until)) r.hold_until += d;
+        } else if (std::isfinite(r.hold_until) && r.hold_until > from_s - 1e-9) {
+          r.hold_until += d;  // standing there at from_s: it stands d longer
+        }
+        // (A reservation over before from_s stays as it was: a robot that
+        // stood docked in a bay until its transport, d later, would stand
+        // there again in the re-timed plan while others' approaches come.)
       }
       return moved;
     };
-    auto clear = [&](const std::vector<planner::Reservation>& moved) {
+    auto conflict = [&](const std::vector<planner::Reservation>& moved) -> std::optional<std::string> {
       for (const auto& r : moved)
-        if (table_.first_conflict(r, id)) return false;
-      return true;
+        if (auto c = table_.first_conflict(r, id))
+          return r.label + " meets job " + c->job_id + "'s " + c->label + " at t=" + seconds(c->time) +
+                 (c->permanent ? " s, whatever the delay" : " s");
+      return std::nullopt;
     };
+    auto clear = [&](const std::vector<planner::Reservation>& moved) { return !conflict(moved); };
     // Prefer a delay that stays clear when this job, or the job it is placed
     // next to, runs up to kSlack later still: every step of a job ends a
     // little late, and a delay chosen
@@ -182,19 +216,23 @@ class PlannerAdapter final : public JobPlanner {
       if (robust) return commit_retimed(id, moved, d);
     }
     if (first_clear) return commit_retimed(id, moved_by(*first_clear), *first_clear);
-    return std::nullopt;
+    Retimed out;
+    out.status = Retimed::Status::blocked;
+    out.reason = "no delay up to " + seconds(delay_s + kMaxExtraWait) + " s is clear: " +
+                 conflict(moved_by(delay_s)).value_or("(a conflict that went)");
+    return out;
   }
 
-  std::optional<double> commit_retimed(const std::string& id, const std::vector<planner::Reservation>& moved, double d) {
+  Retimed commit_retimed(const std::string& id, const std::vector<planner::Reservation>& moved, double d) {
     std::vector<planner::Reservation> before;
     for (const auto& e : table_.entries())
       if (e.job_id == id) before.push_back(e);
     table_.release(id);
-    if (table_.commit(moved)) {  // cannot happen (checked before); keep what was there
+    if (auto c = table_.commit(moved)) {  // cannot happen (checked before); keep what was there
       (void)table_.commit(before);
-      return std::nullopt;
+      return {Retimed::Status::blocked, 0, "commit met job " + c->job_id + "'s " + c->label};
     }
-    return d;
+    return {Retimed::Status::retimed, d, {}};
   }
 
   void set_parked(const std::string& slot, const std::optional<api::CarDims>& car) override {

@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <array>
+#include <chrono>
 #include <cstdio>
 #include <atomic>
 #include <cmath>
@@ -63,6 +64,11 @@ class TestRobot {
     std::lock_guard lk(mu_);
     return steps_;
   }
+  /// When each of steps() arrived.
+  std::vector<std::chrono::steady_clock::time_point> received_at() {
+    std::lock_guard lk(mu_);
+    return received_at_;
+  }
   std::vector<rp::Stop> stops() {
     std::lock_guard lk(mu_);
     return stops_;
@@ -99,6 +105,7 @@ class TestRobot {
         {
           std::lock_guard lk(mu_);
           steps_.push_back(*s);
+          received_at_.push_back(std::chrono::steady_clock::now());
         }
         const std::string kind(rp::to_string(s->kind));
         if (kind == go_silent_on) silent = true;
@@ -138,6 +145,7 @@ class TestRobot {
   std::atomic<bool> stop_{false};
   std::mutex mu_;
   std::vector<rp::StepAssign> steps_;
+  std::vector<std::chrono::steady_clock::time_point> received_at_;
   std::vector<rp::Stop> stops_;
   std::vector<rp::RoleAssign> roles_;
   std::vector<double> done_at_;
@@ -558,7 +566,8 @@ class RecordingPlanner final : public icart::server::JobPlanner {
   struct Retime {
     std::int64_t job;
     double from, asked;
-    std::optional<double> got;
+    icart::server::Retimed got;
+    std::chrono::steady_clock::time_point asked_at, answered_at;
   };
   explicit RecordingPlanner(std::unique_ptr<icart::server::JobPlanner> real) : real_(std::move(real)) {}
   icart::server::PlanOutput plan(const icart::server::PlanInput& in) override {
@@ -572,12 +581,22 @@ class RecordingPlanner final : public icart::server::JobPlanner {
   void set_parked(const std::string& slot, const std::optional<icart::api::CarDims>& car) override {
     real_->set_parked(slot, car);
   }
-  std::optional<double> retime(std::int64_t id, double from, double delay) override {
-    auto got = real_->retime(id, from, delay);
+  icart::server::Retimed retime(std::int64_t id, double from, double delay) override {
+    const auto asked_at = std::chrono::steady_clock::now();
+    icart::server::Retimed got;
+    if (block_retimes > 0) {  // as the adapter answers when another job's motion is in the way
+      --block_retimes;
+      got.status = icart::server::Retimed::Status::blocked;
+      got.reason = "the test says the way is taken";
+    } else {
+      got = real_->retime(id, from, delay);
+    }
     std::lock_guard lk(mu);
-    retimes.push_back({id, from, delay, got});
+    retimes.push_back({id, from, delay, got, asked_at, std::chrono::steady_clock::now()});
     return got;
   }
+  /// The next this many re-timings answer blocked.
+  std::atomic<int> block_retimes{0};
   std::mutex mu;
   std::vector<icart::server::PlanInput> inputs;
   std::vector<Retime> retimes;
@@ -681,13 +700,62 @@ TEST(Engine, ALateJobHasItsReservationsReTimedByThePlanner) {
   double last = 0;
   for (const auto& r : s.planner->retimes) {
     EXPECT_EQ(r.job, id);
-    ASSERT_TRUE(r.got.has_value()) << "the adapter could not re-time a delay of " << r.asked << " s";
-    EXPECT_GE(*r.got, r.asked);
+    ASSERT_EQ(r.got.status, icart::server::Retimed::Status::retimed)
+        << "the adapter could not re-time a delay of " << r.asked << " s: " << r.got.reason;
+    EXPECT_GE(r.got.delay_s, r.asked);
     EXPECT_GE(r.asked, last);  // the delay only grows
     last = r.asked;
   }
   EXPECT_GT(last, 3.0);  // a path step 3 s late puts the rest of the job at least that late
   const auto m = http(s.ports.http, "GET", "/metrics", "");
+  EXPECT_NE(m.body.find("icart_steps_late_unreserved_total 0\n"), std::string::npos) << m.body;
+}
+
+// A late step whose re-timing finds the way taken (every delay the planner
+// tries meets another job's motion) is held, its robots at rest where the
+// last step left them, and re-timed again until a delay is clear: it never
+// goes out into motion that is not reserved (in the 3-pair garage run a
+// return sent 73 s late, unreserved, met another pair's transport).
+TEST(Engine, ALateStepWhoseWayIsTakenIsHeldUntilItsReTimingIsClear) {
+  InProcessServer s;
+  const json h = s.homes();
+  auto r1 = s.robot("R1", h);
+  auto r2 = s.robot("R2", h);
+  r1->extra_s = 3.0;
+  r2->extra_s = 3.0;
+  s.planner->block_retimes = 4;
+  const int64_t id = s.submit(R"({"kind":"park","plate":"HELD-1","car":{"length_m":4.5,"width_m":1.8},"entry_bay":"IN1","slot":"A01"})");
+  const json j = s.wait_state(id, {"done", "failed"});
+  ASSERT_EQ(j["state"], "done") << j.dump();
+  std::lock_guard lk(s.planner->mu);
+  const auto& rt = s.planner->retimes;
+  std::size_t blocked = 0, first = rt.size(), last = 0;
+  for (std::size_t i = 0; i < rt.size(); ++i) {
+    if (rt[i].got.status != icart::server::Retimed::Status::blocked) continue;
+    ++blocked;
+    first = std::min(first, i);
+    last = i;
+  }
+  ASSERT_EQ(blocked, 4u);
+  EXPECT_EQ(last - first, 3u) << "the held step is re-timed again, and nothing else in between";
+  ASSERT_GT(rt.size(), last + 1);
+  EXPECT_EQ(rt[last + 1].got.status, icart::server::Retimed::Status::retimed);
+  EXPECT_GE(rt[last + 1].asked, rt[first].asked) << "the held step is only later";
+  // No step reached a robot while its re-timing was blocked; the held one
+  // came after the re-timing that found the way clear.
+  for (auto* r : {r1.get(), r2.get()}) {
+    const auto at = r->received_at();
+    const auto steps = r->steps();
+    std::size_t after = 0;
+    for (std::size_t i = 0; i < at.size(); ++i) {
+      EXPECT_FALSE(at[i] > rt[first].asked_at && at[i] < rt[last + 1].answered_at)
+          << "step " << steps[i].step_id << " was sent while its way was taken";
+      if (at[i] >= rt[last + 1].answered_at) ++after;
+    }
+    EXPECT_GT(after, 0u);
+  }
+  const auto m = http(s.ports.http, "GET", "/metrics", "");
+  EXPECT_NE(m.body.find("icart_steps_held_total 1\n"), std::string::npos) << m.body;
   EXPECT_NE(m.body.find("icart_steps_late_unreserved_total 0\n"), std::string::npos) << m.body;
 }
 

@@ -66,6 +66,18 @@ struct PlanOutput {
 
 std::string_view to_string(PlanOutput::Status s);
 
+/// What JobPlanner::retime did.
+struct Retimed {
+  enum class Status {
+    unsupported,  ///< this planner cannot re-time (or has no plan of the job)
+    retimed,      ///< the job's reservations now run delay_s behind their plan
+    blocked,      ///< no clear delay yet: the way is taken (reason says by what)
+  };
+  Status status = Status::unsupported;
+  double delay_s = 0;  ///< retimed: the delay now reserved, at least the one asked
+  std::string reason;  ///< blocked: what is in the way, for the log
+};
+
 /// Plans whole jobs. Every call comes from one worker thread, one at a time,
 /// so an implementation may keep state (reservations of dispatched jobs,
 /// parked cars) without locking.
@@ -82,14 +94,14 @@ class JobPlanner {
   /// The job runs `delay_s` behind its plan from plan time `from_s` on: move
   /// what it reserved from then on later by delay_s, or by more if that is
   /// what keeps it clear of every other job's reservations (its robots stand
-  /// where they are, at from_s's poses, meanwhile). Returns the delay now
-  /// reserved, or nothing if the reservations could not be re-timed (then
-  /// they stay as planned). The default cannot re-time.
-  virtual std::optional<double> retime(std::int64_t job_id, double from_s, double delay_s) {
+  /// where they are, at from_s's poses, meanwhile). If no such delay is
+  /// found the reservations stay as they are (see Retimed). The default
+  /// cannot re-time.
+  virtual Retimed retime(std::int64_t job_id, double from_s, double delay_s) {
     (void)job_id;
     (void)from_s;
     (void)delay_s;
-    return std::nullopt;
+    return {};
   }
 };
 
