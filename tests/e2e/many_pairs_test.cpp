@@ -35,8 +35,19 @@ using namespace icart::e2e;
 // contact when a load spike (load average 32) left the server silent for
 // 81 s and the agents lost it; (d) same: all 30 parks done, every car within
 // 5 cm / 2 deg, no robot-car contact, but 2 robot-robot contacts (R3 / R5 at
-// t = 1144 s, R4 / R5 at 1146 s: job 24's approach to IN1 met job 22's
-// transport leaving it; job 22 ran 66 s late and had been re-timed).
+// t = 1144 s, R4 / R5 at 1146 s). Read again on 2026-12-13 (session 5) from
+// its server log: job 20's return (R3 / R4) went out 73 s late, unreserved
+// ("the planner did not re-time"), and met job 22's transport (R5 / R6)
+// leaving IN1; the re-timing had failed because it put R3 / R4 back in IN1,
+// where they had stood docked before their transport.
+// Session 5 (tree c650940 + the held step and the two re-timing fixes, see
+// docs/server.md "A late job"): (e) 25 jobs done in about 4 min of wall
+// time; one dock held 8 tries (4 s), after which R1 / R3 came within 6.5 cm
+// (a held job's standing is not reserved: another job's committed return
+// passed by); then job 25's transport went unstable 0.8 s after its start
+// (the leader's fx oscillating +-150-170 N at about 2.2 Hz, the car yawing
+// 1.571 -> 1.475 rad, "R6 stopped: partner stopped"), its car was left in
+// IN1 and 3 robot-car contacts followed.
 TEST(E2E, DISABLED_ThreePairsThirtyJobsNoCollisionEveryCarWhereTheDbSays) {
   constexpr int kJobs = 30;
   launch::Garage g(options("garages/large.json", {"P1", "P2", "P3"}));
