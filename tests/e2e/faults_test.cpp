@@ -20,11 +20,12 @@ bool in_transport(const launch::Garage& g, std::int64_t id, const std::string& p
         const auto j = api.job(id);
         if (!j || j->terminal()) return true;
         if (j->state != "transporting") return false;
-        const auto* c = g.sim_status().car(plate);
+        const auto s = g.sim_status();
+        const auto* c = s.car(plate);
         return c && std::hypot(c->x - bay.x, c->y - bay.y) >= d;
       },
       300s, 20ms) &&
-         api.job(id)->state == "transporting";
+         api.job(id).value_or(launch::JobInfo{}).state == "transporting";
 }
 
 }  // namespace

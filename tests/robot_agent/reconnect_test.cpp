@@ -224,11 +224,14 @@ TEST_F(AgentReconnect, ServerKilledMidTransportThePairHoldsTheCarAndReportsStopp
       [&] {
         const auto j = api.job(id);
         if (!j || j->terminal()) return true;
-        const auto* c = g.sim_status().car("RC-2");
+        const auto s = g.sim_status();
+        const auto* c = s.car("RC-2");
         return j->state == "transporting" && c && std::hypot(c->x - bay->pose.x, c->y - bay->pose.y) > 1.0;
       },
       300s, 10ms));
-  ASSERT_EQ(api.job(id)->state, "transporting");
+  const auto carried = api.job(id);
+  ASSERT_TRUE(carried) << "the server did not answer for job " << id;
+  ASSERT_EQ(carried->state, "transporting");
   kill_and_restart(g);
   const auto s = g.sim_status();
   ASSERT_NE(s.car("RC-2"), nullptr);

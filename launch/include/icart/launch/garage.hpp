@@ -74,7 +74,11 @@ struct SimStatus {
   std::vector<SimCar> cars;
   int collisions = 0;                   ///< contacts recorded so far
   std::vector<SimContact> contacts;     ///< end report only
-  const SimCar* car(const std::string& id) const;
+  /// The car of that id, or null. Only on a status kept in a variable: the
+  /// pointer is into `cars`, so on a temporary (g.sim_status().car(...)) it
+  /// would dangle, and that does not compile.
+  const SimCar* car(const std::string& id) const&;
+  const SimCar* car(const std::string& id) const&& = delete;
 };
 
 class Child;
