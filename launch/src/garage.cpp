@@ -22,7 +22,7 @@ namespace fs = std::filesystem;
 using nlohmann::json;
 using namespace std::chrono_literals;
 
-const SimCar* SimStatus::car(const std::string& id) const {
+const SimCar* SimStatus::car(const std::string& id) const& {
   for (const auto& c : cars)
     if (c.id == id) return &c;
   return nullptr;
@@ -192,8 +192,9 @@ struct Garage::Impl {
     if (robots.empty()) throw LaunchError("no robots to run");
 
     if (opt.run_dir.empty()) {
-      char tmpl[] = "/tmp/icart-garage-XXXXXX";
-      if (!::mkdtemp(tmpl)) throw LaunchError("mkdtemp failed");
+      // Under $TMPDIR (as std::filesystem::temp_directory_path), else /tmp.
+      std::string tmpl = (fs::temp_directory_path() / "icart-garage-XXXXXX").string();
+      if (!::mkdtemp(tmpl.data())) throw LaunchError("mkdtemp failed in " + fs::temp_directory_path().string());
       run_dir = tmpl;
     } else {
       run_dir = fs::absolute(opt.run_dir).string();
