@@ -26,6 +26,7 @@ option(ICART_WERROR "Treat warnings in our own code as errors" ON)
 option(ICART_BUILD_TESTS "Build the GoogleTest suites" ON)
 option(ICART_BUILD_BENCH "Build the benchmarks under bench/" ON)
 set(ICART_SANITIZE "" CACHE STRING "Sanitizers for our code, e.g. address,undefined")
+set(ICART_SANITIZE_O0 "" CACHE STRING "Folders whose targets are compiled at -O0 in a sanitized build, e.g. server;tests/api")
 option(ICART_FUZZ "Build the libFuzzer targets under fuzz/ (clang)" OFF)
 
 if(ICART_FUZZ)

@@ -18,6 +18,16 @@ function(icart_target_options tgt)
   if(ICART_SANITIZE)
     target_compile_options(${tgt} PRIVATE -fsanitize=${ICART_SANITIZE} -fno-omit-frame-pointer -fno-sanitize-recover=all)
     target_link_options(${tgt} PRIVATE -fsanitize=${ICART_SANITIZE})
+    # Targets under a folder listed in ICART_SANITIZE_O0 (e.g. server;tests/api)
+    # are compiled at -O0 in a sanitized build, whatever the build type's level
+    # (scripts/sanitize.sh: the template-heavy network code, half the compile
+    # time and not what the tests' run time goes on).
+    file(RELATIVE_PATH rel ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_SOURCE_DIR})
+    foreach(dir IN LISTS ICART_SANITIZE_O0)
+      if(rel STREQUAL dir OR rel MATCHES "^${dir}/")
+        target_compile_options(${tgt} PRIVATE -O0)
+      endif()
+    endforeach()
   endif()
 endfunction()
 
@@ -35,11 +45,18 @@ function(icart_add_library name)
 endfunction()
 
 # icart_add_executable(<name> SOURCES ... DEPS ...): a program in <build>/bin/.
+# Every program is also part of the build target icart-programs (all of
+# them, benchmarks included, without the tests): scripts/test.sh builds it
+# with the test sets it runs in this build.
 function(icart_add_executable name)
   cmake_parse_arguments(A "" "" "SOURCES;DEPS" ${ARGN})
   add_executable(${name} ${A_SOURCES})
   target_link_libraries(${name} PRIVATE ${A_DEPS})
   icart_target_options(${name})
+  if(NOT TARGET icart-programs)
+    add_custom_target(icart-programs)
+  endif()
+  add_dependencies(icart-programs ${name})
 endfunction()
 
 # icart_add_gtest(<name> SOURCES ... DEPS ... [LABELS ...] [TIMEOUT s]):

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Configures and builds iCART Garage.
-#   scripts/build.sh [BUILD_DIR] [extra cmake args...]
+#   [ICART_TARGETS="t1 t2"] scripts/build.sh [BUILD_DIR] [extra cmake args...]
 # BUILD_DIR defaults to build/ (Release). Uses -j2 (the machine has 2 cores).
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
@@ -13,4 +13,6 @@ if [[ ! -f $bdir/CMakeCache.txt ]]; then
 elif (($#)); then
   cmake "$bdir" "$@"
 fi
-cmake --build "$bdir" -j "${ICART_JOBS:-2}"
+# ICART_TARGETS (space-separated) builds only those targets (scripts/test.sh).
+read -r -a targets <<<"${ICART_TARGETS:-}"
+cmake --build "$bdir" -j "${ICART_JOBS:-2}" ${targets[@]:+--target "${targets[@]}"}

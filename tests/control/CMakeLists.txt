@@ -6,5 +6,5 @@ icart_add_gtest(test_control
 if(NOT ICART_SANITIZE)
   icart_add_gtest(test_control_realtime
     SOURCES realtime_test.cpp
-    DEPS icart::control ${CMAKE_DL_LIBS} LABELS unit)
+    DEPS icart::control ${CMAKE_DL_LIBS} LABELS unit realtime)
 endif()

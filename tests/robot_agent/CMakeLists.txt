@@ -32,5 +32,5 @@ add_dependencies(test_agent_reconnect icart-sim icart-agent)
 if(NOT ICART_SANITIZE)
   icart_add_gtest(test_agent_realtime
     SOURCES realtime_test.cpp
-    DEPS icart::robot_agent icart::sim icart::experiment ${CMAKE_DL_LIBS} LABELS unit)
+    DEPS icart::robot_agent icart::sim icart::experiment ${CMAKE_DL_LIBS} LABELS unit realtime)
 endif()
