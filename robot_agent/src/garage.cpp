@@ -110,6 +110,7 @@ void GarageExecutor::begin(double t, PartnerLink& link) noexcept {
   StepPlan* p = active_;
   started_ = true;
   start_t_ = t;
+  lifted_t_ = -1.0;
   next_progress_ = t + 1.0;
   finishing_ticks_ = -1;
   held_ticks_ = 0;
@@ -335,8 +336,27 @@ CommandSample GarageExecutor::step(const TickInput& in, PartnerLink& link) noexc
         break;
       }
       case StepKind::kLift:
-        if (in.sensor.lifted) finish(StepEvent::kCompleted, StopCause::kNone, nullptr);
-        else if (rel > 5.0) finish(StepEvent::kFailed, StopCause::kNone, "the lifter did not take hold of the car");
+        if (in.sensor.lifted) {
+          // Give way to the coupling until it is unloaded (kLiftRelaxForce).
+          if (lifted_t_ < 0) lifted_t_ = t;
+          const Vec3& w = in.sensor.wrench;  // on the robot, its base frame
+          if ((w.head<2>().norm() < kLiftRelaxForce && std::abs(w.z()) < kLiftRelaxMoment) ||
+              t - lifted_t_ > kLiftRelaxMaxTime) {
+            lifted_t_ = -1.0;
+            hold_ = solo_.odometry();
+            target.pose = hold_;
+            finish(StepEvent::kCompleted, StopCause::kNone, nullptr);
+            break;
+          }
+          const double th = solo_.odometry().z(), ct = std::cos(th), st = std::sin(th);
+          const Vec3& k = params_.coupling_stiffness;
+          target.rate = Vec3((ct * w.x() - st * w.y()) / (k.x() * kLiftRelaxTau),
+                             (st * w.x() + ct * w.y()) / (k.y() * kLiftRelaxTau), w.z() / (k.z() * kLiftRelaxTau));
+          hold_ += target.rate * dt;
+          target.pose = hold_;
+        } else if (rel > 5.0) {
+          finish(StepEvent::kFailed, StopCause::kNone, "the lifter did not take hold of the car");
+        }
         break;
       case StepKind::kLower:
         if (!in.sensor.lifted) finish(StepEvent::kCompleted, StopCause::kNone, nullptr);

@@ -511,7 +511,7 @@ TEST(GarageExecutor, DocksAndTransportsAlongTheLongAxisFromAnyCasterStateWithout
   const std::array<std::array<double, 2>, 12> starts{{{0, 0}, {20, -150}, {90, 90}, {45, 45}, {-30, 150}, {170, -170},
                                                       {60, -120}, {120, 120}, {-100, -100}, {10, 10}, {-60, -60},
                                                       {135, -45}}};
-  double worst_off = 0, worst_heading = 0, worst_end = 0;
+  double worst_off = 0, worst_heading = 0, worst_end = 0, worst_preload = 0;
   for (const auto& st : starts) {
     SCOPED_TRACE("casters at " + std::to_string(st[0]) + ", " + std::to_string(st[1]) + " deg");
     DockedPair pair({st[0] * M_PI / 180, st[1] * M_PI / 180});
@@ -526,6 +526,8 @@ TEST(GarageExecutor, DocksAndTransportsAlongTheLongAxisFromAnyCasterStateWithout
     const double start = rig.t() + 0.5;
     rig.submit(0, StepKind::kTransport, straight(pair.car, pair.car.z(), 6.0, 0.6, 0.25), start, "1:transport");
     rig.submit(1, StepKind::kTransport, {}, start, "1:transport");
+    while (rig.t() < start - 1e-9) rig.step();
+    for (int i = 0; i < 2; ++i) worst_preload = std::max(worst_preload, rig.world->sensorWrench(i).head<2>().norm());
     double off_line = 0, heading = 0;
     while (rig.t() < start + 40 && !(pair.end[0] && pair.end[1])) {
       rig.step();
@@ -550,5 +552,6 @@ TEST(GarageExecutor, DocksAndTransportsAlongTheLongAxisFromAnyCasterStateWithout
     worst_end = std::max(worst_end, end_err);
   }
   std::cout << "12 docked starts: off the line at most " << worst_off * 1000 << " mm, heading " << worst_heading * 180 / M_PI
-            << " deg, the car's end " << worst_end * 1000 << " mm from the path's\n";
+            << " deg, the car's end " << worst_end * 1000 << " mm from the path's; force on a robot at the start "
+            << worst_preload << " N\n";
 }

@@ -149,6 +149,20 @@ class GarageExecutor {
   /// A dock completes when the robot is this close to its docked pose [m, rad].
   static constexpr double kDockSettle = 0.003;
   static constexpr double kDockSettleRad = 0.003;
+  /// Once its lifter holds the car, a lift completes when the robot has
+  /// given way to its coupling's force until it is below these [N, N m], or
+  /// after kLiftRelaxMaxTime: the lifter takes the car at its nominal place
+  /// in the car frame, so each robot's docking error (its 3 mm settle, and
+  /// the odometry's drift from the truth, several mm after a long approach)
+  /// loads the two couplings against each other, and the transport started
+  /// from that internal force (130-140 N seen in the 3-pair run, the
+  /// follower then ringing at 2.5 Hz). Giving way (the base moved along the
+  /// force with time constant kLiftRelaxTau) unloads them before the car
+  /// moves.
+  static constexpr double kLiftRelaxForce = 5.0;
+  static constexpr double kLiftRelaxMoment = 3.0;
+  static constexpr double kLiftRelaxTau = 0.1;
+  static constexpr double kLiftRelaxMaxTime = 1.5;
 
  private:
   void begin(double t, PartnerLink& link) noexcept;
@@ -188,6 +202,7 @@ class GarageExecutor {
   bool aligning_ = false;
   double align_until_ = 0.0;
   std::array<double, 2> align_steer_{};
+  double lifted_t_ = -1.0;  ///< a lift: when its lifter took hold (kLiftRelaxForce)
 };
 
 }  // namespace icart::robot_agent
