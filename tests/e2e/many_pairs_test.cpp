@@ -7,15 +7,26 @@
 using namespace icart;
 using namespace icart::e2e;
 
-// DISABLED until pairs keep clear of each other: run on 2026-12-13 (server
+// History (docs/e2e.md has the details). It was disabled from its first run
+// (2026-12-13) until 2026-12-17: contacts between pairs, late jobs re-timed
+// into each other, and transports going unstable at their start. Enabled on
+// 2026-12-17 after two runs on tree cf4f189 + the lift's give-way
+// (robot_agent: a lift ends once the robot has unloaded its coupling):
+// (f) without the give-way, 30 of 30 done and every car where the DB says,
+// but 3 robot-car contacts 1.6-2.7 s into job 25's transport (it started
+// with 139 N / -130 N on the two couplings, the follower ringing at 2.5 Hz);
+// (g) with it, passed: 30 of 30, no contact, 1664 s simulated, 141 s of wall
+// time; the largest force on a robot at a transport's start 148 -> 45 N
+// (mean 56 -> 10 N).
+//
+// Earlier: run on 2026-12-13 (server
 // and planner at f53eca3, agent at ea140d7) the simulator's monitor recorded
 // 13 contacts in the first 400 simulated seconds (robot-robot between pairs,
 // e.g. R1/R3 at t = 49 s, R3/R6 at 82 s; robot-car while docking, e.g.
 // R3/E2E-B3 at 51 s), job 8 failed planning ("blocked by reserved motion
 // 'R2 return' of job 6") and job 10 failed (robot R2 lost). It also needs
 // 8-10 minutes of wall time on this 2-core machine (lockstep ran at 2-3x
-// real time with six agents under the other engineers' load). Run it with
-// --gtest_also_run_disabled_tests.
+// real time with six agents under the other engineers' load).
 // Since then (fee6d9c, c29db14, f250760, 9f31f1c): a park's car waiting in
 // its bay is an obstacle for other plans, a late job's re-timing keeps 2 s of
 // slack, a retrieve waits for its exit bay, and the simulator answers its
@@ -48,7 +59,7 @@ using namespace icart::e2e;
 // (the leader's fx oscillating +-150-170 N at about 2.2 Hz, the car yawing
 // 1.571 -> 1.475 rad, "R6 stopped: partner stopped"), its car was left in
 // IN1 and 3 robot-car contacts followed.
-TEST(E2E, DISABLED_ThreePairsThirtyJobsNoCollisionEveryCarWhereTheDbSays) {
+TEST(E2E, ThreePairsThirtyJobsNoCollisionEveryCarWhereTheDbSays) {
   constexpr int kJobs = 30;
   launch::Garage g(options("garages/large.json", {"P1", "P2", "P3"}));
   const auto L = layout::load_layout(g.garage_file());
