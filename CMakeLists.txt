@@ -28,6 +28,14 @@ option(ICART_BUILD_BENCH "Build the benchmarks under bench/" ON)
 set(ICART_SANITIZE "" CACHE STRING "Sanitizers for our code, e.g. address,undefined")
 set(ICART_SANITIZE_O0 "" CACHE STRING "Folders whose targets are compiled at -O0 in a sanitized build, e.g. server;tests/api")
 option(ICART_FUZZ "Build the libFuzzer targets under fuzz/ (clang)" OFF)
+# Unity builds (up to 8 sources of a target compiled as one) save the
+# repeated parsing of Asio, Beast, nlohmann-json and Eigen: a cold sanitized
+# build of the tests 1194 s of CPU without, about 850 s with. Turn it off
+# for quick incremental rebuilds of one file.
+option(ICART_UNITY_BUILD "Compile each target's sources in batches (CMAKE_UNITY_BUILD)" ON)
+if(ICART_UNITY_BUILD)
+  set(CMAKE_UNITY_BUILD ON)
+endif()
 
 if(ICART_FUZZ)
   # Coverage instrumentation for every module the fuzz targets link.

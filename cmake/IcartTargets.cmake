@@ -15,6 +15,11 @@ function(icart_target_options tgt)
   if(ICART_WERROR)
     target_compile_options(${tgt} PRIVATE -Werror)
   endif()
+  # In a unity build GCC sees a source's anonymous namespace as a header's
+  # and warns of every Impl member whose type is declared in one.
+  if(CMAKE_UNITY_BUILD AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+    target_compile_options(${tgt} PRIVATE -Wno-subobject-linkage)
+  endif()
   if(ICART_SANITIZE)
     target_compile_options(${tgt} PRIVATE -fsanitize=${ICART_SANITIZE} -fno-omit-frame-pointer -fno-sanitize-recover=all)
     target_link_options(${tgt} PRIVATE -fsanitize=${ICART_SANITIZE})

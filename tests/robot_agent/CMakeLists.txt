@@ -1,6 +1,9 @@
 icart_add_gtest(test_robot_agent
   SOURCES agent_core_test.cpp link_test.cpp
   DEPS icart::robot_agent LABELS unit)
+# agent_core_test.cpp replaces operator new / delete with malloc / free; in a
+# unity batch GCC 12 sees both and reports -Wmismatched-new-delete.
+set_target_properties(test_robot_agent PROPERTIES UNITY_BUILD OFF)
 # Real processes on loopback, all in lockstep (no wall-clock assertions).
 icart_add_gtest(test_agent_processes
   SOURCES processes_test.cpp
