@@ -16,16 +16,34 @@ cmake --build "$bdir" --target fuzz_frame_decoder fuzz_job_request -j "${ICART_J
 out=$root/out/fuzz
 mkdir -p "$out"
 declare -A corpus=([fuzz_frame_decoder]=frame [fuzz_job_request]=job_request)
-for t in fuzz_frame_decoder fuzz_job_request; do
+# The two targets run at once, one per core (each fuzzer is one process).
+run() {
+  local t=$1 work
   work=$(mktemp -d)
   cp "$root/fuzz/corpus/${corpus[$t]}/"* "$work/"
-  echo "== $t for ${secs}s"
-  "$bdir/bin/$t" -max_total_time="$secs" -max_len=8192 -artifact_prefix="$out/$t-" -print_final_stats=1 "$work" 2>&1 \
-    | grep -E "^#[0-9]+.*DONE|stat::number_of_executed_units|ERROR|SUMMARY|crash|deadly" || true
+  "$bdir/bin/$t" -max_total_time="$secs" -max_len=8192 -artifact_prefix="$out/$t-" -print_final_stats=1 "$work" \
+    >"$out/$t.log" 2>&1 || true
   rm -rf "$work"
+}
+pids=()
+for t in fuzz_frame_decoder fuzz_job_request; do
+  echo "== $t for ${secs}s"
+  run "$t" &
+  pids+=($!)
+done
+wait "${pids[@]}"
+status=0
+for t in fuzz_frame_decoder fuzz_job_request; do
+  echo "== $t"
+  grep -E "^#[0-9]+.*DONE|stat::number_of_executed_units|ERROR|SUMMARY|crash|deadly" "$out/$t.log" || true
+  if ! grep -q "DONE" "$out/$t.log"; then
+    echo "fuzz: $t did not run to its time limit (log: $out/$t.log)" >&2
+    status=1
+  fi
   if ls "$out/$t-"* >/dev/null 2>&1; then
-    echo "fuzz: $t found a failure: $(ls "$out/$t-"*)" >&2
-    exit 1
+    echo "fuzz: $t found a failure: $(ls "$out/$t-"*) (log: $out/$t.log)" >&2
+    status=1
   fi
 done
-echo "fuzz: no crash, no sanitizer report"
+((status == 0)) && echo "fuzz: no crash, no sanitizer report"
+exit "$status"
