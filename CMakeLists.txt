@@ -29,9 +29,10 @@ set(ICART_SANITIZE "" CACHE STRING "Sanitizers for our code, e.g. address,undefi
 set(ICART_SANITIZE_O0 "" CACHE STRING "Folders whose targets are compiled at -O0 in a sanitized build, e.g. server;tests/api")
 option(ICART_FUZZ "Build the libFuzzer targets under fuzz/ (clang)" OFF)
 # Unity builds (up to 8 sources of a target compiled as one) save the
-# repeated parsing of Asio, Beast, nlohmann-json and Eigen: a cold sanitized
-# build of the tests 1194 s of CPU without, about 850 s with. Turn it off
-# for quick incremental rebuilds of one file.
+# repeated parsing of Asio, Beast, nlohmann-json and Eigen. In a fresh
+# clone's CI: the sanitized build of the tests 1194 s of CPU without (605 s
+# of wall), 786 s with (398 s); CI's Release build 837 s without (425 s),
+# 733 s with (368 s). Turn it off for quick incremental rebuilds of one file.
 option(ICART_UNITY_BUILD "Compile each target's sources in batches (CMAKE_UNITY_BUILD)" ON)
 if(ICART_UNITY_BUILD)
   set(CMAKE_UNITY_BUILD ON)
