@@ -50,9 +50,11 @@ fi
 # problems), and the 3-pair, 30-job test failed 2 of its 6 runs on
 # 2026-12-17 (contacts between pairs, or with a car at a transport's
 # start). Remove the retries once it is reliable. The sanitized run retries
-# once, and a sanitizer report fails it even if the retry passes.
+# the same way (its GarageJob.ParkThenRetrieve... failed twice in a row in
+# one fresh-clone run, "link lost" in a transport, and passed in two
+# others); a sanitizer report fails it even if a retry passes.
 (cd "$root/build" && ctest -j2 --output-on-failure --timeout 900 --repeat until-pass:3 "${select[@]}") || status=1
 if [[ ${ICART_CI_SANITIZE:-1} == 1 ]]; then
-  ICART_ASAN_DIR=$root/build-asan "$root/scripts/sanitize.sh" --repeat until-pass:2 || status=1
+  ICART_ASAN_DIR=$root/build-asan "$root/scripts/sanitize.sh" --repeat until-pass:3 || status=1
 fi
 exit "$status"
