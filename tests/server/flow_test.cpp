@@ -681,17 +681,20 @@ struct InProcessServer {
     return {0, 0};
   }
   std::unique_ptr<TestRobot> robot(const std::string& id, const json& h) { return fake_robot(ports.robots, id, h, true); }
+  /// R1 and R2 at home, each finishing every path step `extra_s` late.
+  std::array<std::unique_ptr<TestRobot>, 2> late_robots(double extra_s) {
+    const json h = homes();
+    std::array<std::unique_ptr<TestRobot>, 2> r{robot("R1", h), robot("R2", h)};
+    for (auto& x : r) x->extra_s = extra_s;
+    return r;
+  }
 };
 
 // A job that runs late asks the planner to re-time its reservations, and
 // the adapter does: every late step is reserved at the delay it runs at.
 TEST(Engine, ALateJobHasItsReservationsReTimedByThePlanner) {
   InProcessServer s;
-  const json h = s.homes();
-  auto r1 = s.robot("R1", h);
-  auto r2 = s.robot("R2", h);
-  r1->extra_s = 3.0;
-  r2->extra_s = 3.0;
+  const auto robots = s.late_robots(3.0);
   const int64_t id = s.submit(R"({"kind":"park","plate":"RETIME-1","car":{"length_m":4.5,"width_m":1.8},"entry_bay":"IN1","slot":"A01"})");
   const json j = s.wait_state(id, {"done", "failed"});
   ASSERT_EQ(j["state"], "done") << j.dump();
@@ -718,11 +721,7 @@ TEST(Engine, ALateJobHasItsReservationsReTimedByThePlanner) {
 // return sent 73 s late, unreserved, met another pair's transport).
 TEST(Engine, ALateStepWhoseWayIsTakenIsHeldUntilItsReTimingIsClear) {
   InProcessServer s;
-  const json h = s.homes();
-  auto r1 = s.robot("R1", h);
-  auto r2 = s.robot("R2", h);
-  r1->extra_s = 3.0;
-  r2->extra_s = 3.0;
+  const auto robots = s.late_robots(3.0);
   s.planner->block_retimes = 4;
   const int64_t id = s.submit(R"({"kind":"park","plate":"HELD-1","car":{"length_m":4.5,"width_m":1.8},"entry_bay":"IN1","slot":"A01"})");
   const json j = s.wait_state(id, {"done", "failed"});
@@ -743,7 +742,7 @@ TEST(Engine, ALateStepWhoseWayIsTakenIsHeldUntilItsReTimingIsClear) {
   EXPECT_GE(rt[last + 1].asked, rt[first].asked) << "the held step is only later";
   // No step reached a robot while its re-timing was blocked; the held one
   // came after the re-timing that found the way clear.
-  for (auto* r : {r1.get(), r2.get()}) {
+  for (const auto& r : robots) {
     const auto at = r->received_at();
     const auto steps = r->steps();
     std::size_t after = 0;
