@@ -348,10 +348,11 @@ CommandSample GarageExecutor::step(const TickInput& in, PartnerLink& link) noexc
             finish(StepEvent::kCompleted, StopCause::kNone, nullptr);
             break;
           }
-          const double th = solo_.odometry().z(), ct = std::cos(th), st = std::sin(th);
+          // The base moves along the force, rotated to the world frame; each
+          // axis relaxes with time constant kLiftRelaxTau.
+          const control::Vec2 f = control::rotate(solo_.odometry().z(), w.head<2>());
           const Vec3& k = params_.coupling_stiffness;
-          target.rate = Vec3((ct * w.x() - st * w.y()) / (k.x() * kLiftRelaxTau),
-                             (st * w.x() + ct * w.y()) / (k.y() * kLiftRelaxTau), w.z() / (k.z() * kLiftRelaxTau));
+          target.rate = Vec3(f.x() / k.x(), f.y() / k.y(), w.z() / k.z()) / kLiftRelaxTau;
           hold_ += target.rate * dt;
           target.pose = hold_;
         } else if (rel > 5.0) {

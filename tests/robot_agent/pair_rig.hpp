@@ -101,7 +101,11 @@ struct PairRig {
   void (*around_step)(bool) = nullptr;
 
   /// follower_drop: fault injection on the follower's datagrams (its heartbeats).
-  explicit PairRig(const Vec3& car, double follower_drop = 0.0, std::uint64_t seed = 1)
+  /// follower_dock_error: robot 1 stands this far off its docked pose (car
+  /// frame), as after a real dock; the lifter still takes the car at the
+  /// nominal pose, so the lift preloads the couplings.
+  explicit PairRig(const Vec3& car, double follower_drop = 0.0, std::uint64_t seed = 1,
+                   const Vec3& follower_dock_error = Vec3::Zero())
       : link{PartnerLink{"127.0.0.1", 0}, PartnerLink{"127.0.0.1", 0, follower_drop, seed}} {
     wo.layout = icart::layout::load_layout(sourceDir() + "/garages/demo.json");
     wo.cars.push_back({"C1", car, 4.6, 1.85});
@@ -113,7 +117,8 @@ struct PairRig {
     params = agentParams(kDt);
     for (int i = 0; i < 2; ++i) {
       dock[static_cast<std::size_t>(i)] = Vec3(0, i == 0 ? off : -off, 0);
-      world->setRobotPose(i, icart::control::compose(car, dock[static_cast<std::size_t>(i)]));
+      const Vec3 stand = dock[static_cast<std::size_t>(i)] + (i == 1 ? follower_dock_error : Vec3::Zero());
+      world->setRobotPose(i, icart::control::compose(car, stand));
       exec[static_cast<std::size_t>(i)] = std::make_unique<GarageExecutor>(params, world->basePose(i));
     }
   }

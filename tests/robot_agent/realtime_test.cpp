@@ -12,6 +12,8 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <string_view>
 #include <utility>
 
 namespace rt = icart::test::rt;
@@ -45,7 +47,9 @@ TEST(AgentRealTime, GarageExecutorStepsThroughATransportAndItsPacedStopNeverAllo
   static_assert(noexcept(std::declval<GarageExecutor&>().step(std::declval<const TickInput&>(),
                                                                 std::declval<PartnerLink&>())));
   const CarArc path;
-  PairRig rig(path.at(0));
+  // The follower docked 1 cm and 0.3 deg off, so that the lift's give-way
+  // (the base moving along the coupling's force) runs in the guarded steps.
+  PairRig rig(path.at(0), 0.0, 1, Vec3(0.01, -0.005, 0.005));
   rig.submit(0, StepKind::kLift, {}, -1, "1:lift");
   rig.submit(1, StepKind::kLift, {}, -1, "1:lift");
   rig.submit(0, StepKind::kTransport, path.samples(), 3.0, "1:transport");
@@ -53,8 +57,16 @@ TEST(AgentRealTime, GarageExecutorStepsThroughATransportAndItsPacedStopNeverAllo
   rig.around_step = aroundStep;
   long telemetry = 0, events = 0;
   bool stopping_seen = false;
+  double lift_peak = 0, lift_end = 0;  // the follower's coupling force while lifted
+  double lifted_at = -1, lift_done = -1;
   while (rig.tick < 20000) {
     const bool cancel = rig.tick == 9000;  // 6 s into the transport
+    if (rig.t() < 3.0 && rig.world->lifted(1)) {  // lifted, before the transport's start
+      if (lifted_at < 0) lifted_at = rig.t();
+      const double f = rig.world->sensorWrench(1).head<2>().norm();
+      lift_peak = std::max(lift_peak, f);
+      lift_end = f;
+    }
     const auto c = rig.step({cancel, false});
     for (const auto& x : c) stopping_seen |= x.state == icart::sim::hw::AgentState::kStopping;
     // The I/O thread's side, outside the guard.
@@ -62,7 +74,11 @@ TEST(AgentRealTime, GarageExecutorStepsThroughATransportAndItsPacedStopNeverAllo
     StepEvent e;
     for (auto& x : rig.exec) {
       while (x->popTelemetry(tp)) ++telemetry;
-      while (x->popEvent(e)) ++events;
+      while (x->popEvent(e)) {
+        ++events;
+        if (&x == &rig.exec[1] && e.kind == StepEvent::kCompleted && std::string_view(e.step_id.data()) == "1:lift")
+          lift_done = e.t;
+      }
     }
   }
   EXPECT_EQ(g_step_allocs, 0) << "over " << g_steps << " steps";
@@ -70,6 +86,14 @@ TEST(AgentRealTime, GarageExecutorStepsThroughATransportAndItsPacedStopNeverAllo
   EXPECT_EQ(g_steps, 40000);
   // The run really went through the transport and its stop.
   EXPECT_TRUE(stopping_seen);
+  // The give-way ran in the guarded steps: the docking error loaded the
+  // follower's coupling (41 N), its lift went on after the lifter took hold
+  // (here to its 1.5 s limit), and the force came down. It does not reach
+  // kLiftRelaxForce here: it ends at about 16 N, the car swinging on its
+  // couplings while the casters turn after the force (README, Known problems).
+  EXPECT_GT(lift_peak, 30.0) << "the docking error did not load the coupling";
+  EXPECT_GT(lift_done - lifted_at, 0.2) << "the lift ended without giving way";
+  EXPECT_LT(lift_end, 0.5 * lift_peak) << "the give-way did not unload the coupling";
   EXPECT_GT(telemetry, 200);  // 20 Hz x 2 robots x ~6 s at least
   EXPECT_GE(events, 4);       // lift completed x 2, transport failed (cancel) x 2, progress
   EXPECT_TRUE(rig.world->carCarried(0));
