@@ -63,6 +63,8 @@ AgentCore::AgentCore(const AgentParams& p, const Vec3& base_pose, const Referenc
   // Same rounding as the in-process experiment (control_rate / link_rate).
   link_period_ = std::max(1L, std::lround((1.0 / dt) / p.link_rate));
   timeout_ticks_ = std::max(1L, std::lround(p.safety.link_timeout / dt));
+  if (!(p.partner_wait >= 0.0)) throw std::invalid_argument("partner wait must be >= 0");
+  wait_ticks_ = std::lround(p.partner_wait / dt);
   io_.reset(base_pose);
   const Vec3 x0 = io_.measure(Vec3::Zero()).control_point;
   ls_ = leader_.initial(x0);
@@ -81,6 +83,8 @@ void AgentCore::restart(const Vec3& base_pose) noexcept {
   cause_ = peer_cause_ = StopCause::kNone;
   paced_ = false;
   first_ = true;
+  heard_ = false;
+  ref_wait_ = 0.0;
   have_seq_ = false;
   held_.setZero();
   held_rest_ = true;
@@ -103,7 +107,7 @@ void AgentCore::trigger(StopCause c, std::uint64_t tick, const ControlTarget& fr
   paced_ = p_.stop_along_reference &&
            (softCause(c) || (c == StopCause::kPeerStopped && softCause(peer_cause_)));
   if (paced_ && p_.role == Role::kLeader)
-    pace_.begin(*ref_, t, p_.controller.dt, p_.safety.decel, p_.safety.yaw_decel, p_.stop_jerk_time);
+    pace_.begin(*ref_, t - ref_wait_, p_.controller.dt, p_.safety.decel, p_.safety.yaw_decel, p_.stop_jerk_time);
 }
 
 void AgentCore::harden(StopCause c, std::uint64_t tick) noexcept {
@@ -123,6 +127,7 @@ void AgentCore::intake(const TickInput& in, std::uint64_t k) noexcept {
     have_seq_ = true;
     last_seq_ = m.seq;
     last_rx_tick_ = k;
+    heard_ = true;
     peer_flags_ = m.flags;
     if (m.cause != StopCause::kNone && peer_cause_ == StopCause::kNone) peer_cause_ = m.cause;
     if (!leader) {
@@ -148,9 +153,13 @@ TickOutput AgentCore::step(const TickInput& in) noexcept {
   const std::uint64_t k = in.sensor.tick;
   const double dt = p_.controller.dt;
   const auto m = first_ ? io_.measure(in.sensor.wrench) : io_.update(in.sensor.encoders, in.sensor.wrench, dt);
-  if (first_) last_rx_tick_ = k;
+  if (first_) last_rx_tick_ = start_tick_ = k;
   first_ = false;
   intake(in, k);
+  // Start handshake: until the partner is first heard, the leader's
+  // reference waits at its start and only partner_wait ends the wait.
+  const bool waiting = wait_ticks_ > 0 && !heard_;
+  if (waiting && state_ == AgentState::kRunning && p_.role == Role::kLeader) ref_wait_ += dt;
   const bool leader = p_.role == Role::kLeader;
   const bool was_running = state_ == AgentState::kRunning;
   bool hardened = false;
@@ -160,7 +169,10 @@ TickOutput AgentCore::step(const TickInput& in) noexcept {
     if (in.cancel) trigger(StopCause::kCancel, k, last_target_, t);
     else if (in.server_lost) trigger(StopCause::kServerLost, k, last_target_, t);
     else if (peer_cause_ != StopCause::kNone) trigger(StopCause::kPeerStopped, k, last_target_, t);
-    else if (!(link_flags_ & kLinkFlagDone) && k > last_rx_tick_ && static_cast<long>(k - last_rx_tick_) > timeout_ticks_)
+    else if (waiting) {
+      if (static_cast<long>(k - start_tick_) > wait_ticks_) trigger(StopCause::kLinkLost, k, last_target_, t);
+    } else if (!(link_flags_ & kLinkFlagDone) && k > last_rx_tick_ &&
+               static_cast<long>(k - last_rx_tick_) > timeout_ticks_)
       trigger(StopCause::kLinkLost, k, last_target_, t);  // (once the leader has said it is done, the
                                                           // follower completes on that and falls silent)
   } else if (paced_ && k > last_rx_tick_ && static_cast<long>(k - last_rx_tick_) > timeout_ticks_) {
@@ -172,7 +184,7 @@ TickOutput AgentCore::step(const TickInput& in) noexcept {
     if (leader) {
       Vec3 pos, vel;
       if (paced_) pace_.step(*ref_, dt, pos, vel);
-      else ref_->at(t, pos, vel);
+      else ref_->at(t - ref_wait_, pos, vel);
       target = leader_.step(ls_, pos, vel, m.control_point, m.wrench);
     } else {
       target = follower_.step(fs_, held_, m.wrench, held_rest_);

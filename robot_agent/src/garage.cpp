@@ -54,6 +54,7 @@ void GarageExecutor::prepare(StepPlan& plan, const AgentParams& params) {
   p.role = plan.role;
   p.stop_along_reference = true;  // a cancel or a lost server slows the car down along its path
   p.stop_jerk_time = kStopJerkTime;
+  p.partner_wait = kPartnerWait;  // the partner's step may reach it later (AgentParams::partner_wait)
   if (plan.role == Role::kLeader && plan.traj.empty()) throw std::invalid_argument("a leader's transport needs a trajectory");
   plan.core.emplace(p, Vec3::Zero(), plan.role == Role::kLeader ? plan.ref.get() : nullptr);
 }
@@ -220,6 +221,7 @@ CommandSample GarageExecutor::step(const TickInput& in, PartnerLink& link) noexc
     tin.server_lost = lost;
     const TickOutput out = core.step(tin);
     if (out.send_link) (void)link.send(out.link);
+    const double ref_rel = rel - core.referenceWait();  // the leader's reference time
     c = out.command;
     if (t >= next_telemetry_) {
       next_telemetry_ = t + kTelemetryPeriod;
@@ -250,7 +252,7 @@ CommandSample GarageExecutor::step(const TickInput& in, PartnerLink& link) noexc
           finish(StepEvent::kFailed, core.cause(), sim::hw::toString(core.cause()).data());
       }
     } else if (p.role == Role::kLeader) {
-      if (finishing_ticks_ < 0 && rel > end_t_ + 1.0) {
+      if (finishing_ticks_ < 0 && ref_rel > end_t_ + 1.0) {
         core.setLinkFlags(kLinkFlagDone);
         finishing_ticks_ = 0;
       }
@@ -260,7 +262,7 @@ CommandSample GarageExecutor::step(const TickInput& in, PartnerLink& link) noexc
     }
     if (active_ && t >= next_progress_) {
       next_progress_ += 1.0;
-      if (p.role == Role::kLeader && end_t_ > 0) progress(rel / end_t_);
+      if (p.role == Role::kLeader && end_t_ > 0) progress(ref_rel / end_t_);
     }
     return c;
   }

@@ -26,8 +26,9 @@ using icart::control::Vec3;
 
 namespace {
 
-AgentParams params(Role role, double max_tracking_error = 0.3) {
+AgentParams params(Role role, double max_tracking_error = 0.3, double partner_wait = 0.0) {
   AgentParams p;
+  p.partner_wait = partner_wait;
   p.safety.max_tracking_error = max_tracking_error;
   p.role = role;
   p.controller.impedance.M = Vec3(40, 40, 10).asDiagonal();
@@ -41,10 +42,11 @@ AgentParams params(Role role, double max_tracking_error = 0.3) {
 struct Fixture {
   // The fixture's robot does not move (its encoders read zero), so its
   // tracking error grows: tests that run into the move lift that limit.
-  explicit Fixture(Role role, double max_tracking_error = 0.3)
+  explicit Fixture(Role role, double max_tracking_error = 0.3, double partner_wait = 0.0)
       : move(Vec3::Zero(), Vec3(0, 1, 0), 20.0, 1.0),
         ref(move),
-        core(params(role, max_tracking_error), params(role).base_in_car, role == Role::kLeader ? &ref : nullptr) {}
+        core(params(role, max_tracking_error, partner_wait), params(role).base_in_car,
+             role == Role::kLeader ? &ref : nullptr) {}
   TickOutput tick(std::uint64_t k, const Vec3& wrench = Vec3::Zero()) {
     in.sensor.tick = k;
     in.sensor.t = static_cast<double>(k) * 1e-3;
@@ -128,6 +130,43 @@ TEST(AgentCore, FollowerStopsSafelyWhenTheLinkFallsSilent) {
     }
   }
   EXPECT_EQ(f.core.state(), AgentState::kHolding);
+}
+
+// A garage transport's two steps reach the robots separately: with a
+// partner wait, the leader's reference waits at its start until it first
+// hears the follower, and the link timeout applies only from then on.
+TEST(AgentCore, WithAPartnerWaitTheLeaderWaitsForItsFollowerBeforeItsReferenceMoves) {
+  Fixture f(Role::kLeader, 0.3, 5.0);
+  std::uint64_t k = 0;
+  for (; k < 1500; ++k) f.tick(k);  // 1.5 s unheard: longer than the 0.2 s link timeout
+  EXPECT_EQ(f.core.state(), AgentState::kRunning);
+  EXPECT_FALSE(f.core.partnerHeard());
+  EXPECT_NEAR(f.core.referenceWait(), 1.5, 1e-9);
+  EXPECT_LT(f.core.leaderState().reference.norm(), 1e-12);  // still at its start (it moves from t = 1 s)
+  LinkMessage hb;
+  hb.kind = LinkKind::kHeartbeat;
+  hb.seq = 1;
+  hb.tick = k;
+  f.deliver(hb);
+  f.tick(k++);
+  EXPECT_TRUE(f.core.partnerHeard());
+  const double waited = f.core.referenceWait();
+  for (; k < 5000 && f.core.state() == AgentState::kRunning; ++k) f.tick(k);
+  EXPECT_EQ(f.core.referenceWait(), waited);  // heard once: the reference runs on
+  EXPECT_EQ(f.core.cause(), StopCause::kLinkLost);
+  EXPECT_EQ(f.core.stopTick(), 1500u + 201u);  // and silence is judged by link_timeout again
+}
+
+TEST(AgentCore, WithAPartnerWaitAPartnerNeverHeardStopsTheTransportAfterTheWait) {
+  Fixture f(Role::kFollower, 0.3, 0.5);
+  std::uint64_t k = 0;
+  for (; k < 2000 && f.core.state() == AgentState::kRunning; ++k) f.tick(k);
+  EXPECT_EQ(f.core.cause(), StopCause::kLinkLost);
+  EXPECT_EQ(f.core.stopTick(), 501u);
+  EXPECT_EQ(f.core.referenceWait(), 0.0);  // a follower has no reference
+  AgentParams bad = params(Role::kFollower);
+  bad.partner_wait = -1.0;
+  EXPECT_THROW(AgentCore(bad, Vec3::Zero(), nullptr), std::invalid_argument);
 }
 
 TEST(AgentCore, EachTriggerStopsWithItsCause) {

@@ -396,6 +396,59 @@ TEST(GarageExecutor, QuarterOfTheFollowersHeartbeatsLostTheTransportStillComplet
             << " stopped by 'link lost'\n";
 }
 
+// The server sends a transport's two steps over two connections, and under
+// load one may reach its robot well after the start instant. Submitted
+// 1.5 s after the leader's start (past kLateStartCatchUp, so the follower
+// starts on its own clock), the follower's step used to leave the leader
+// alone with the car for longer than the link timeout: link lost. The
+// leader's reference now waits for the follower's first datagram.
+TEST(GarageExecutor, AFollowerWhoseTransportArrivesLateIsWaitedForAndTheTransportCompletes) {
+  CarArc path;
+  path.duration = 6.0;
+  struct Run {
+    std::array<std::optional<StepEvent>, 2> end;
+    Vec3 car_when_follower_starts = Vec3::Zero(), car_at_end = Vec3::Zero();
+  };
+  auto run = [&](double late) {
+    Run r;
+    PairRig rig(path.at(0));
+    rig.submit(0, StepKind::kLift, {}, -1, "1:lift");
+    rig.submit(1, StepKind::kLift, {}, -1, "1:lift");
+    const double start = 3.0;
+    bool leader_sent = false, follower_sent = false;
+    while (rig.t() < 25.0 && !(r.end[0] && r.end[1])) {
+      if (!leader_sent && rig.t() >= 2.9) {
+        leader_sent = true;
+        rig.submit(0, StepKind::kTransport, path.samples(), start, "1:transport");
+      }
+      if (!follower_sent && rig.t() >= start + late) {
+        follower_sent = true;
+        r.car_when_follower_starts = rig.world->carPose(0);
+        rig.submit(1, StepKind::kTransport, {}, start, "1:transport");
+      }
+      rig.step();
+      for (std::size_t i = 0; i < 2; ++i) {
+        StepEvent e;
+        while (rig.exec[i]->popEvent(e))
+          if (e.kind != StepEvent::kProgress && std::string(e.step_id.data()) == "1:transport") r.end[i] = e;
+      }
+    }
+    r.car_at_end = rig.world->carPose(0);
+    return r;
+  };
+  const Run on_time = run(0.0), late = run(1.5);
+  for (const Run* r : {&on_time, &late}) {
+    ASSERT_TRUE(r->end[0] && r->end[1]);
+    EXPECT_EQ(r->end[0]->kind, StepEvent::kCompleted) << r->end[0]->reason.data();
+    EXPECT_EQ(r->end[1]->kind, StepEvent::kCompleted) << r->end[1]->reason.data();
+  }
+  // The car did not move before its follower was there,
+  EXPECT_LT((late.car_when_follower_starts - path.at(0)).head<2>().norm(), 0.005);
+  // it went the same way, about 1.5 s later than planned.
+  EXPECT_LT((late.car_at_end - on_time.car_at_end).head<2>().norm(), 0.01);
+  EXPECT_NEAR(late.end[0]->t - on_time.end[0]->t, 1.5, 0.1);
+}
+
 namespace {
 /// A straight move of `dist` from `p0` along the world direction `dir`
 /// (heading kept), trapezoidal at `v`, `a`; samples every 0.1 s.

@@ -63,6 +63,14 @@ struct AgentParams {
   /// j + latency on. In lockstep a datagram sent at tick j is always there
   /// by tick j + 1, so latency >= 1 makes runs repeat bit for bit.
   int link_latency_ticks = 1;
+  /// Start handshake [s]; 0: none. A garage transport's two steps reach the
+  /// robots separately, over the server's connections, and one may start
+  /// later than the other. With partner_wait > 0 the core, until it first
+  /// hears its partner, does not judge the link by link_timeout but waits
+  /// up to partner_wait (then stops, link lost); meanwhile a leader's
+  /// reference waits at its start (referenceWait()). The rig starts both
+  /// robots on one tick and needs none.
+  double partner_wait = 0.0;
   SafetyLimits safety;
 };
 
@@ -164,6 +172,11 @@ class AgentCore {
   const control::FollowerController::State& followerState() const noexcept { return fs_; }
   const control::RobotFrontEnd& frontEnd() const noexcept { return io_; }
   const AgentParams& params() const noexcept { return p_; }
+  /// How long the leader's reference has waited for the partner's first
+  /// datagram (AgentParams::partner_wait): the reference runs that much late.
+  double referenceWait() const noexcept { return ref_wait_; }
+  /// Whether the partner has been heard since the start (restart()).
+  bool partnerHeard() const noexcept { return heard_; }
 
  private:
   void trigger(StopCause c, std::uint64_t tick, const control::ControlTarget& from, double t) noexcept;
@@ -182,6 +195,7 @@ class AgentCore {
   control::FollowerController::State fs_;
   long link_period_;
   long timeout_ticks_;
+  long wait_ticks_;  ///< partner_wait in ticks (0: no handshake)
 
   AgentState state_ = AgentState::kRunning;
   StopCause cause_ = StopCause::kNone;
@@ -193,6 +207,9 @@ class AgentCore {
   control::ControlTarget last_target_;
   bool first_ = true;
   std::uint64_t last_rx_tick_ = 0;
+  std::uint64_t start_tick_ = 0;
+  bool heard_ = false;     ///< the partner spoke since the start
+  double ref_wait_ = 0.0;  ///< the leader's reference waited this long for it [s]
   bool have_seq_ = false;
   std::uint32_t last_seq_ = 0;
   std::uint32_t seq_ = 0;

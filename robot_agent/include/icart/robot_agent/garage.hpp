@@ -31,7 +31,10 @@
 ///  * A step with a start instant (StepAssign::start_s, on the robot's
 ///    clock: the sensor time) waits, holding still, until the clock reaches
 ///    it, so both robots of a pair start on the same tick; one received up
-///    to kLateStartCatchUp after it still runs from it.
+///    to kLateStartCatchUp after it still runs from it. A transport also
+///    waits for its partner: the leader's reference starts only once it has
+///    heard the follower (kPartnerWait), so a step that reached one robot
+///    late delays the car instead of losing the link.
 #include "icart/robot_agent/agent.hpp"
 #include "icart/robot_agent/rt.hpp"
 
@@ -137,6 +140,12 @@ class GarageExecutor {
   static constexpr long kHoldFlagTicks = 200;
   /// A step received up to this long after its start instant still runs from it [s].
   static constexpr double kLateStartCatchUp = 0.5;
+  /// A transport waits this long [s] for the partner's first datagram
+  /// (AgentParams::partner_wait): the partner's step may arrive later than
+  /// this robot's, more than kLateStartCatchUp late under load, and a
+  /// leader that set off alone would drag the car against a follower still
+  /// holding. Past that, the transport stops with the link lost.
+  static constexpr double kPartnerWait = 5.0;
   /// A path step that starts from rest first turns its casters (wheels
   /// still) to its first motion when one is further off than kAlignStart,
   /// until both are within kAlignDone or for at most kAlignMaxTime; its path
