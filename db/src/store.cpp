@@ -78,6 +78,14 @@ CREATE TABLE stranded_cars(
 INSERT INTO stranded_cars(plate, length_m, width_m, job_id, since_ms)
   SELECT plate, length_m, width_m, job_id, updated_ms FROM vehicles WHERE state = 'stranded';
 )sql",
+    // 6: where a parked car was set down, as its pair measured it (the midpoint of the
+    // two robots' odometry when the lower completed): a retrieve docks on that pose, not
+    // on the slot's centre. NULL: not measured (parked before this version).
+    R"sql(
+ALTER TABLE vehicles ADD COLUMN x REAL;
+ALTER TABLE vehicles ADD COLUMN y REAL;
+ALTER TABLE vehicles ADD COLUMN theta REAL;
+)sql",
 };
 constexpr int kMigrationCount = static_cast<int>(sizeof(kMigrations) / sizeof(kMigrations[0]));
 static_assert(kMigrationCount == kSchemaVersion);
@@ -239,9 +247,10 @@ api::VehicleView read_vehicle_row(const Stmt& s) {
   v.car = {s.f64(3), s.f64(4)};
   v.job_id = s.i64(5);
   v.updated_ms = s.i64(6);
+  if (!s.null(7) && !s.null(8) && !s.null(9)) v.position = api::Pose2{s.f64(7), s.f64(8), s.f64(9)};
   return v;
 }
-constexpr const char* kVehicleCols = "plate, state, slot, length_m, width_m, job_id, updated_ms";
+constexpr const char* kVehicleCols = "plate, state, slot, length_m, width_m, job_id, updated_ms, x, y, theta";
 
 std::string cat(const char* a, const char* b, const char* c = "") {
   return std::string(a) + b + c;
@@ -489,12 +498,15 @@ void Tx::set_job_progress(std::int64_t id, double progress) {
 
 void Tx::put_vehicle(const api::VehicleView& v) {
   Stmt s = C(conn_).prepare(
-      "INSERT INTO vehicles(plate, state, slot, length_m, width_m, job_id, updated_ms) "
-      "VALUES(?,?,?,?,?,?,?) ON CONFLICT(plate) DO UPDATE SET state=excluded.state, "
+      "INSERT INTO vehicles(plate, state, slot, length_m, width_m, job_id, updated_ms, x, y, theta) "
+      "VALUES(?,?,?,?,?,?,?,?,?,?) ON CONFLICT(plate) DO UPDATE SET state=excluded.state, "
       "slot=excluded.slot, length_m=excluded.length_m, width_m=excluded.width_m, "
-      "job_id=excluded.job_id, updated_ms=excluded.updated_ms");
+      "job_id=excluded.job_id, updated_ms=excluded.updated_ms, x=excluded.x, y=excluded.y, "
+      "theta=excluded.theta");
   s.bind(1, v.plate).bind(2, api::to_string(v.state)).bind_opt(3, v.slot).bind(4, v.car.length_m)
       .bind(5, v.car.width_m).bind(6, v.job_id).bind(7, now_ms());
+  if (v.position) s.bind(8, v.position->x).bind(9, v.position->y).bind(10, v.position->theta);
+  else s.bind_null(8).bind_null(9).bind_null(10);
   s.run();
 }
 

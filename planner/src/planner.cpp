@@ -477,7 +477,7 @@ JobPlan Planner::plan_job(const JobRequest& req, const ReservationTable& table) 
   if (req.robots[0].id.empty() || req.robots[0].id == req.robots[1].id)
     return finish(Status::InvalidStart, Part::Approach, "", "the job needs two distinct robot ids");
   const layout::CarSpec car = park ? req.car : *I.cars[static_cast<std::size_t>(si)];
-  const Pose2 car_from = park ? req.car_pose.value_or(bay->pose) : slot->pose;
+  const Pose2 car_from = req.car_pose.value_or(park ? bay->pose : slot->pose);
   const Pose2 car_to = park ? slot->pose : bay->pose;
   if (Clock::now() >= req.deadline) return finish(Status::Timeout, Part::Approach, req.robots[0].id, "deadline already passed");
 

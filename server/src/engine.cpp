@@ -504,7 +504,7 @@ void Engine::start_planning(JobRt& j, const std::string& slot, const std::string
   in.start_time_s = earliest_start();
   const auto* s = garage_.slot(slot);
   const auto bay = garage_.bay(j.view.bay)->pose;
-  in.car_pickup = park ? bay : s->pose;
+  in.car_pickup = park ? bay : retrieve_pickup(j.view.plate, slot, s->pose);
   in.car_dropoff = park ? s->pose : bay;
   {
     std::lock_guard lk(rmu_);
@@ -897,10 +897,19 @@ bool Engine::transition(JobRt& j, JobState to, const std::string& reason,
   return true;
 }
 
+namespace {
+/// Where the DB has the car standing (measured_set_down), kept when it stays parked.
+std::optional<api::Pose2> recorded_position(db::Tx& tx, const std::string& plate) {
+  const auto v = tx.vehicle(plate);
+  return v ? v->position : std::nullopt;
+}
+}  // namespace
+
 void Engine::apply_done(db::Tx& tx, const JobRt& j) {
   if (j.view.kind == JobKind::park) {
     tx.set_slot(j.view.slot, api::SlotState::occupied, j.view.plate, j.view.id);
-    tx.put_vehicle({j.view.plate, api::VehicleState::parked, j.view.slot, j.view.car, j.view.id, 0});
+    tx.put_vehicle({j.view.plate, api::VehicleState::parked, j.view.slot, j.view.car, j.view.id, 0,
+                    recorded_position(tx, j.view.plate)});
   } else {
     tx.set_slot(j.view.slot, api::SlotState::free, "", 0);
     tx.put_vehicle({j.view.plate, api::VehicleState::retrieved, "", j.view.car, j.view.id, 0});
@@ -926,8 +935,9 @@ void Engine::apply_release(db::Tx& tx, const JobRt& j) {
     tx.put_vehicle({j.view.plate, api::VehicleState::stranded, "", j.view.car, j.view.id, 0});
   } else if (park) {
     tx.delete_vehicle(j.view.plate);  // still at the entry bay: not in the garage
-  } else {
-    tx.put_vehicle({j.view.plate, api::VehicleState::parked, j.view.slot, j.view.car, j.view.id, 0});
+  } else {  // a retrieve that ended before its lift: the car stands where it stood
+    tx.put_vehicle({j.view.plate, api::VehicleState::parked, j.view.slot, j.view.car, j.view.id, 0,
+                    recorded_position(tx, j.view.plate)});
   }
 }
 
@@ -965,11 +975,38 @@ void Engine::end_job(JobRt& j, JobState to, const std::string& reason, const std
 
 namespace {
 /// The car between a docked pair: the midpoint of the two robots (docked on
-/// either side at the same offset), heading theirs.
+/// either side at the same offset), heading the mean of theirs.
 api::Pose2 car_between(const api::Pose2& a, const api::Pose2& b) {
-  return api::Pose2{(a.x + b.x) / 2, (a.y + b.y) / 2, a.theta};
+  return api::Pose2{(a.x + b.x) / 2, (a.y + b.y) / 2, a.theta + 0.5 * std::remainder(b.theta - a.theta, 2 * M_PI)};
 }
 }  // namespace
+
+std::optional<api::Pose2> Engine::measured_set_down(const JobRt& j) const {
+  std::lock_guard lk(rmu_);
+  const auto l = robots_.find(j.view.leader), f = robots_.find(j.view.follower);
+  if (l == robots_.end() || f == robots_.end()) return std::nullopt;
+  return car_between(l->second.view.pose, f->second.view.pose);
+}
+
+api::Pose2 Engine::retrieve_pickup(const std::string& plate, const std::string& slot, const api::Pose2& centre) const {
+  std::optional<api::VehicleView> v;
+  try {
+    v = store_.vehicle(plate);
+  } catch (const std::exception& e) {
+    spdlog::warn("car {}: its recorded position not read ({}); docking on slot {}'s centre", plate, e.what(), slot);
+    return centre;
+  }
+  if (!v || !v->position) return centre;
+  const api::Pose2& p = *v->position;
+  const double off = std::hypot(p.x - centre.x, p.y - centre.y);
+  const double turn = std::abs(std::remainder(p.theta - centre.theta, 2 * M_PI));
+  if (!(off <= kMaxSetDownOffset_m) || !(turn <= kMaxSetDownTurn_rad)) {
+    spdlog::warn("car {}: recorded {:.3f} m and {:.2f} deg from the centre of slot {}; docking on the centre", plate,
+                 off, turn * 180 / M_PI, slot);
+    return centre;
+  }
+  return p;
+}
 
 std::optional<Engine::Stranded> Engine::stranded_at(const JobRt& j, JobState was) const {
   const bool park = j.view.kind == JobKind::park;
@@ -1032,6 +1069,7 @@ void Engine::clear_stranded(std::string plate, std::optional<std::string> slot, 
         auto nv = *v;
         nv.state = slot ? api::VehicleState::parked : api::VehicleState::retrieved;
         nv.slot = slot.value_or("");
+        nv.position.reset();  // placed by hand: not measured
         tx.put_vehicle(nv);
       });
     } catch (const std::exception& e) {
@@ -1286,6 +1324,18 @@ void Engine::on_step_completed(const std::string& robot, const rp::StepCompleted
   j.fraction[robot] = 1.0;
   if (!j.waiting.empty()) return;
   const JobState next = api::next_normal_state(j.view.state);
+  if (next == JobState::returning && j.view.kind == JobKind::park) {
+    // The car is down: record where its pair measured it, for its retrieve.
+    const auto at = measured_set_down(j);
+    if (transition(j, next, "", [&](db::Tx& tx) {
+          if (auto v = tx.vehicle(j.view.plate); v && at) {
+            v->position = at;
+            tx.put_vehicle(*v);
+          }
+        }))
+      dispatch_step(j);
+    return;
+  }
   if (next == JobState::done) {
     if (!transition(j, JobState::done, "", [&](db::Tx& tx) { apply_done(tx, j); })) return;
     planner_release(j.view.id);

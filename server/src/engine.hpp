@@ -197,6 +197,18 @@ class Engine {
   /// Keeps it (in memory; the caller wrote it in the job's transaction).
   void keep_stranded(const std::string& plate, const Stranded& c);
   static db::StrandedRow stranded_row(const std::string& plate, const Stranded& c);
+  /// Where a park's pair set its car down: between the two robots as they
+  /// report themselves (odometry) when the lower completes.
+  std::optional<api::Pose2> measured_set_down(const JobRt& j) const;
+  /// Where a retrieve's car is picked up: the position recorded at its park
+  /// (measured_set_down), or the slot's centre if none is recorded or it is
+  /// implausibly far from the centre (kMaxSetDownOffset_m, kMaxSetDownTurn_rad).
+  /// A car parked 4 cm and 0.8 deg off its slot's centre (the 2-pair
+  /// benchmark) put a robot docked on the centre 5.8 cm from its place under
+  /// the car, outside what its lifter takes.
+  api::Pose2 retrieve_pickup(const std::string& plate, const std::string& slot, const api::Pose2& centre) const;
+  static constexpr double kMaxSetDownOffset_m = 0.3;
+  static constexpr double kMaxSetDownTurn_rad = 0.1;
 
   boost::asio::io_context& io_;
   boost::asio::strand<boost::asio::io_context::executor_type> strand_;

@@ -81,6 +81,7 @@ class PlannerAdapter final : public JobPlanner {
     rq.slot_id = in.slot_id;
     rq.bay_id = in.bay_id;
     rq.car = car_spec(in.car);
+    rq.car_pose = to_layout(in.car_pickup);  // a retrieve's: where its park measured it
     rq.robots[0] = planner::RobotStart{in.leader_id, to_layout(in.leader_start), to_layout(in.leader_home)};
     rq.robots[1] = planner::RobotStart{in.follower_id, to_layout(in.follower_start), to_layout(in.follower_home)};
     rq.start_time = in.start_time_s;

@@ -135,7 +135,7 @@ TEST(Store, MigratesFromVersionFourKeepingStrandedCars) {
   sqlite3_close(d);
 
   db::Store s(t.path());
-  EXPECT_EQ(s.schema_version(), 5);
+  EXPECT_EQ(s.schema_version(), db::kSchemaVersion);
   const auto cars = s.stranded_cars();
   ASSERT_EQ(cars.size(), 1u);
   EXPECT_EQ(cars[0].plate, "STUCK-1");
@@ -146,6 +146,45 @@ TEST(Store, MigratesFromVersionFourKeepingStrandedCars) {
   EXPECT_EQ(cars[0].since_ms, 7);
   EXPECT_EQ(s.vehicle("STUCK-1")->state, api::VehicleState::stranded);
   EXPECT_EQ(s.vehicle("PARKED-1")->state, api::VehicleState::parked);
+}
+
+// Version 6 records where a parked car was set down; cars parked before it
+// have none (a retrieve then docks on the slot's centre).
+TEST(Store, MigratesFromVersionFiveAndKeepsAParkedCarsMeasuredPosition) {
+  TempDb t;
+  {
+    db::Store old(t.path(), db::Store::Options{5, 5000});
+    EXPECT_EQ(old.schema_version(), 5);
+  }
+  sqlite3* d = nullptr;
+  ASSERT_EQ(sqlite3_open(t.path().c_str(), &d), SQLITE_OK);
+  const char* seed = R"sql(
+    INSERT INTO vehicles(plate,state,slot,length_m,width_m,job_id,updated_ms) VALUES('OLD-1','parked',NULL,4.4,1.8,3,7);
+  )sql";
+  ASSERT_EQ(sqlite3_exec(d, seed, nullptr, nullptr, nullptr), SQLITE_OK);
+  sqlite3_close(d);
+  db::Store s(t.path());
+  seed_garage(s);
+  EXPECT_EQ(s.schema_version(), 6);
+  ASSERT_TRUE(s.vehicle("OLD-1"));
+  EXPECT_FALSE(s.vehicle("OLD-1")->position);
+  const api::Pose2 at{11.725, 50.280, -1.557};
+  s.write([&](db::Tx& tx) {
+    tx.put_vehicle({"NEW-1", api::VehicleState::parked, "S2", {4.6, 1.85}, 4, 0, at});
+    auto v = tx.vehicle("NEW-1");
+    ASSERT_TRUE(v && v->position);
+    v->state = api::VehicleState::retrieving;  // a retrieve keeps it
+    tx.put_vehicle(*v);
+  });
+  const auto v = s.vehicle("NEW-1");
+  ASSERT_TRUE(v && v->position);
+  EXPECT_EQ(v->state, api::VehicleState::retrieving);
+  EXPECT_DOUBLE_EQ(v->position->x, at.x);
+  EXPECT_DOUBLE_EQ(v->position->y, at.y);
+  EXPECT_DOUBLE_EQ(v->position->theta, at.theta);
+  s.write([&](db::Tx& tx) { tx.put_vehicle({"NEW-1", api::VehicleState::retrieved, "", {4.6, 1.85}, 5, 0}); });
+  EXPECT_FALSE(s.vehicle("NEW-1")->position);  // put_vehicle writes every field
+  EXPECT_FALSE(s.vehicles({"NEW-1"})[0]->position);
 }
 
 TEST(Store, ReadsSeveralVehiclesInOneGo) {

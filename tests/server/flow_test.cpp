@@ -54,6 +54,10 @@ class TestRobot {
   /// Robot clock: each path step takes this much longer than planned (the
   /// robot finishes late), so the job falls behind its plan.
   std::atomic<double> extra_s{0.0};
+  /// Where it reports itself after its transport (x, y, theta), instead of
+  /// its trajectory's end: a robot docked beside a car set down off its
+  /// slot's centre.
+  std::optional<std::array<double, 3>> after_transport;
   /// The robot's clock when it completed each step.
   std::vector<double> completed_at() {
     std::lock_guard lk(mu_);
@@ -117,6 +121,11 @@ class TestRobot {
           y_ = s->trajectory.back().y;
           th_ = s->trajectory.back().theta;
           clock_ += s->trajectory.back().t + extra_s.load();  // the step took its planned (simulated) time
+        }
+        if (s->kind == rp::StepKind::transport && after_transport) {
+          x_ = (*after_transport)[0];
+          y_ = (*after_transport)[1];
+          th_ = (*after_transport)[2];
         }
         {
           std::lock_guard lk(mu_);
@@ -1104,6 +1113,58 @@ TEST(Engine, AStrandedCarClearedIntoASlotIsParkedThere) {
   const json j = s.wait_state(out, {"done", "failed"});
   EXPECT_EQ(j["state"], "done") << j.dump();
   EXPECT_EQ(j["slot"], "B03");
+}
+
+// A park records where its pair set the car down (between the two robots as
+// they report themselves when the lower completes), and the car's retrieve
+// is planned from there, not from the slot's centre: a car left 4 cm and
+// 0.8 deg off put a robot docked on the centre outside its lifter's reach
+// (the 2-pair benchmark). A recorded pose implausibly far from the slot is
+// not trusted.
+TEST(Engine, AParkRecordsWhereItsCarWasSetDownAndItsRetrieveDocksThere) {
+  InProcessServer s;
+  const json h = s.homes();
+  auto r1 = s.robot("R1", h), r2 = s.robot("R2", h);
+  json slot;
+  const json slots = json::parse(http(s.ports.http, "GET", "/api/v1/slots", s.op).body);
+  for (const auto& sl : slots["slots"])
+    if (sl["id"] == "A01") slot = sl["pose"];
+  ASSERT_FALSE(slot.is_null()) << slots.dump();
+  auto run = [&](const std::string& plate, double dx, double dy, double dth) -> std::pair<json, icart::api::Pose2> {
+    // The car set down off the centre; its robots docked 1.4 m either side.
+    const double cx = slot["x"].get<double>() + dx, cy = slot["y"].get<double>() + dy;
+    const double th = slot["theta"].get<double>() + dth;
+    for (auto* r : {r1.get(), r2.get()}) {
+      const double side = r == r1.get() ? 1.4 : -1.4;
+      r->after_transport = std::array<double, 3>{cx - side * std::sin(th), cy + side * std::cos(th), th};
+    }
+    const int64_t in = s.submit(R"({"kind":"park","plate":")" + plate +
+                                R"(","car":{"length_m":4.5,"width_m":1.8},"entry_bay":"IN1","slot":"A01"})");
+    EXPECT_EQ(s.wait_state(in, {"done", "failed"})["state"], "done");
+    const json v = json::parse(http(s.ports.http, "GET", "/api/v1/vehicles/" + plate, s.op).body);
+    const int64_t out = s.submit(R"({"kind":"retrieve","plate":")" + plate + R"(","exit_bay":"OUT1"})");
+    EXPECT_EQ(s.wait_state(out, {"done", "failed"})["state"], "done");
+    std::lock_guard lk(s.planner->mu);
+    EXPECT_EQ(s.planner->inputs.back().job_id, out);
+    return {v, s.planner->inputs.back().car_pickup};
+  };
+  const auto [v, pickup] = run("SETDOWN-1", 0.03, -0.025, 0.014);
+  ASSERT_EQ(v["state"], "parked") << v.dump();
+  ASSERT_TRUE(v.contains("position")) << v.dump();
+  const double cx = slot["x"].get<double>() + 0.03, cy = slot["y"].get<double>() - 0.025;
+  EXPECT_NEAR(v["position"]["x"].get<double>(), cx, 1e-6);
+  EXPECT_NEAR(v["position"]["y"].get<double>(), cy, 1e-6);
+  EXPECT_NEAR(v["position"]["theta"].get<double>(), slot["theta"].get<double>() + 0.014, 1e-6);
+  EXPECT_NEAR(pickup.x, cx, 1e-6);
+  EXPECT_NEAR(pickup.y, cy, 1e-6);
+  EXPECT_NEAR(pickup.theta, slot["theta"].get<double>() + 0.014, 1e-6);
+  // Half a metre off: recorded as measured, but the retrieve docks on the centre.
+  const auto [far, far_pickup] = run("SETDOWN-2", 0.5, 0.0, 0.0);
+  EXPECT_NEAR(far["position"]["x"].get<double>(), slot["x"].get<double>() + 0.5, 1e-6);
+  EXPECT_NEAR(far_pickup.x, slot["x"].get<double>(), 1e-9);
+  EXPECT_NEAR(far_pickup.y, slot["y"].get<double>(), 1e-9);
+  // Once retrieved, the car has no position any more.
+  EXPECT_FALSE(json::parse(http(s.ports.http, "GET", "/api/v1/vehicles/SETDOWN-1", s.op).body).contains("position"));
 }
 
 // ------------------------------------------- admission under a busy store

@@ -161,7 +161,10 @@ struct VehicleView {
   CarDims car;
   std::int64_t job_id = 0;          ///< last job for this car
   std::int64_t updated_ms = 0;
-  std::optional<Pose2> position = std::nullopt;  ///< stranded: where it was left (its centre), when known
+  /// Where the car stands (its centre), when known: parked, where its pair set
+  /// it down (measured: the robots' odometry at the lower); stranded, where it
+  /// was left.
+  std::optional<Pose2> position = std::nullopt;
 };
 std::string encode(const VehicleView& v);
 Parsed<VehicleView> decode_vehicle(std::string_view json);

@@ -24,7 +24,7 @@
 namespace icart::db {
 
 /// Latest schema version this build knows.
-inline constexpr int kSchemaVersion = 5;
+inline constexpr int kSchemaVersion = 6;
 
 /// An SQLite failure or a misuse of the store (e.g. an invalid transition).
 class StoreError : public std::runtime_error {
@@ -113,6 +113,7 @@ class Tx {
   void set_job_assignment(std::int64_t id, const std::string& slot, const std::string& leader,
                           const std::string& follower);
   void set_job_progress(std::int64_t id, double progress);
+  /// Writes every field, position included (none: NULL).
   void put_vehicle(const api::VehicleView& v);
   void delete_vehicle(const std::string& plate);
   /// Records (or moves) a stranded car.

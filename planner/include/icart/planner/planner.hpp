@@ -57,7 +57,10 @@ struct JobRequest {
   std::string slot_id;
   std::string bay_id;
   layout::CarSpec car;                    ///< this car's size (must fit the layout's max_car)
-  std::optional<layout::Pose2> car_pose;  ///< park: measured pose in the bay (default: the bay's pose)
+  /// The car's measured pose where it is picked up (default: the bay's pose
+  /// for a park, the slot's for a retrieve). A retrieve's car stays an
+  /// obstacle of other plans at its slot's centre (park_car).
+  std::optional<layout::Pose2> car_pose;
   std::array<RobotStart, 2> robots;
   double start_time = 0.0;  ///< s, on the reservation clock: the robots may leave from then on
   /// Idle robots of other pairs: static obstacles kept clear by the ReservationTable's margin
