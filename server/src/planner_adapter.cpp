@@ -1,9 +1,11 @@
 // The one adapter from the server's JobPlanner port to icart::planner.
 // Keeps the planner's state in step with the garage: the reservation table
 // of dispatched jobs, and the cars standing in slots.
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <map>
 
 #include "icart/planner/planner.hpp"
@@ -159,6 +161,12 @@ class PlannerAdapter final : public JobPlanner {
     if (it == planned_.end() || !std::isfinite(delay_s) || delay_s < 0) return {};
     const auto& base = it->second;
     const double step = planner_.options().wait_step;
+    // Now, on the plan clock: the step cannot start before from_s + delay_s.
+    // What the re-timed reservations cover before it is history: checked, a
+    // conflict there (the robots' standing, extended, against a motion of
+    // another job that has passed by meanwhile) held a step "whatever the
+    // delay" until that job ended (54 s in a 3-pair run).
+    const double now_s = from_s + delay_s;
     // A motion under way at from_s (the approach, whose last part is the
     // dock) keeps only what is left of it: from its pose at from_s, where the
     // robot stands until it goes on d later. Moving it whole would put the
@@ -176,16 +184,21 @@ class PlannerAdapter final : public JobPlanner {
           r.hold_from = std::max(r.hold_from, from_s);
         }
         if (r.trajectory.end_time() > from_s + 1e-9) {
+          // One standing at its first pose at from_s keeps its hold_from (it
+          // stands there until it moves); one that begins later (a return
+          // from the slot the transport has not reached yet) begins d later.
+          if (r.hold_from > from_s + 1e-9) r.hold_from += d;
           r.trajectory = layout::shifted(r.trajectory, d);
           r.hold_from = std::min(r.hold_from, r.trajectory.start_time());
           if (std::isfinite(r.hold_until)) r.hold_until += d;
         } else if (std::isfinite(r.hold_until) && r.hold_until > from_s - 1e-9) {
           r.hold_until += d;  // standing there at from_s: it stands d longer
         }
-        // (A reservation over before from_s stays as it was: a robot that
+        // (A reservation over before from_s is not extended: a robot that
         // stood docked in a bay until its transport, d later, would stand
         // there again in the re-timed plan while others' approaches come.)
       }
+      trim_history(moved, now_s);
       return moved;
     };
     auto conflict = [&](const std::vector<planner::Reservation>& moved) -> std::optional<std::string> {
@@ -221,7 +234,71 @@ class PlannerAdapter final : public JobPlanner {
     out.status = Retimed::Status::blocked;
     out.reason = "no delay up to " + seconds(delay_s + kMaxExtraWait) + " s is clear: " +
                  conflict(moved_by(delay_s)).value_or("(a conflict that went)");
+    out.reason += commit_held(id, base, from_s, now_s);
     return out;
+  }
+
+  // A held step's robots (and its car) stand where the plan has them at
+  // from_s until a re-timing is clear: they are reserved there from now_s
+  // for good in place of the job's reservations, so that plans made
+  // meanwhile keep clear of them. (Unreserved, a 3-pair run's held transport
+  // had its robots docked in the entry bay while a new job's approach was
+  // planned through them: a robot-robot contact.) If another job's motion
+  // already committed passes there, they cannot be (the engine does not
+  // re-time that job): the old reservations stay, and the reason says so.
+  std::string commit_held(const std::string& id, const std::vector<planner::Reservation>& base, double from_s,
+                          double now_s) {
+    std::vector<planner::Reservation> hold;
+    for (const auto& r : base) {
+      if (r.trajectory.empty() || r.begin() > from_s + 1e-9 || r.end() < from_s - 1e-9) continue;
+      planner::Reservation h = r;
+      layout::TrajectorySample at;
+      const layout::Pose2 p = layout::sample(r.trajectory, from_s).pose;
+      at.t = now_s;
+      at.x = p.x;
+      at.y = p.y;
+      at.theta = p.theta;
+      h.trajectory.samples = {at};
+      h.hold_from = now_s;
+      h.hold_until = std::numeric_limits<double>::infinity();
+      h.label = r.label + " (held)";
+      hold.push_back(std::move(h));
+    }
+    std::vector<planner::Reservation> before;
+    for (const auto& e : table_.entries())
+      if (e.job_id == id) before.push_back(e);
+    table_.release(id);
+    if (auto c = table_.commit(hold)) {
+      (void)table_.commit(before);
+      return "; its robots' standing is not reserved: it meets job " + c->job_id + "'s " + c->label + " at t=" +
+             seconds(c->time) + " s";
+    }
+    return "; its robots are reserved where they stand until then";
+  }
+
+  // What is over at now_s goes; what stands or moves at now_s starts there.
+  static void trim_history(std::vector<planner::Reservation>& v, double now_s) {
+    std::vector<planner::Reservation> out;
+    out.reserve(v.size());
+    for (auto& r : v) {
+      auto& smp = r.trajectory.samples;
+      if (smp.empty() || r.end() < now_s - 1e-9) continue;
+      if (smp.back().t <= now_s) {  // standing at its last pose
+        layout::TrajectorySample last = smp.back();
+        last.t = now_s;
+        smp = {last};
+        r.hold_from = now_s;
+      } else if (smp.front().t < now_s) {  // under way
+        std::size_t k = 0;
+        while (k + 1 < smp.size() && smp[k + 1].t <= now_s) ++k;
+        smp.erase(smp.begin(), smp.begin() + static_cast<std::ptrdiff_t>(k));
+        r.hold_from = smp.front().t;
+      } else {
+        r.hold_from = std::max(r.hold_from, now_s);
+      }
+      out.push_back(std::move(r));
+    }
+    v = std::move(out);
   }
 
   Retimed commit_retimed(const std::string& id, const std::vector<planner::Reservation>& moved, double d) {

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <iostream>
 
 #include "harness.hpp"
 #include "icart/layout/layout.hpp"
@@ -93,6 +94,80 @@ TEST_F(Adapter, AReTimingWithNoClearDelayIsBlockedAndSaysWhatIsInTheWay) {
   // Nothing changed: job 1 re-timed by nothing is still clear.
   const auto again = planner_->retime(1, transport, 0.0);
   EXPECT_EQ(again.status, srv::Retimed::Status::retimed) << again.reason;
+}
+
+// What a re-timing covers before now (from_s + delay_s) is history. Job 1,
+// late in IN1, re-timed once job 2 has come to IN1 and left it again: its
+// robots' standing, extended over the time job 2 was there, used to meet
+// job 2 "whatever the delay" (a 3-pair run held a transport 54 s, until the
+// other job ended). Now only what lies ahead is checked.
+TEST_F(Adapter, AReTimingIsNotBlockedByAConflictThatIsPast) {
+  const auto a = park(1, "A01", "R1", "H1", "R2", "H2");
+  ASSERT_EQ(a.status, srv::PlanOutput::Status::ok) << a.reason;
+  const auto b = park(2, "A02", "R3", "H3", "R4", "H4");
+  ASSERT_EQ(b.status, srv::PlanOutput::Status::ok) << b.reason;
+  const double transport = a.transport.front().t, b_gone = b.transport.back().t;
+  const auto r = planner_->retime(1, transport, b_gone - transport + 1.0);
+  EXPECT_EQ(r.status, srv::Retimed::Status::retimed) << r.reason;
+}
+
+// A held step's robots stand where they are until a re-timing is clear, and
+// plans made meanwhile must keep clear of them. Job 1 waits in IN1 for its
+// transport; job 2 (a retrieve) ends with a robot at rest for good in the
+// aisle in front of A01, so no delay of job 1 is clear (blocked). Its
+// robots and car are then reserved in IN1 for good: job 3, a park from IN1
+// planned meanwhile, cannot have IN1 (before, job 1's reservations there
+// ended at its old transport time, and job 3 was planned to dock where
+// job 1's robots stood: a 3-pair run's robot-robot contact).
+TEST_F(Adapter, AHeldJobsRobotsAreReservedWhereTheyStandSoOtherPlansKeepClear) {
+  const auto a = park(1, "A01", "R1", "H1", "R2", "H2");
+  ASSERT_EQ(a.status, srv::PlanOutput::Status::ok) << a.reason;
+  planner_->set_parked("A08", icart::api::CarDims{4.5, 1.8});
+  srv::PlanInput in;
+  in.job_id = 2;
+  in.kind = icart::api::JobKind::retrieve;
+  in.slot_id = "A08";
+  in.bay_id = "OUT1";
+  in.leader_id = "R3";
+  in.follower_id = "R4";
+  in.car = {4.5, 1.8};
+  in.car_pickup = pose(layout_.find_slot("A08")->pose);
+  in.car_dropoff = pose(layout_.find_bay("OUT1")->pose);
+  in.leader_start = home("H3");
+  in.leader_home = {11.7, 8.9, M_PI / 2};  // in front of A01, for good
+  in.follower_start = in.follower_home = home("H4");
+  in.time_limit_s = 20;
+  const auto b = planner_->plan(in);
+  ASSERT_EQ(b.status, srv::PlanOutput::Status::ok) << b.reason;
+  const double transport = a.transport.front().t, b_home = b.leader_return.back().t;
+  const double delay = b_home - transport + 1.0, now = transport + delay;
+  const auto r = planner_->retime(1, transport, delay);
+  ASSERT_EQ(r.status, srv::Retimed::Status::blocked) << "delay " << r.delay_s << " s";
+  std::cout << r.reason << "\n";
+  EXPECT_NE(r.reason.find("reserved where they stand"), std::string::npos) << r.reason;
+  planner_->release(2);  // job 2 done: its robots take job 3
+  // Job 3 wants IN1 now: taken while job 1 stands there.
+  srv::PlanInput c;
+  c.job_id = 3;
+  c.kind = icart::api::JobKind::park;
+  c.slot_id = "A03";
+  c.bay_id = "IN1";
+  c.leader_id = "R3";
+  c.follower_id = "R4";
+  c.car = {4.6, 1.85};
+  c.car_pickup = pose(layout_.find_bay("IN1")->pose);
+  c.car_dropoff = pose(layout_.find_slot("A03")->pose);
+  c.leader_start = c.leader_home = in.leader_home;
+  c.follower_start = c.follower_home = home("H4");
+  c.start_time_s = now;
+  c.time_limit_s = 20;
+  const auto p = planner_->plan(c);
+  EXPECT_NE(p.status, srv::PlanOutput::Status::ok) << "job 3 docks in IN1 at t="
+                                                    << (p.leader_dock.empty() ? 0.0 : p.leader_dock.back().t);
+  // Once job 1 is done with (released), IN1 is free for job 3.
+  planner_->release(1);
+  const auto q = planner_->plan(c);
+  EXPECT_EQ(q.status, srv::PlanOutput::Status::ok) << q.reason;
 }
 
 // A job the adapter has no plan of cannot be re-timed: unsupported, not blocked.
