@@ -53,7 +53,13 @@ fi
 # the same way (its GarageJob.ParkThenRetrieve... failed twice in a row in
 # one fresh-clone run, "link lost" in a transport, and passed in two
 # others); a sanitizer report fails it even if a retry passes.
-(cd "$root/build" && ctest -j2 --output-on-failure --timeout 900 --repeat until-pass:3 "${select[@]}") || status=1
+# The whole-garage tests keep their run directories (DB with the jobs and
+# the transports' telemetry, every process's log) in build/test-runs, so
+# that a failure in CI can be read afterwards (4-5 MB per 3-pair run).
+rm -rf "$root/build/test-runs"
+mkdir -p "$root/build/test-runs"
+(cd "$root/build" && TMPDIR=$root/build/test-runs ICART_E2E_KEEP=1 \
+  ctest -j2 --output-on-failure --timeout 900 --repeat until-pass:3 "${select[@]}") || status=1
 if [[ ${ICART_CI_SANITIZE:-1} == 1 ]]; then
   ICART_ASAN_DIR=$root/build-asan "$root/scripts/sanitize.sh" --repeat until-pass:3 || status=1
 fi

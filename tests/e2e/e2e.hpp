@@ -90,14 +90,14 @@ using launch::wait_until;
 
 inline double angle_diff(double a, double b) { return std::remainder(a - b, 2 * M_PI); }
 
-/// The car stands at the pose within 5 cm and 2 degrees, on its tyres.
+/// The car stands at the pose within within_m and within_deg (5 cm, 2 degrees), on its tyres.
 inline ::testing::AssertionResult car_at(const launch::SimStatus& s, const std::string& id, const layout::Pose2& p,
-                                         const std::string& where) {
+                                         const std::string& where, double within_m = 0.05, double within_deg = 2.0) {
   const launch::SimCar* c = s.car(id);
   if (!c) return ::testing::AssertionFailure() << "the simulator has no car " << id;
   const double d = std::hypot(c->x - p.x, c->y - p.y);
   const double a = std::abs(angle_diff(c->theta, p.theta)) * 180 / M_PI;
-  if (d > 0.05 || a > 2.0 || c->carried)
+  if (d > within_m || a > within_deg || c->carried)
     return ::testing::AssertionFailure() << id << " at (" << c->x << ", " << c->y << ", " << c->theta * 180 / M_PI
                                          << " deg), " << where << " at (" << p.x << ", " << p.y << ", "
                                          << p.theta * 180 / M_PI << " deg): " << d * 100 << " cm, " << a << " deg"

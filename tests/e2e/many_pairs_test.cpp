@@ -4,6 +4,8 @@
 // its slot's centre and heading.
 #include "e2e.hpp"
 
+#include <filesystem>
+
 using namespace icart;
 using namespace icart::e2e;
 
@@ -18,6 +20,20 @@ using namespace icart::e2e;
 // (g) with it, passed: 30 of 30, no contact, 1664 s simulated, 141 s of wall
 // time; the largest force on a robot at a transport's start 148 -> 45 N
 // (mean 56 -> 10 N).
+// 2026-12-17, session 7 (runs of 3-9 min at load 6-16, another test or
+// benchmark running): on the tree of session 6's end 2 of 4 passed, the two
+// failures the same: job 24's transport (sideways out of IN1) went unstable
+// 1.5-2 s in, a robot touching car E2E-B25: the give-way had turned the
+// casters (the lift now turns them back). Then 3 of 3 failed with one
+// robot-robot contact, R1 / R3 at t = 483-485 s: job 10's transport was held
+// 50 s (for a conflict already past) with its robots docked in the entry
+// bay unreserved, and job 12's approach was planned through them (the
+// adapter now trims history and reserves a held job where it stands). On
+// that tree (cf6717c): 2 of 3 passed, recorded positions within 1.2 cm and
+// 0.35 deg of the truth; the third had one robot-car contact 1.7 s into job
+// 20's transport (out of IN2 along the car: the leader's moment reached
+// 60 N m and the follower's heading estimate swung 2.4 deg), the yaw margin
+// at a transport's start that README "Known problems" describes.
 //
 // Earlier: run on 2026-12-13 (server
 // and planner at f53eca3, agent at ea140d7) the simulator's monitor recorded
@@ -62,6 +78,8 @@ using namespace icart::e2e;
 TEST(E2E, ThreePairsThirtyJobsNoCollisionEveryCarWhereTheDbSays) {
   constexpr int kJobs = 30;
   launch::Garage g(options("garages/large.json", {"P1", "P2", "P3"}));
+  std::cout << "run directory (kept with ICART_E2E_KEEP=1): "
+            << std::filesystem::path(g.db_path()).parent_path().string() << "\n";
   const auto L = layout::load_layout(g.garage_file());
   const auto api = g.rest();
   const std::vector<std::string> bays = {"IN1", "IN2"};
@@ -127,22 +145,32 @@ TEST(E2E, ThreePairsThirtyJobsNoCollisionEveryCarWhereTheDbSays) {
   // Every car where the DB says, checked against the simulator's truth.
   const auto s = g.sim_status();
   Db db(g.db_path());
-  const auto vehicles = db.query("select plate, state, slot from vehicles");
+  const auto vehicles = db.query("select plate, state, slot, x, y, theta from vehicles");
   EXPECT_EQ(vehicles.size(), static_cast<std::size_t>(kJobs));
   std::set<std::string> slots;
+  double worst_cm = 0, worst_deg = 0;  // the recorded set-down pose against the truth
   for (const auto& v : vehicles) {
     EXPECT_EQ(col(v, "state"), "parked") << col(v, "plate");
     const auto* sl = L.find_slot(col(v, "slot"));
     ASSERT_NE(sl, nullptr) << col(v, "plate") << " in '" << col(v, "slot") << "'";
     slots.insert(sl->id);
     EXPECT_TRUE(car_at(s, col(v, "plate"), sl->pose, "slot " + sl->id));
+    // The position the server recorded at the lower (its retrieve docks there).
+    ASSERT_FALSE(col(v, "x").empty()) << col(v, "plate") << ": no recorded position";
+    const layout::Pose2 at{std::stod(col(v, "x")), std::stod(col(v, "y")), std::stod(col(v, "theta"))};
+    EXPECT_TRUE(car_at(s, col(v, "plate"), at, "its recorded position", 0.02, 1.0));
+    if (const auto* c = s.car(col(v, "plate"))) {
+      worst_cm = std::max(worst_cm, 100 * std::hypot(c->x - at.x, c->y - at.y));
+      worst_deg = std::max(worst_deg, std::abs(angle_diff(c->theta, at.theta)) * 180 / M_PI);
+    }
     const auto row = db.one("select state, plate from slots where id=" + q(sl->id));
     EXPECT_EQ(col(row, "state"), "occupied");
     EXPECT_EQ(col(row, "plate"), col(v, "plate"));
   }
   EXPECT_EQ(slots.size(), static_cast<std::size_t>(kJobs)) << "one car per slot";
   EXPECT_EQ(col(db.one("select count(*) as n from slots where state!='free'"), "n"), std::to_string(kJobs));
-  std::cout << "simulated " << s.t << " s for " << kJobs << " parks\n";
+  std::cout << "simulated " << s.t << " s for " << kJobs << " parks; recorded positions at most " << worst_cm
+            << " cm and " << worst_deg << " deg from the truth\n";
   const auto rep = g.stop();
   ASSERT_TRUE(g.final_report().has_value());
   EXPECT_EQ(rep.contacts.size(), 0u) << contacts_text(rep);

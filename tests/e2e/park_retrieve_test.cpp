@@ -60,9 +60,17 @@ TEST(E2E, OneCarParkedThenRetrievedCheckedInDbSimulatorAndApi) {
     EXPECT_EQ(col(s, "state"), "occupied");
     EXPECT_EQ(col(s, "plate"), plate);
   }
-  // Simulator: the car stands in the slot.
+  // Simulator: the car stands in the slot, and where the API says its pair
+  // set it down (its retrieve docks there).
   const auto* sl = L.find_slot(slot);
   EXPECT_TRUE(car_at(g.sim_status(), plate, sl->pose, "slot " + slot));
+  {
+    const auto v = json::parse(api.request("GET", "/api/v1/vehicles/" + plate).body);
+    ASSERT_TRUE(v.contains("position")) << v.dump();
+    const layout::Pose2 at{v["position"]["x"].get<double>(), v["position"]["y"].get<double>(),
+                           v["position"]["theta"].get<double>()};
+    EXPECT_TRUE(car_at(g.sim_status(), plate, at, "its recorded position", 0.02, 1.0));
+  }
   ASSERT_TRUE(g.wait_robots_idle(60s));
 
   const auto r = api.submit_retrieve(plate, "OUT1");
