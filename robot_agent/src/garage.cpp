@@ -112,7 +112,6 @@ void GarageExecutor::begin(double t, PartnerLink& link) noexcept {
   started_ = true;
   start_t_ = t;
   lifted_t_ = -1.0;
-  lift_relaxed_ = false;
   next_progress_ = t + 1.0;
   finishing_ticks_ = -1;
   held_ticks_ = 0;
@@ -341,39 +340,14 @@ CommandSample GarageExecutor::step(const TickInput& in, PartnerLink& link) noexc
       case StepKind::kLift:
         if (in.sensor.lifted) {
           // Give way to the coupling until it is unloaded (kLiftRelaxForce).
-          if (lifted_t_ < 0) {
-            lifted_t_ = t;
-            lift_steer_ = in.sensor.encoders.steer;
-          }
-          if (lift_relaxed_) {  // given way, and its casters turned back (the alignment above)
-            lifted_t_ = -1.0;
-            finish(StepEvent::kCompleted, StopCause::kNone, nullptr);
-            break;
-          }
+          if (lifted_t_ < 0) lifted_t_ = t;
           const Vec3& w = in.sensor.wrench;  // on the robot, its base frame
           if ((w.head<2>().norm() < kLiftRelaxForce && std::abs(w.z()) < kLiftRelaxMoment) ||
               t - lifted_t_ > kLiftRelaxMaxTime) {
-            lift_relaxed_ = true;
+            lifted_t_ = -1.0;
             hold_ = solo_.odometry();
             target.pose = hold_;
-            // Giving way, the casters turned after the force, at a few mm/s in
-            // whatever direction (in the rig 0 -> 1.78 rad, the two of one
-            // robot turned opposite ways), and the transport then started with
-            // them far off its motion: in the 3-pair test the follower lagged,
-            // the leader's force reached -150 N and a robot touched the car
-            // 1.5-2 s in. They turn back, wheels still, to where the dock left
-            // them (the alignment of a path step, kAlignDone / kAlignMaxTime).
-            double off = 0.0;
-            for (std::size_t i = 0; i < 2; ++i)
-              off = std::max(off, std::abs(control::wrapAngle(lift_steer_[i] - in.sensor.encoders.steer[i])));
-            if (off > kAlignDone) {
-              aligning_ = true;
-              align_steer_ = lift_steer_;
-              align_until_ = t + kAlignMaxTime;
-            } else {
-              lifted_t_ = -1.0;
-              finish(StepEvent::kCompleted, StopCause::kNone, nullptr);
-            }
+            finish(StepEvent::kCompleted, StopCause::kNone, nullptr);
             break;
           }
           // The base moves along the force, rotated to the world frame; each

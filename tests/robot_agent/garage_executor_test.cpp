@@ -449,39 +449,6 @@ TEST(GarageExecutor, AFollowerWhoseTransportArrivesLateIsWaitedForAndTheTranspor
   EXPECT_NEAR(late.end[0]->t - on_time.end[0]->t, 1.5, 0.1);
 }
 
-// The lift's give-way moves each base along its coupling's force, a few mm/s
-// in whatever direction, and its casters turned after it: from 0 to +-1.78
-// rad in this rig (the two of one robot opposite ways). The transport then
-// started with casters far off its motion; in the 3-pair test the follower
-// lagged and a robot touched the car 1.5-2 s in. The lift turns them back to
-// where the dock left them before it completes.
-TEST(GarageExecutor, ALiftsGiveWayLeavesTheCastersWhereTheDockLeftThem) {
-  const CarArc path;
-  PairRig rig(path.at(0), 0.0, 1, Vec3(0.01, -0.005, 0.005));  // the follower docked 1 cm off
-  icart::robot_agent::test::turnCastersTo(*rig.world, 2, {0.0, 0.0});
-  rig.submit(0, StepKind::kLift, {}, -1, "1:lift");
-  rig.submit(1, StepKind::kLift, {}, -1, "1:lift");
-  std::array<std::optional<StepEvent>, 2> end;
-  double most_turned = 0.0;
-  while (rig.t() < 5.0 && !(end[0] && end[1])) {
-    rig.step();
-    for (std::size_t i = 0; i < 2; ++i) {
-      for (double st : rig.world->encoders(static_cast<int>(i)).steer) most_turned = std::max(most_turned, std::abs(st));
-      StepEvent e;
-      while (rig.exec[i]->popEvent(e))
-        if (e.kind != StepEvent::kProgress) end[i] = e;
-    }
-  }
-  ASSERT_TRUE(end[0] && end[1]);
-  EXPECT_EQ(end[0]->kind, StepEvent::kCompleted);
-  EXPECT_EQ(end[1]->kind, StepEvent::kCompleted);
-  EXPECT_GT(most_turned, 0.5) << "the give-way did not turn the casters here: the test shows nothing";
-  for (int i = 0; i < 2; ++i)
-    for (double st : rig.world->encoders(i).steer)
-      EXPECT_LT(std::abs(st), GarageExecutor::kAlignDone + 1e-6) << "robot " << i;
-  EXPECT_TRUE(rig.world->carCarried(0));
-}
-
 namespace {
 /// A straight move of `dist` from `p0` along the world direction `dir`
 /// (heading kept), trapezoidal at `v`, `a`; samples every 0.1 s.

@@ -167,8 +167,7 @@ class GarageExecutor {
   /// from that internal force (130-140 N seen in the 3-pair run, the
   /// follower then ringing at 2.5 Hz). Giving way (the base moved along the
   /// force with time constant kLiftRelaxTau) unloads them before the car
-  /// moves. The casters turn after that force, so the lift then turns them
-  /// back, wheels still, to where they were when it took hold.
+  /// moves.
   static constexpr double kLiftRelaxForce = 5.0;
   static constexpr double kLiftRelaxMoment = 3.0;
   static constexpr double kLiftRelaxTau = 0.1;
@@ -213,8 +212,6 @@ class GarageExecutor {
   double align_until_ = 0.0;
   std::array<double, 2> align_steer_{};
   double lifted_t_ = -1.0;  ///< a lift: when its lifter took hold (kLiftRelaxForce)
-  std::array<double, 2> lift_steer_{};  ///< a lift: the casters' angles when it took hold
-  bool lift_relaxed_ = false;           ///< a lift: given way; its casters are turned back
 };
 
 }  // namespace icart::robot_agent
