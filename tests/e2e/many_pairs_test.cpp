@@ -24,7 +24,7 @@ using namespace icart::e2e;
 // benchmark running): on the tree of session 6's end 2 of 4 passed, the two
 // failures the same: job 24's transport (sideways out of IN1) went unstable
 // 1.5-2 s in, a robot touching car E2E-B25: the give-way had turned the
-// casters (the lift now turns them back). Then 3 of 3 failed with one
+// casters (a turn-back tried for it was reverted, see below). Then 3 of 3 failed with one
 // robot-robot contact, R1 / R3 at t = 483-485 s: job 10's transport was held
 // 50 s (for a conflict already past) with its robots docked in the entry
 // bay unreserved, and job 12's approach was planned through them (the
@@ -33,7 +33,12 @@ using namespace icart::e2e;
 // 0.35 deg of the truth; the third had one robot-car contact 1.7 s into job
 // 20's transport (out of IN2 along the car: the leader's moment reached
 // 60 N m and the follower's heading estimate swung 2.4 deg), the yaw margin
-// at a transport's start that README "Known problems" describes.
+// at a transport's start that README "Known problems" describes. In the
+// fresh-clone CI run on that tree all three tries failed: the first with 2
+// robot-robot contacts (R1 / R3, R2 / R3 at t = 467-470 s: job 10's R3 held
+// at its pre-dock pose in the way of job 9's return, already committed: the
+// cascade case), the two retries on job 20's start again. Without the
+// caster turn-back (reverted), 2 of 2 passed (306 s under load, 131 s alone).
 //
 // Earlier: run on 2026-12-13 (server
 // and planner at f53eca3, agent at ea140d7) the simulator's monitor recorded
