@@ -83,7 +83,6 @@ void AgentCore::restart(const Vec3& base_pose) noexcept {
   cause_ = peer_cause_ = StopCause::kNone;
   paced_ = false;
   first_ = true;
-  heard_ = false;
   ref_wait_ = 0.0;
   have_seq_ = false;
   held_.setZero();
@@ -127,7 +126,6 @@ void AgentCore::intake(const TickInput& in, std::uint64_t k) noexcept {
     have_seq_ = true;
     last_seq_ = m.seq;
     last_rx_tick_ = k;
-    heard_ = true;
     peer_flags_ = m.flags;
     if (m.cause != StopCause::kNone && peer_cause_ == StopCause::kNone) peer_cause_ = m.cause;
     if (!leader) {
@@ -153,12 +151,12 @@ TickOutput AgentCore::step(const TickInput& in) noexcept {
   const std::uint64_t k = in.sensor.tick;
   const double dt = p_.controller.dt;
   const auto m = first_ ? io_.measure(in.sensor.wrench) : io_.update(in.sensor.encoders, in.sensor.wrench, dt);
-  if (first_) last_rx_tick_ = start_tick_ = k;
+  if (first_) last_rx_tick_ = k;
   first_ = false;
   intake(in, k);
   // Start handshake: until the partner is first heard, the leader's
   // reference waits at its start and only partner_wait ends the wait.
-  const bool waiting = wait_ticks_ > 0 && !heard_;
+  const bool waiting = wait_ticks_ > 0 && !have_seq_;
   if (waiting && state_ == AgentState::kRunning && p_.role == Role::kLeader) ref_wait_ += dt;
   const bool leader = p_.role == Role::kLeader;
   const bool was_running = state_ == AgentState::kRunning;
@@ -170,7 +168,7 @@ TickOutput AgentCore::step(const TickInput& in) noexcept {
     else if (in.server_lost) trigger(StopCause::kServerLost, k, last_target_, t);
     else if (peer_cause_ != StopCause::kNone) trigger(StopCause::kPeerStopped, k, last_target_, t);
     else if (waiting) {
-      if (static_cast<long>(k - start_tick_) > wait_ticks_) trigger(StopCause::kLinkLost, k, last_target_, t);
+      if (static_cast<long>(k - last_rx_tick_) > wait_ticks_) trigger(StopCause::kLinkLost, k, last_target_, t);
     } else if (!(link_flags_ & kLinkFlagDone) && k > last_rx_tick_ &&
                static_cast<long>(k - last_rx_tick_) > timeout_ticks_)
       trigger(StopCause::kLinkLost, k, last_target_, t);  // (once the leader has said it is done, the

@@ -176,7 +176,7 @@ class AgentCore {
   /// datagram (AgentParams::partner_wait): the reference runs that much late.
   double referenceWait() const noexcept { return ref_wait_; }
   /// Whether the partner has been heard since the start (restart()).
-  bool partnerHeard() const noexcept { return heard_; }
+  bool partnerHeard() const noexcept { return have_seq_; }
 
  private:
   void trigger(StopCause c, std::uint64_t tick, const control::ControlTarget& from, double t) noexcept;
@@ -206,11 +206,9 @@ class AgentCore {
   control::ControlTarget stop_target_;
   control::ControlTarget last_target_;
   bool first_ = true;
-  std::uint64_t last_rx_tick_ = 0;
-  std::uint64_t start_tick_ = 0;
-  bool heard_ = false;     ///< the partner spoke since the start
-  double ref_wait_ = 0.0;  ///< the leader's reference waited this long for it [s]
-  bool have_seq_ = false;
+  std::uint64_t last_rx_tick_ = 0;  ///< the start's tick until the partner is first heard
+  double ref_wait_ = 0.0;  ///< the leader's reference waited this long for the partner [s]
+  bool have_seq_ = false;  ///< the partner has been heard since the start
   std::uint32_t last_seq_ = 0;
   std::uint32_t seq_ = 0;
   Vec3 held_ = Vec3::Zero();
