@@ -898,7 +898,7 @@ bool Engine::transition(JobRt& j, JobState to, const std::string& reason,
 }
 
 namespace {
-/// Where the DB has the car standing (measured_set_down), kept when it stays parked.
+/// Where the DB has the car standing (car_between_robots at the lower), kept when it stays parked.
 std::optional<api::Pose2> recorded_position(db::Tx& tx, const std::string& plate) {
   const auto v = tx.vehicle(plate);
   return v ? v->position : std::nullopt;
@@ -981,7 +981,7 @@ api::Pose2 car_between(const api::Pose2& a, const api::Pose2& b) {
 }
 }  // namespace
 
-std::optional<api::Pose2> Engine::measured_set_down(const JobRt& j) const {
+std::optional<api::Pose2> Engine::car_between_robots(const JobRt& j) const {
   std::lock_guard lk(rmu_);
   const auto l = robots_.find(j.view.leader), f = robots_.find(j.view.follower);
   if (l == robots_.end() || f == robots_.end()) return std::nullopt;
@@ -1019,10 +1019,9 @@ std::optional<Engine::Stranded> Engine::stranded_at(const JobRt& j, JobState was
   if (was == JobState::lifting) {
     c.pose = garage_.bay(j.view.bay)->pose;  // not moved yet: still on the entry bay
   } else {
-    std::lock_guard lk(rmu_);
-    const auto l = robots_.find(c.leader), f = robots_.find(c.follower);
-    if (l == robots_.end() || f == robots_.end()) return std::nullopt;
-    c.pose = car_between(l->second.view.pose, f->second.view.pose);
+    const auto at = car_between_robots(j);
+    if (!at) return std::nullopt;
+    c.pose = *at;
   }
   return c;
 }
@@ -1324,18 +1323,6 @@ void Engine::on_step_completed(const std::string& robot, const rp::StepCompleted
   j.fraction[robot] = 1.0;
   if (!j.waiting.empty()) return;
   const JobState next = api::next_normal_state(j.view.state);
-  if (next == JobState::returning && j.view.kind == JobKind::park) {
-    // The car is down: record where its pair measured it, for its retrieve.
-    const auto at = measured_set_down(j);
-    if (transition(j, next, "", [&](db::Tx& tx) {
-          if (auto v = tx.vehicle(j.view.plate); v && at) {
-            v->position = at;
-            tx.put_vehicle(*v);
-          }
-        }))
-      dispatch_step(j);
-    return;
-  }
   if (next == JobState::done) {
     if (!transition(j, JobState::done, "", [&](db::Tx& tx) { apply_done(tx, j); })) return;
     planner_release(j.view.id);
@@ -1346,7 +1333,17 @@ void Engine::on_step_completed(const std::string& robot, const rp::StepCompleted
     schedule();
     return;
   }
-  if (transition(j, next, "")) dispatch_step(j);
+  std::function<void(db::Tx&)> record_set_down;
+  if (next == JobState::returning && j.view.kind == JobKind::park) {
+    // The car is down: record where its pair measured it, for its retrieve.
+    record_set_down = [&j, at = car_between_robots(j)](db::Tx& tx) {
+      if (auto v = tx.vehicle(j.view.plate); v && at) {
+        v->position = at;
+        tx.put_vehicle(*v);
+      }
+    };
+  }
+  if (transition(j, next, "", record_set_down)) dispatch_step(j);
 }
 
 void Engine::publish_job(const JobRt& j) {

@@ -197,11 +197,12 @@ class Engine {
   /// Keeps it (in memory; the caller wrote it in the job's transaction).
   void keep_stranded(const std::string& plate, const Stranded& c);
   static db::StrandedRow stranded_row(const std::string& plate, const Stranded& c);
-  /// Where a park's pair set its car down: between the two robots as they
-  /// report themselves (odometry) when the lower completes.
-  std::optional<api::Pose2> measured_set_down(const JobRt& j) const;
+  /// The car between the job's two robots as they report themselves
+  /// (odometry): where a park's pair set it down when the lower completes,
+  /// where a stranded car was left.
+  std::optional<api::Pose2> car_between_robots(const JobRt& j) const;
   /// Where a retrieve's car is picked up: the position recorded at its park
-  /// (measured_set_down), or the slot's centre if none is recorded or it is
+  /// (car_between_robots), or the slot's centre if none is recorded or it is
   /// implausibly far from the centre (kMaxSetDownOffset_m, kMaxSetDownTurn_rad).
   /// A car parked 4 cm and 0.8 deg off its slot's centre (the 2-pair
   /// benchmark) put a robot docked on the centre 5.8 cm from its place under
