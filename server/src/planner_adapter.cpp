@@ -264,16 +264,23 @@ class PlannerAdapter final : public JobPlanner {
       h.label = r.label + " (held)";
       hold.push_back(std::move(h));
     }
+    if (auto c = replace_reservations(id, hold))
+      return "; its robots' standing is not reserved: it meets job " + c->job_id + "'s " + c->label + " at t=" +
+             seconds(c->time) + " s";
+    return "; its robots are reserved where they stand until then";
+  }
+
+  // The job's reservations in the table become `next`, unless one of them
+  // conflicts with another job's: then they stay as they were.
+  std::optional<planner::Conflict> replace_reservations(const std::string& id,
+                                                        const std::vector<planner::Reservation>& next) {
     std::vector<planner::Reservation> before;
     for (const auto& e : table_.entries())
       if (e.job_id == id) before.push_back(e);
     table_.release(id);
-    if (auto c = table_.commit(hold)) {
-      (void)table_.commit(before);
-      return "; its robots' standing is not reserved: it meets job " + c->job_id + "'s " + c->label + " at t=" +
-             seconds(c->time) + " s";
-    }
-    return "; its robots are reserved where they stand until then";
+    auto c = table_.commit(next);
+    if (c) (void)table_.commit(before);
+    return c;
   }
 
   // What is over at now_s goes; what stands or moves at now_s starts there.
@@ -302,14 +309,8 @@ class PlannerAdapter final : public JobPlanner {
   }
 
   Retimed commit_retimed(const std::string& id, const std::vector<planner::Reservation>& moved, double d) {
-    std::vector<planner::Reservation> before;
-    for (const auto& e : table_.entries())
-      if (e.job_id == id) before.push_back(e);
-    table_.release(id);
-    if (auto c = table_.commit(moved)) {  // cannot happen (checked before); keep what was there
-      (void)table_.commit(before);
+    if (auto c = replace_reservations(id, moved))  // cannot happen (checked before); kept what was there
       return {Retimed::Status::blocked, 0, "commit met job " + c->job_id + "'s " + c->label};
-    }
     return {Retimed::Status::retimed, d, {}};
   }
 
