@@ -28,6 +28,20 @@ void seed_garage(db::Store& s) {
                 {{"E1", "entry", {0, 0, 0}}, {"X1", "exit", {0, 5, 0}}});
 }
 
+/// A DB at schema `version`, as an old server left it, with `seed` (SQL of
+/// that version's shape) written directly.
+void old_db(const TempDb& t, int version, const char* seed) {
+  {
+    db::Store old(t.path(), db::Store::Options{version, 5000});
+    ASSERT_EQ(old.schema_version(), version);
+  }
+  sqlite3* d = nullptr;
+  ASSERT_EQ(sqlite3_open(t.path().c_str(), &d), SQLITE_OK);
+  const int rc = sqlite3_exec(d, seed, nullptr, nullptr, nullptr);
+  sqlite3_close(d);
+  ASSERT_EQ(rc, SQLITE_OK);
+}
+
 api::JobView park(const std::string& plate) {
   api::JobView j;
   j.kind = api::JobKind::park;
@@ -77,13 +91,7 @@ TEST(Store, ForeignKeysRejectJobForUnknownBay) {
 
 TEST(Store, MigratesFromVersionOneKeepingData) {
   TempDb t;
-  {
-    db::Store old(t.path(), db::Store::Options{1, 5000});
-    EXPECT_EQ(old.schema_version(), 1);
-  }
   // Write v1-shaped rows directly, as an old server would have.
-  sqlite3* d = nullptr;
-  ASSERT_EQ(sqlite3_open(t.path().c_str(), &d), SQLITE_OK);
   const char* seed = R"sql(
     INSERT INTO garage(id,name) VALUES(1,'old');
     INSERT INTO bays(id,kind,x,y,theta) VALUES('E1','entry',0,0,0);
@@ -93,8 +101,7 @@ TEST(Store, MigratesFromVersionOneKeepingData) {
     INSERT INTO job_events(job_id,from_state,to_state,at_ms) VALUES(1,NULL,'queued',1);
     INSERT INTO api_tokens(token_hash,role,created_ms) VALUES('abc','admin',1);
   )sql";
-  ASSERT_EQ(sqlite3_exec(d, seed, nullptr, nullptr, nullptr), SQLITE_OK);
-  sqlite3_close(d);
+  ASSERT_NO_FATAL_FAILURE(old_db(t, 1, seed));
 
   db::Store s(t.path());
   EXPECT_EQ(s.schema_version(), db::kSchemaVersion);
@@ -116,12 +123,6 @@ TEST(Store, MigratesFromVersionOneKeepingData) {
 // untouched.
 TEST(Store, MigratesFromVersionFourKeepingStrandedCars) {
   TempDb t;
-  {
-    db::Store old(t.path(), db::Store::Options{4, 5000});
-    EXPECT_EQ(old.schema_version(), 4);
-  }
-  sqlite3* d = nullptr;
-  ASSERT_EQ(sqlite3_open(t.path().c_str(), &d), SQLITE_OK);
   const char* seed = R"sql(
     INSERT INTO garage(id,name) VALUES(1,'old');
     INSERT INTO bays(id,kind,x,y,theta) VALUES('E1','entry',0,0,0);
@@ -131,8 +132,7 @@ TEST(Store, MigratesFromVersionFourKeepingStrandedCars) {
     INSERT INTO vehicles(plate,state,slot,length_m,width_m,job_id,updated_ms) VALUES('STUCK-1','stranded',NULL,4.2,1.7,1,7);
     INSERT INTO vehicles(plate,state,slot,length_m,width_m,job_id,updated_ms) VALUES('PARKED-1','parked','S1',4.5,1.8,NULL,3);
   )sql";
-  ASSERT_EQ(sqlite3_exec(d, seed, nullptr, nullptr, nullptr), SQLITE_OK);
-  sqlite3_close(d);
+  ASSERT_NO_FATAL_FAILURE(old_db(t, 4, seed));
 
   db::Store s(t.path());
   EXPECT_EQ(s.schema_version(), db::kSchemaVersion);
@@ -152,17 +152,9 @@ TEST(Store, MigratesFromVersionFourKeepingStrandedCars) {
 // have none (a retrieve then docks on the slot's centre).
 TEST(Store, MigratesFromVersionFiveAndKeepsAParkedCarsMeasuredPosition) {
   TempDb t;
-  {
-    db::Store old(t.path(), db::Store::Options{5, 5000});
-    EXPECT_EQ(old.schema_version(), 5);
-  }
-  sqlite3* d = nullptr;
-  ASSERT_EQ(sqlite3_open(t.path().c_str(), &d), SQLITE_OK);
-  const char* seed = R"sql(
+  ASSERT_NO_FATAL_FAILURE(old_db(t, 5, R"sql(
     INSERT INTO vehicles(plate,state,slot,length_m,width_m,job_id,updated_ms) VALUES('OLD-1','parked',NULL,4.4,1.8,3,7);
-  )sql";
-  ASSERT_EQ(sqlite3_exec(d, seed, nullptr, nullptr, nullptr), SQLITE_OK);
-  sqlite3_close(d);
+  )sql"));
   db::Store s(t.path());
   seed_garage(s);
   EXPECT_EQ(s.schema_version(), 6);

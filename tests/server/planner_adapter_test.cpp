@@ -25,21 +25,32 @@ class Adapter : public ::testing::Test {
   /// start at (and go back to) the homes named.
   srv::PlanOutput park(std::int64_t id, const char* slot, const char* leader, const char* lh, const char* follower,
                        const char* fh) {
-    srv::PlanInput in;
-    in.job_id = id;
-    in.kind = icart::api::JobKind::park;
-    in.slot_id = slot;
-    in.bay_id = "IN1";
-    in.leader_id = leader;
-    in.follower_id = follower;
-    in.car = {4.6, 1.85};
-    in.car_pickup = pose(layout_.find_bay("IN1")->pose);
-    in.car_dropoff = pose(layout_.find_slot(slot)->pose);
+    srv::PlanInput in = job(id, icart::api::JobKind::park, slot, "IN1", leader, follower, {4.6, 1.85});
     in.leader_start = in.leader_home = home(lh);
     in.follower_start = in.follower_home = home(fh);
+    return planner_->plan(in);
+  }
+
+  /// A job of `kind` between `slot` and `bay` (the car picked up at the bay
+  /// for a park, at the slot for a retrieve), from t = 0; its robots' starts
+  /// and homes are the caller's to set.
+  srv::PlanInput job(std::int64_t id, icart::api::JobKind kind, const char* slot, const char* bay, const char* leader,
+                     const char* follower, icart::api::CarDims car) const {
+    srv::PlanInput in;
+    in.job_id = id;
+    in.kind = kind;
+    in.slot_id = slot;
+    in.bay_id = bay;
+    in.leader_id = leader;
+    in.follower_id = follower;
+    in.car = car;
+    const auto at_slot = pose(layout_.find_slot(slot)->pose), at_bay = pose(layout_.find_bay(bay)->pose);
+    const bool parks = kind == icart::api::JobKind::park;
+    in.car_pickup = parks ? at_bay : at_slot;
+    in.car_dropoff = parks ? at_slot : at_bay;
     in.start_time_s = 0;
     in.time_limit_s = 20;
-    return planner_->plan(in);
+    return in;
   }
 
   icart::layout::Layout layout_;
@@ -123,20 +134,10 @@ TEST_F(Adapter, AHeldJobsRobotsAreReservedWhereTheyStandSoOtherPlansKeepClear) {
   const auto a = park(1, "A01", "R1", "H1", "R2", "H2");
   ASSERT_EQ(a.status, srv::PlanOutput::Status::ok) << a.reason;
   planner_->set_parked("A08", icart::api::CarDims{4.5, 1.8});
-  srv::PlanInput in;
-  in.job_id = 2;
-  in.kind = icart::api::JobKind::retrieve;
-  in.slot_id = "A08";
-  in.bay_id = "OUT1";
-  in.leader_id = "R3";
-  in.follower_id = "R4";
-  in.car = {4.5, 1.8};
-  in.car_pickup = pose(layout_.find_slot("A08")->pose);
-  in.car_dropoff = pose(layout_.find_bay("OUT1")->pose);
+  srv::PlanInput in = job(2, icart::api::JobKind::retrieve, "A08", "OUT1", "R3", "R4", {4.5, 1.8});
   in.leader_start = home("H3");
   in.leader_home = {11.7, 8.9, M_PI / 2};  // in front of A01, for good
   in.follower_start = in.follower_home = home("H4");
-  in.time_limit_s = 20;
   const auto b = planner_->plan(in);
   ASSERT_EQ(b.status, srv::PlanOutput::Status::ok) << b.reason;
   const double transport = a.transport.front().t, b_home = b.leader_return.back().t;
@@ -147,20 +148,10 @@ TEST_F(Adapter, AHeldJobsRobotsAreReservedWhereTheyStandSoOtherPlansKeepClear) {
   EXPECT_NE(r.reason.find("reserved where they stand"), std::string::npos) << r.reason;
   planner_->release(2);  // job 2 done: its robots take job 3
   // Job 3 wants IN1 now: taken while job 1 stands there.
-  srv::PlanInput c;
-  c.job_id = 3;
-  c.kind = icart::api::JobKind::park;
-  c.slot_id = "A03";
-  c.bay_id = "IN1";
-  c.leader_id = "R3";
-  c.follower_id = "R4";
-  c.car = {4.6, 1.85};
-  c.car_pickup = pose(layout_.find_bay("IN1")->pose);
-  c.car_dropoff = pose(layout_.find_slot("A03")->pose);
+  srv::PlanInput c = job(3, icart::api::JobKind::park, "A03", "IN1", "R3", "R4", {4.6, 1.85});
   c.leader_start = c.leader_home = in.leader_home;
   c.follower_start = c.follower_home = home("H4");
   c.start_time_s = now;
-  c.time_limit_s = 20;
   const auto p = planner_->plan(c);
   EXPECT_NE(p.status, srv::PlanOutput::Status::ok) << "job 3 docks in IN1 at t="
                                                     << (p.leader_dock.empty() ? 0.0 : p.leader_dock.back().t);
