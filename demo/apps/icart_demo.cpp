@@ -380,6 +380,7 @@ int main(int argc, char** argv) {
            {"retrieves_done", rt.size()},
            {"retrieve_mean_s", std::round(rt_mean * 10) / 10},
            {"retrieve_p95_s", std::round(rt_p95 * 10) / 10},
+           {"min_carried_clearance_m", std::round(rep.min_carried_clearance_m * 1000) / 1000},
            {"sim_s", std::round(end_t * 10) / 10},
            {"wall_s", std::round(wall * 10) / 10},
            {"pairs", g->pairs()},
@@ -397,6 +398,12 @@ int main(int argc, char** argv) {
               << "  mean job time  " << fmt(0, 1, mean) << " s  (submission to done)\n"
               << "  collisions     " << (collisions < 0 ? std::string("unknown (no simulator report)") : std::to_string(collisions))
               << "  (the simulator's FCL monitor)\n"
+              << "  car clearance  "
+              << (rep.min_carried_clearance_m < 0 ? std::string("none carried")
+                                                  : fmt(0, 1, 100 * rep.min_carried_clearance_m) + " cm (" +
+                                                        rep.min_carried_clearance_robot + " / " +
+                                                        rep.min_carried_clearance_car + ")")
+              << "  (a robot to the car it carried; the dock gap less the couplings' give)\n"
               << "  simulated      " << fmt(0, 1, end_t) << " s in " << fmt(0, 1, wall) << " s of wall time ("
               << fmt(0, 1, wall > 0 ? end_t / wall : 0) << "x)\n"
               << "  database       " << g->db_path() << "  (left for inspection: sqlite3 " << g->db_path()

@@ -57,6 +57,13 @@ SimStatus parse_sim_status(const std::string& line) {
   s.collisions = j.value("collisions", 0);
   if (j.contains("contacts"))
     for (const auto& c : j["contacts"]) s.contacts.push_back({c.value("t", 0.0), c.value("a", ""), c.value("b", "")});
+  if (j.contains("min_carried_clearance")) {
+    const auto& c = j["min_carried_clearance"];
+    s.min_carried_clearance_m = c.value("m", -1.0);
+    s.min_carried_clearance_t = c.value("t", 0.0);
+    s.min_carried_clearance_robot = c.value("robot", "");
+    s.min_carried_clearance_car = c.value("car", "");
+  }
   return s;
 }
 

@@ -273,6 +273,8 @@ struct GarageServer::Impl {
     j["collisions"] = world.contacts().size();
     const RobotClearance& rc = world.minRobotClearance();
     if (rc.m >= 0) j["min_robot_clearance"] = {{"m", rc.m}, {"t", rc.t}, {"a", rc.a}, {"b", rc.b}};
+    const RobotClearance& cc = world.minCarriedClearance();
+    if (cc.m >= 0) j["min_carried_clearance"] = {{"m", cc.m}, {"t", cc.t}, {"robot", cc.a}, {"car", cc.b}};
     return j;
   }
 

@@ -104,7 +104,7 @@ struct GarageWorld::Impl {
   std::vector<char> present;
   std::vector<layout::CarSpec> spec;
   std::vector<int> car_object;  // index in objects
-  RobotClearance clearance;
+  RobotClearance clearance, carried_clearance;
 
   void addObject(std::string name, int kind, int index, double len, double wid, const Vec3& pose) {
     Object ob;
@@ -207,6 +207,14 @@ struct GarageWorld::Impl {
         const double d = rectangleDistance(bases[i].pose(), rl, rw, bases[k].pose(), rl, rw);
         if (clearance.m < 0 || d < clearance.m) clearance = {d, t, robot_ids[i], robot_ids[k]};
       }
+    for (std::size_t i = 0; i < bases.size(); ++i) {
+      const int c = engaged[i];
+      if (c < 0 || !carried[static_cast<std::size_t>(c)]) continue;
+      const auto& sp = spec[static_cast<std::size_t>(c)];
+      const double d = rectangleDistance(bases[i].pose(), rl, rw, carPose(c), sp.length, sp.width);
+      if (carried_clearance.m < 0 || d < carried_clearance.m)
+        carried_clearance = {d, t, robot_ids[i], cars[static_cast<std::size_t>(c)].id};
+    }
   }
 };
 
@@ -364,6 +372,7 @@ Vec3 GarageWorld::carPose(int c) const noexcept { return impl_->carPose(c); }
 bool GarageWorld::carCarried(int c) const noexcept { return impl_->carried[static_cast<std::size_t>(c)] != nullptr; }
 const std::vector<WorldContact>& GarageWorld::contacts() const noexcept { return impl_->contacts; }
 const RobotClearance& GarageWorld::minRobotClearance() const noexcept { return impl_->clearance; }
+const RobotClearance& GarageWorld::minCarriedClearance() const noexcept { return impl_->carried_clearance; }
 
 CarPlacement parseCarPlacement(const std::string& text, const layout::Layout& L) {
   const auto at = text.find('@');

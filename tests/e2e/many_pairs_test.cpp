@@ -179,4 +179,7 @@ TEST(E2E, ThreePairsThirtyJobsNoCollisionEveryCarWhereTheDbSays) {
   const auto rep = g.stop();
   ASSERT_TRUE(g.final_report().has_value());
   EXPECT_EQ(rep.contacts.size(), 0u) << contacts_text(rep);
+  std::cout << "closest a robot came to the car it carried: " << 100 * rep.min_carried_clearance_m << " cm ("
+            << rep.min_carried_clearance_robot << " / " << rep.min_carried_clearance_car << " at t = "
+            << rep.min_carried_clearance_t << " s; the dock gap is " << 100 * L.robot.dock_gap << " cm)\n";
 }

@@ -74,6 +74,12 @@ struct SimStatus {
   std::vector<SimCar> cars;
   int collisions = 0;                   ///< contacts recorded so far
   std::vector<SimContact> contacts;     ///< end report only
+  /// The closest a robot came to the car it carried (m; < 0: none carried),
+  /// when (simulated s), and which: the dock gap less what the couplings'
+  /// deflection took of it.
+  double min_carried_clearance_m = -1;
+  double min_carried_clearance_t = 0;
+  std::string min_carried_clearance_robot, min_carried_clearance_car;
   /// The car of that id, or null. Only on a status kept in a variable: the
   /// pointer is into `cars`, so on a temporary (g.sim_status().car(...)) it
   /// would dangle, and that does not compile.

@@ -64,11 +64,12 @@ struct WorldContact {
 };
 
 /// The closest two robots came (footprint to footprint, 0 when they
-/// overlap), over the monitor's checks.
+/// overlap), over the monitor's checks; or, for minCarriedClearance, the
+/// closest a robot came to the car its lifter holds (a: the robot, b: the car).
 struct RobotClearance {
-  double m = -1.0;  ///< < 0: fewer than two robots, nothing measured yet
+  double m = -1.0;  ///< < 0: nothing measured yet
   double t = 0.0;   ///< when
-  std::string a, b; ///< robot ids
+  std::string a, b; ///< robot ids (robot and car ids)
 };
 
 /// Distance between two rectangles (length along the heading x width) at
@@ -117,6 +118,10 @@ class GarageWorld {
   const std::vector<WorldContact>& contacts() const noexcept;
   /// The smallest robot-robot clearance seen by the monitor (every check).
   const RobotClearance& minRobotClearance() const noexcept;
+  /// The smallest clearance between a robot and the car it carries (both
+  /// lifters engaged), every check: the dock gap less what the couplings'
+  /// deflection, the torsion above all, takes of it.
+  const RobotClearance& minCarriedClearance() const noexcept;
 
  private:
   struct Impl;
