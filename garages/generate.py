@@ -14,7 +14,7 @@ SLOT_L, SLOT_W, PITCH, AISLE, CROSS, MID_CROSS = 5.3, 2.0, 3.4, 7.0, 10.0, 8.0
 
 COMMON = {
     "format": "icart-garage/1",
-    "robot": {"length": 2.3, "width": 1.0, "dock_gap": 0.05, "insertion": 0.3,
+    "robot": {"length": 2.3, "width": 1.0, "dock_gap": 0.1, "insertion": 0.3,
               "max_speed": 1.0, "max_accel": 0.5, "max_yaw_rate": 0.6, "max_yaw_accel": 0.4},
     "transport": {"max_speed": 0.6, "max_accel": 0.25, "max_yaw_rate": 0.3, "max_yaw_accel": 0.2},
     "max_car": {"length": 5.0, "width": 1.9, "wheelbase": 3.0, "track": 1.6},

@@ -172,10 +172,11 @@ TEST(Layout, ValidatorReportsEveryIssue) {
 
 TEST(Layout, FootprintHelpers) {
   const Layout L = load_layout(source_dir() + "/garages/demo.json");
-  EXPECT_DOUBLE_EQ(dock_offset(L.robot, L.max_car), 0.95 + 0.05 + 0.5);
+  EXPECT_DOUBLE_EQ(L.robot.dock_gap, 0.1);
+  EXPECT_DOUBLE_EQ(dock_offset(L.robot, L.max_car), 0.95 + 0.1 + 0.5);
   const Box a = assembly_box(L.robot, L.max_car, {1, 2, 0.5});
   EXPECT_DOUBLE_EQ(a.length, 5.0);
-  EXPECT_DOUBLE_EQ(a.width, 1.9 + 2 * 1.05);
+  EXPECT_DOUBLE_EQ(a.width, 1.9 + 2 * (0.1 + 1.0));
   EXPECT_DOUBLE_EQ(a.pose.theta, 0.5);
 }
 

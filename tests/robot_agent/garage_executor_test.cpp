@@ -481,11 +481,11 @@ std::vector<TrajPoint> straight(const Vec3& p0, double dir, double dist, double 
 /// out from their docked poses, with their casters at `steer` (as the last
 /// step left them, wheels still), and drive sideways in.
 struct DockedPair {
-  const Vec3 car{20.0, 6.0, M_PI / 2};
+  const Vec3 car;
   PairRig rig{car};
   std::array<Vec3, 2> docked{};
   std::array<std::optional<StepEvent>, 2> end;
-  explicit DockedPair(std::array<double, 2> steer) {
+  explicit DockedPair(std::array<double, 2> steer, const Vec3& car_pose = Vec3(20.0, 6.0, M_PI / 2)) : car(car_pose) {
     for (int i = 0; i < 2; ++i) {
       const auto u = static_cast<std::size_t>(i);
       docked[u] = rig.world->basePose(i);
@@ -607,4 +607,98 @@ TEST(GarageExecutor, DocksAndTransportsAlongTheLongAxisFromAnyCasterStateWithout
   std::cout << "12 docked starts: off the line at most " << worst_off * 1000 << " mm, heading " << worst_heading * 180 / M_PI
             << " deg, the car's end " << worst_end * 1000 << " mm from the path's; force on a robot at the start "
             << worst_preload << " N\n";
+}
+
+namespace {
+/// A move of `dist` along the car's own axis (`sign` +1 forward, -1 back)
+/// turning at curvature `kappa` (1/m, left positive) as it goes,
+/// trapezoidal at `v`, `a`; samples every 0.1 s.
+std::vector<TrajPoint> bend(const Vec3& p0, double sign, double kappa, double dist, double v, double a) {
+  const double ta = std::min(v / a, std::sqrt(dist / a));
+  const double vp = a * ta, tc = (dist - a * ta * ta) / vp, T = 2 * ta + tc;
+  auto at = [&](double s) -> Vec3 {
+    const double th = p0.z() + sign * kappa * s;
+    if (std::abs(kappa) < 1e-12) return {p0.x() + sign * s * std::cos(p0.z()), p0.y() + sign * s * std::sin(p0.z()), th};
+    const double R = 1.0 / kappa;
+    return {p0.x() + R * (std::sin(th) - std::sin(p0.z())), p0.y() - R * (std::cos(th) - std::cos(p0.z())), th};
+  };
+  std::vector<TrajPoint> out;
+  for (double t = 0;; t += 0.1) {
+    const double tt = std::min(t, T);
+    double s, sp;
+    if (tt < ta) {
+      s = 0.5 * a * tt * tt;
+      sp = a * tt;
+    } else if (tt < ta + tc) {
+      s = 0.5 * a * ta * ta + vp * (tt - ta);
+      sp = vp;
+    } else {
+      const double td = T - tt;
+      s = dist - 0.5 * a * td * td;
+      sp = a * td;
+    }
+    const Vec3 p = at(s);
+    const double dir = p.z() + (sign < 0 ? M_PI : 0.0);
+    out.push_back({t, p.x(), p.y(), p.z(), sp * std::cos(dir), sp * std::sin(dir), kappa * sp});
+    if (t >= T) break;
+  }
+  return out;
+}
+}  // namespace
+
+// The same docked start, and moves along the car that bend either way from
+// their first centimetre (curvature 0.15 /m, forwards and backwards), each
+// from the 12 caster states: every robot's body stays within 3.5 degrees of
+// its car's heading, and nothing touches. What turns a robot against its
+// car is its coupling: a robot pulls along the car from 1.5 m to its side,
+// and the torsion of its coupling (5000 N m/rad) takes most of that lever's
+// moment, up to about 240 N m at the start and the end of a bend (2.8
+// degrees). With the first 5 cm dock gap a robot's corner, 1.15 m out,
+// touched the car at 2.5 degrees: 25 of these 72 did; with 10 cm none.
+TEST(GarageExecutor, BendingTransportsKeepEachRobotParallelToItsCar) {
+  const std::array<std::array<double, 2>, 12> starts{{{0, 0}, {20, -150}, {90, 90}, {45, 45}, {-30, 150}, {170, -170},
+                                                      {60, -120}, {120, 120}, {-100, -100}, {10, 10}, {-60, -60},
+                                                      {135, -45}}};
+  struct Move {
+    double sign, kappa;
+  };
+  const std::array<Move, 6> moves{{{1, 0}, {-1, 0}, {1, 0.15}, {-1, 0.15}, {1, -0.15}, {-1, -0.15}}};
+  const double k_theta = icart::robot_agent::test::agentParams(1e-3).coupling_stiffness.z();
+  double worst = 0;
+  for (const auto& mv : moves) {
+    double worst_move = 0;
+    for (const auto& st : starts) {
+      SCOPED_TRACE("move " + std::to_string(mv.sign) + " curvature " + std::to_string(mv.kappa) + ", casters at " +
+                   std::to_string(st[0]) + ", " + std::to_string(st[1]) + " deg");
+      DockedPair pair({st[0] * M_PI / 180, st[1] * M_PI / 180}, Vec3(20.0, 8.9, M_PI / 2));
+      pair.dock();
+      PairRig& rig = pair.rig;
+      pair.end = {};
+      rig.submit(0, StepKind::kLift, {}, -1, "1:lift");
+      rig.submit(1, StepKind::kLift, {}, -1, "1:lift");
+      ASSERT_TRUE(pair.runUntilBothEnd(rig.t() + 5.0));
+      pair.end = {};
+      const double start = rig.t() + 0.5;
+      rig.submit(0, StepKind::kTransport, bend(pair.car, mv.sign, mv.kappa, 3.0, 0.6, 0.25), start, "1:transport");
+      rig.submit(1, StepKind::kTransport, {}, start, "1:transport");
+      double yaw = 0;
+      while (rig.t() < start + 30 && !(pair.end[0] && pair.end[1])) {
+        rig.step();
+        pair.events();
+        const Vec3 c = rig.world->carPose(0);
+        for (int i = 0; i < 2; ++i)
+          yaw = std::max(yaw, std::abs(std::remainder(rig.world->basePose(i).z() - c.z(), 2 * M_PI)));
+      }
+      ASSERT_TRUE(pair.end[0] && pair.end[1]);
+      EXPECT_EQ(pair.end[0]->kind, StepEvent::kCompleted) << pair.end[0]->reason.data();
+      EXPECT_EQ(pair.end[1]->kind, StepEvent::kCompleted) << pair.end[1]->reason.data();
+      EXPECT_LT(yaw, 3.5 * M_PI / 180);
+      for (const auto& c : rig.world->contacts()) ADD_FAILURE() << "contact at t=" << c.t << ": " << c.a << " / " << c.b;
+      worst_move = std::max(worst_move, yaw);
+    }
+    std::printf("move %+.0f, curvature %+.2f /m: a robot's body at most %.2f deg off its car's heading (%.0f N m)\n",
+                mv.sign, mv.kappa, worst_move * 180 / M_PI, worst_move * k_theta);
+    worst = std::max(worst, worst_move);
+  }
+  std::printf("72 bending transports: at most %.2f deg\n", worst * 180 / M_PI);
 }
