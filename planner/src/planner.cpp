@@ -21,6 +21,14 @@ using namespace detail;
 using layout::Box;
 using layout::Pose2;
 
+std::size_t dock_start_index(const layout::Trajectory& t, double insertion) {
+  if (t.samples.size() < 2) return t.samples.size();
+  const auto& end = t.samples.back();
+  std::size_t k = t.samples.size() - 1;
+  while (k > 0 && std::hypot(t.samples[k - 1].x - end.x, t.samples[k - 1].y - end.y) < insertion - 1e-3) --k;
+  return k > 0 ? k - 1 : 0;
+}
+
 const char* to_string(Status s) {
   switch (s) {
     case Status::Found: return "found";
@@ -79,10 +87,11 @@ struct Planner::Impl {
       : L(std::move(layout)), opt(o), fast(L), fcl(L), cars(L.slots.size()), robot_shape(Shape::robot(L.robot)) {
     if (!(opt.safety_margin >= 0) || !(opt.validation_step > 0) || !(opt.lattice_resolution > 0) ||
         opt.lattice_headings < 4 || !(opt.dt > 0) || !(opt.wait_step > 0) || !(opt.max_wait >= 0) ||
-        !(opt.time_clearance >= 0) || !std::isfinite(opt.time_clearance) || !(opt.lift_s >= 0) ||
+        !(opt.time_clearance >= 0) || !std::isfinite(opt.time_clearance) || !(opt.partner_time_clearance >= 0) ||
+        !std::isfinite(opt.partner_time_clearance) || !(opt.lift_s >= 0) ||
         !std::isfinite(opt.lift_s) || !(opt.lower_s >= 0) || !std::isfinite(opt.lower_s))
       throw std::invalid_argument(
-          "PlannerOptions: margins >= 0, steps > 0, finite time_clearance, lift_s and lower_s >= 0 and at least 4 "
+          "PlannerOptions: margins >= 0, steps > 0, finite time clearances, lift_s and lower_s >= 0 and at least 4 "
           "headings are required");
     if (opt.method == Method::Lattice || opt.method == Method::Reference) {
       const double res = opt.method == Method::Reference ? 0.25 : opt.lattice_resolution;
@@ -339,7 +348,7 @@ struct Planner::Impl {
       Reservation cand{job, "candidate", layout::shifted(traj, d), fp, hold_from, 0};
       cand.hold_until = std::isfinite(hold_after) ? cand.trajectory.end_time() + hold_after : hold_after;
       auto c = others.first_conflict(cand, job, opt.time_clearance);
-      if (!c) c = own.first_conflict(cand);
+      if (!c) c = own.first_conflict(cand, {}, opt.partner_time_clearance);
       w.tail.clear();
       // When and until when the reservation that conflicted holds its last pose.
       double arrives = cand.trajectory.end_time(), leaves = cand.end();
@@ -757,6 +766,106 @@ JobPlan Planner::plan_job(const JobRequest& req, const ReservationTable& table) 
     auto fail = [&](Part part, const std::string& robot) {
       return Failure{st == Status::Found ? Status::NoPath : st, part, robot, why, out.segments};
     };
+    // The dock is one step for both robots: the server sends it once both stand at their
+    // pre-dock poses, so the robot that gets there first stands there until its partner's
+    // dock starts, then docks with it (or, if standing there is in the way, sets off that
+    // much later). Its reservation says so, and must be clear; else the other order is
+    // tried. Planned docking at once, a robot that stood at its pre-dock pose 5 s longer
+    // than its plan was in the way of another pair's approach (2-pair benchmark, R1 / R3).
+    std::string failed_e;
+    // `second`: the robot planned last (its approach keeps clear of its partner's through
+    // the reservation check, made with it as the candidate; the same check is made here).
+    auto wait_for_partner = [&](int second) -> bool {
+      std::optional<Conflict> c;
+      int e = 0;
+      double wait = 0;
+      for (int round = 0; round < 3; ++round) {
+        std::size_t k[2];
+        for (int n = 0; n < 2; ++n) k[n] = dock_start_index(app[n]->traj, I.L.robot.insertion);
+        const double d0 = app[0]->traj.samples[k[0]].t, d1 = app[1]->traj.samples[k[1]].t;
+        e = d0 <= d1 ? 0 : 1;  // the one that gets there first
+        const layout::Trajectory& te = app[e]->traj;
+        const auto wait_n = static_cast<std::size_t>(std::ceil(std::abs(d1 - d0) / te.dt - 1e-6));
+        wait = static_cast<double>(wait_n) * te.dt;
+        // Standing at its pre-dock pose until then.
+        layout::Trajectory held = te;
+        if (wait_n > 0) {
+          const std::size_t ke = k[e];
+          layout::TrajectorySample stand = te.samples[ke];
+          stand.vx = stand.vy = stand.omega = stand.ax = stand.ay = stand.alpha = 0.0;
+          held.samples.resize(ke + 1);
+          held.samples[ke] = stand;
+          for (std::size_t i = 1; i <= wait_n; ++i) {
+            layout::TrajectorySample smp = stand;
+            smp.t = stand.t + static_cast<double>(i) * te.dt;
+            held.samples.push_back(smp);
+          }
+          for (std::size_t i = ke + 1; i < te.samples.size(); ++i) {
+            layout::TrajectorySample smp = te.samples[i];
+            smp.t += wait;
+            held.samples.push_back(smp);
+          }
+        }
+        ReservationTable own2(table.check_dt(), table.margin());
+        (void)own2.commit({Reservation{req.job_id, R[1 - e]->id + " approach", app[1 - e]->traj, rfp, req.start_time, inf}});
+        auto conflict = [&](const layout::Trajectory& t) {
+          const Reservation cand{req.job_id, R[e]->id + " approach", t, rfp, req.start_time, inf};
+          auto cc = table.first_conflict(cand, req.job_id, I.opt.time_clearance);
+          if (cc) return cc;
+          if (second == e) return own2.first_conflict(cand, {}, I.opt.partner_time_clearance);
+          ReservationTable mine(table.check_dt(), table.margin());
+          (void)mine.commit({cand});
+          return mine.first_conflict(
+              Reservation{req.job_id, R[1 - e]->id + " approach", app[1 - e]->traj, rfp, req.start_time, inf}, {},
+              I.opt.partner_time_clearance);
+        };
+        c = conflict(held);
+        // Or it waits where it starts and sets off that much later (its partner may pass
+        // its pre-dock pose on the way to its own).
+        if (c && wait_n > 0) {
+          layout::Trajectory later = layout::shifted(te, wait);
+          if (!conflict(later)) {
+            held = std::move(later);
+            c.reset();
+          }
+        }
+        if (!c) {
+          app[e]->traj = std::move(held);
+          own = std::move(own2);
+          (void)own.commit({Reservation{req.job_id, R[e]->id + " approach", app[e]->traj, rfp, req.start_time, inf}});
+          return true;
+        }
+        if (round == 2) break;
+        // Or it is planned again from its start, leaving no earlier than that, round its
+        // partner's approach; then whichever gets there first waits as above.
+        std::optional<Timed> re;
+        Status st2 = Status::Found;
+        std::string why2;
+        const std::size_t mark = out.segments.size();
+        run(Part::Approach, R[e]->id, R[e]->pose, predock(car_from, sides[e]), rshape, I.robot_lat.get(), true,
+            keep_out(ctx_app, rshape, {R[e]->pose}, park), {}, {dock(car_from, sides[e])},
+            keep_out(ins_app, rshape, {R[e]->pose}, park), rlim, req.start_time + wait, inf, own2, re, st2, why2, !quick);
+        if (!re) {
+          out.segments.resize(mark);
+          break;
+        }
+        // Its new segment report replaces the old one.
+        for (std::size_t i = 0; i < mark; ++i)
+          if (out.segments[i].part == Part::Approach && out.segments[i].robot_id == R[e]->id) {
+            out.segments[i] = out.segments.back();
+            break;
+          }
+        out.segments.resize(mark);
+        app[e] = std::move(re);
+        second = e;
+      }
+      st = Status::NoPath;
+      why = R[e]->id + " approach: waiting " + std::to_string(wait).substr(0, 4) +
+            " s for its partner, at its pre-dock pose or where it starts, it meets reserved motion '" +
+            (c ? c->label : std::string("?")) + "' of job " + (c ? c->job_id : std::string("?"));
+      failed_e = R[e]->id;
+      return false;
+    };
     // 1. Approaches, one after the other: the first keeps clear of its partner standing at
     // its start (grown by the reservation margin), the second keeps clear of the first
     // through its reservation. Both orders are tried.
@@ -782,6 +891,10 @@ JobPlan Planner::plan_job(const JobRequest& req, const ReservationTable& table) 
         }
       }
       if (st == Status::Timeout) return fail(Part::Approach, failed);
+      if (ok && !wait_for_partner(order == 0 ? 1 : 0)) {  // then the other order
+        ok = false;
+        if (order == 0 || failed.empty()) failed = failed_e;
+      }
       if (!ok && order == 0) out.segments.resize(seg_mark);
     }
     if (!ok) return fail(Part::Approach, failed);

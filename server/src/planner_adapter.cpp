@@ -26,18 +26,6 @@ std::vector<rp::Sample> samples(const layout::Trajectory& t, std::size_t from = 
   return out;
 }
 
-/// The approach ends with a straight sideways insertion under the car; that
-/// last part is the docking step.
-std::size_t dock_split(const layout::Trajectory& t, double insertion) {
-  if (t.samples.size() < 2) return t.samples.size();
-  const auto& end = t.samples.back();
-  std::size_t k = t.samples.size() - 1;
-  while (k > 0 && std::hypot(t.samples[k - 1].x - end.x, t.samples[k - 1].y - end.y) < insertion - 1e-3) {
-    --k;
-  }
-  return k > 0 ? k - 1 : 0;
-}
-
 std::string seconds(double s) {
   char b[32];
   std::snprintf(b, sizeof b, "%.2f", s);
@@ -127,7 +115,7 @@ class PlannerAdapter final : public JobPlanner {
     const double ins = layout_.robot.insertion;
     for (const auto& rpn : jp.robots) {
       const bool lead = rpn.robot_id == in.leader_id;
-      const std::size_t k = dock_split(rpn.approach, ins);
+      const std::size_t k = planner::dock_start_index(rpn.approach, ins);
       auto& approach = lead ? out.leader_approach : out.follower_approach;
       auto& dock = lead ? out.leader_dock : out.follower_dock;
       approach = samples(rpn.approach, 0, k + 1);

@@ -83,12 +83,20 @@ struct SegmentReport {
   std::string method;  ///< "lattice", "rrtconnect" or "rrtconnect-default"
 };
 
+/// Where a robot's approach trajectory (RobotPlan::approach) turns into its dock: the index
+/// of the last sample at least `insertion` from its end (the pre-dock pose, where it
+/// stops). The server sends samples [0, k] as the approach step and [k, end) as the dock.
+std::size_t dock_start_index(const layout::Trajectory& approach, double insertion);
+
 /// The plan of one robot. `docked` is its pose during the transport: transport ⊕ dock_offset.
 struct RobotPlan {
   std::string robot_id;
   int side = 0;                ///< +1 left of the car's heading, -1 right
   layout::Pose2 dock_offset;   ///< the robot's docked pose in the car frame
-  layout::Trajectory approach; ///< from its pose to the pre-dock pose, then straight sideways in
+  /// From its pose to the pre-dock pose, then straight sideways in. The dock is one step
+  /// for both robots (the server sends it once both stand at their pre-dock poses), so
+  /// the robot that gets there first stands there until its partner's dock starts.
+  layout::Trajectory approach;
   layout::Trajectory docked;   ///< follows the car during the transport
   layout::Trajectory ret;      ///< straight sideways out, then home
   std::vector<layout::Pose2> approach_path, return_path;  ///< the validated polylines
@@ -132,9 +140,13 @@ struct PlannerOptions {
   /// (and what follows the transport: the car set down at its drop-off for good) stays clear
   /// of every committed reservation moved by up to this much either way, as the server's
   /// re-timing moves a late job (see ReservationTable). 2 s matches the slack the server's
-  /// re-timing keeps. 0 places plans flush against other jobs' motions. Within the job (a
-  /// robot against its partner) no slack is added.
+  /// re-timing keeps. 0 places plans flush against other jobs' motions.
   double time_clearance = 2.0;
+  /// The same within a job, a robot against its partner (s). The two robots' steps start
+  /// together, but each may set off late by its own amount: a caster turn before a path
+  /// (up to 1 s, half of it caught up), a step that reaches one agent later. With none, a
+  /// robot that was planned to follow its partner 4 s behind touched it (2-pair benchmark).
+  double partner_time_clearance = 1.0;
   /// Time (s) the plan keeps from both robots docked to the transport's start, for the lift
   /// and the hand-overs around it (the server sends a step once the one before has completed
   /// on both robots, with a start lead). The robots stand docked meanwhile: the approaches'
