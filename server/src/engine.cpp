@@ -678,8 +678,9 @@ double Engine::planned_instant(const JobRt& j, rp::StepKind kind) const {
     // Both robots may leave from T; one the planner makes wait starts later.
     case rp::StepKind::approach: return std::min(first(p.leader_approach), first(p.follower_approach));
     // The step can only start once both stand at their pre-dock poses: T is
-    // the later of the two planned dock starts (the robot that arrived first
-    // docks at once, see send_step).
+    // the later of the two planned dock starts (the planner has both start
+    // together, the robot that gets there first waiting at its pre-dock pose;
+    // one still a sample early docks at once, see send_step).
     case rp::StepKind::dock: return firstmax(p.leader_dock, p.follower_dock);
     // Lift and lower go out as soon as the step before has completed: the
     // plan keeps time for them (PlannerOptions::lift_s between the docks' end

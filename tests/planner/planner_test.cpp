@@ -810,3 +810,42 @@ TEST(PlanJob, LiftAndLowerAreInThePlansTiming) {
   bad.lift_s = -1;
   EXPECT_THROW(planner::Planner(L, bad), std::invalid_argument);
 }
+
+TEST(PlanJob, BothRobotsDockTogetherTheFirstThereWaitsForItsPartner) {
+  // The server sends the dock as one step, once both robots stand at their pre-dock poses:
+  // the plan has both docks start together, the robot that gets there first waiting at its
+  // pre-dock pose (or setting off later). Planned docking at once, such a robot stood 5 s
+  // longer than its plan beside the entry bay, where another pair's approach then passed.
+  const auto& L = demo();
+  planner::Planner P(L);
+  int waited = 0;
+  for (const char* slot : {"A01", "A05", "A10", "B01", "B05", "B10"}) {
+    for (const auto kind : {planner::JobKind::Park, planner::JobKind::Retrieve}) {
+      SCOPED_TRACE(std::string(slot) + (kind == planner::JobKind::Park ? " park" : " retrieve"));
+      if (kind == planner::JobKind::Retrieve) P.park_car(slot, L.max_car);
+      planner::ReservationTable table;
+      const auto req = job(L, "j", kind, slot, kind == planner::JobKind::Park ? "IN1" : "OUT1", L.pairs[0]);
+      const auto plan = P.plan_job(req, table);
+      expect_valid(P, req, plan, {});
+      if (kind == planner::JobKind::Retrieve) P.remove_car(slot);
+      if (!plan.found()) continue;
+      double dock_t[2], arrive_t[2];
+      for (int i = 0; i < 2; ++i) {
+        const auto& a = plan.robots[static_cast<std::size_t>(i)].approach;
+        const std::size_t k = planner::dock_start_index(a, L.robot.insertion);
+        dock_t[i] = a.samples[k].t;
+        // When it first reached its pre-dock pose.
+        std::size_t first = k;
+        while (first > 0 && std::hypot(a.samples[first - 1].x - a.samples[k].x, a.samples[first - 1].y - a.samples[k].y) < 1e-6)
+          --first;
+        arrive_t[i] = a.samples[first].t;
+      }
+      EXPECT_NEAR(dock_t[0], dock_t[1], plan.robots[0].approach.dt + 1e-6) << "both docks start together";
+      if (std::abs(arrive_t[0] - arrive_t[1]) > 0.5) ++waited;
+    }
+  }
+  EXPECT_GT(waited, 0) << "no case where one robot waited at its pre-dock pose";
+  planner::PlannerOptions bad;
+  bad.partner_time_clearance = -1;
+  EXPECT_THROW(planner::Planner(L, bad), std::invalid_argument);
+}
