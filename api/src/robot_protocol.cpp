@@ -1,6 +1,7 @@
 #include "icart/api/robot_protocol.hpp"
 
 #include <cmath>
+#include <limits>
 
 #include "icart/api/crypto.hpp"
 #include "json_reader.hpp"
@@ -278,7 +279,7 @@ Parsed<Message> decode(std::string_view payload) {
         r.fail(400, "invalid_value", "trajectory", "too many samples");
       } else {
         s.trajectory.reserve(tr->size());
-        double last_t = -INFINITY;
+        double last_t = -std::numeric_limits<double>::infinity();
         for (std::size_t i = 0; i < tr->size() && !r.bad(); ++i) {
           const json& e = (*tr)[i];
           if (!e.is_array() || (e.size() != 4 && e.size() != 7)) {
@@ -347,7 +348,7 @@ Parsed<Message> decode(std::string_view payload) {
         r.fail(400, "invalid_value", "samples", "too many samples");
       } else {
         t.samples.reserve(arr->size());
-        double last = -INFINITY;
+        double last = -std::numeric_limits<double>::infinity();
         for (std::size_t i = 0; i < arr->size() && !r.bad(); ++i) {
           const json& e = (*arr)[i];
           const std::string field = "samples[" + std::to_string(i) + "]";
