@@ -450,15 +450,17 @@ TEST(GarageExecutor, AFollowerWhoseTransportArrivesLateIsWaitedForAndTheTranspor
 }
 
 namespace {
-/// A straight move of `dist` from `p0` along the world direction `dir`
-/// (heading kept), trapezoidal at `v`, `a`; samples every 0.1 s.
-std::vector<TrajPoint> straight(const Vec3& p0, double dir, double dist, double v, double a) {
-  const double ta = std::min(v / a, std::sqrt(dist / a));
-  const double vp = a * ta, tc = (dist - a * ta * ta) / vp, T = 2 * ta + tc;
-  std::vector<TrajPoint> out;
-  for (double t = 0;; t += 0.1) {
+/// A trapezoidal profile over `dist` at speed `v` and acceleration `a`
+/// (a triangle if too short to reach v): distance and speed at time t.
+struct Trapezoid {
+  double dist, a, ta, vp, tc, T;
+  Trapezoid(double d, double v, double acc) : dist(d), a(acc), ta(std::min(v / acc, std::sqrt(d / acc))) {
+    vp = a * ta;
+    tc = (dist - a * ta * ta) / vp;
+    T = 2 * ta + tc;
+  }
+  void at(double t, double& s, double& sp) const {
     const double tt = std::min(t, T);
-    double s, sp;
     if (tt < ta) {
       s = 0.5 * a * tt * tt;
       sp = a * tt;
@@ -470,9 +472,20 @@ std::vector<TrajPoint> straight(const Vec3& p0, double dir, double dist, double 
       s = dist - 0.5 * a * td * td;
       sp = a * td;
     }
+  }
+};
+
+/// A straight move of `dist` from `p0` along the world direction `dir`
+/// (heading kept), trapezoidal at `v`, `a`; samples every 0.1 s.
+std::vector<TrajPoint> straight(const Vec3& p0, double dir, double dist, double v, double a) {
+  const Trapezoid pr(dist, v, a);
+  std::vector<TrajPoint> out;
+  for (double t = 0;; t += 0.1) {
+    double s, sp;
+    pr.at(t, s, sp);
     out.push_back({t, p0.x() + s * std::cos(dir), p0.y() + s * std::sin(dir), p0.z(), sp * std::cos(dir),
                    sp * std::sin(dir), 0.0});
-    if (t >= T) break;
+    if (t >= pr.T) break;
   }
   return out;
 }
@@ -614,8 +627,7 @@ namespace {
 /// turning at curvature `kappa` (1/m, left positive) as it goes,
 /// trapezoidal at `v`, `a`; samples every 0.1 s.
 std::vector<TrajPoint> bend(const Vec3& p0, double sign, double kappa, double dist, double v, double a) {
-  const double ta = std::min(v / a, std::sqrt(dist / a));
-  const double vp = a * ta, tc = (dist - a * ta * ta) / vp, T = 2 * ta + tc;
+  const Trapezoid pr(dist, v, a);
   auto at = [&](double s) -> Vec3 {
     const double th = p0.z() + sign * kappa * s;
     if (std::abs(kappa) < 1e-12) return {p0.x() + sign * s * std::cos(p0.z()), p0.y() + sign * s * std::sin(p0.z()), th};
@@ -624,23 +636,12 @@ std::vector<TrajPoint> bend(const Vec3& p0, double sign, double kappa, double di
   };
   std::vector<TrajPoint> out;
   for (double t = 0;; t += 0.1) {
-    const double tt = std::min(t, T);
     double s, sp;
-    if (tt < ta) {
-      s = 0.5 * a * tt * tt;
-      sp = a * tt;
-    } else if (tt < ta + tc) {
-      s = 0.5 * a * ta * ta + vp * (tt - ta);
-      sp = vp;
-    } else {
-      const double td = T - tt;
-      s = dist - 0.5 * a * td * td;
-      sp = a * td;
-    }
+    pr.at(t, s, sp);
     const Vec3 p = at(s);
     const double dir = p.z() + (sign < 0 ? M_PI : 0.0);
     out.push_back({t, p.x(), p.y(), p.z(), sp * std::cos(dir), sp * std::sin(dir), kappa * sp});
-    if (t >= T) break;
+    if (t >= pr.T) break;
   }
   return out;
 }
