@@ -640,7 +640,7 @@ std::vector<TrajPoint> bend(const Vec3& p0, double sign, double kappa, double di
     pr.at(t, s, sp);
     const Vec3 p = at(s);
     const double dir = p.z() + (sign < 0 ? M_PI : 0.0);
-    out.push_back({t, p.x(), p.y(), p.z(), sp * std::cos(dir), sp * std::sin(dir), kappa * sp});
+    out.push_back({t, p.x(), p.y(), p.z(), sp * std::cos(dir), sp * std::sin(dir), sign * kappa * sp});
     if (t >= pr.T) break;
   }
   return out;
@@ -653,9 +653,9 @@ std::vector<TrajPoint> bend(const Vec3& p0, double sign, double kappa, double di
 // its car's heading, and nothing touches. What turns a robot against its
 // car is its coupling: a robot pulls along the car from 1.5 m to its side,
 // and the torsion of its coupling (5000 N m/rad) takes most of that lever's
-// moment, up to about 240 N m at the start and the end of a bend (2.8
+// moment, up to about 236 N m at the start and the end of a bend (2.7
 // degrees). With the first 5 cm dock gap a robot's corner, 1.15 m out,
-// touched the car at 2.5 degrees: 25 of these 72 did; with 10 cm none.
+// touched the car at 2.5 degrees: 26 of these 72 did; with 10 cm none.
 TEST(GarageExecutor, BendingTransportsKeepEachRobotParallelToItsCar) {
   const std::array<std::array<double, 2>, 12> starts{{{0, 0}, {20, -150}, {90, 90}, {45, 45}, {-30, 150}, {170, -170},
                                                       {60, -120}, {120, 120}, {-100, -100}, {10, 10}, {-60, -60},
