@@ -29,6 +29,30 @@ std::size_t dock_start_index(const layout::Trajectory& t, double insertion) {
   return k > 0 ? k - 1 : 0;
 }
 
+namespace {
+/// The trajectory with the robot standing still at sample k for n more samples (its later
+/// samples that much later).
+layout::Trajectory standing_at(const layout::Trajectory& t, std::size_t k, std::size_t n) {
+  if (n == 0 || k >= t.samples.size()) return t;
+  layout::Trajectory out = t;
+  layout::TrajectorySample stand = t.samples[k];
+  stand.vx = stand.vy = stand.omega = stand.ax = stand.ay = stand.alpha = 0.0;
+  out.samples.resize(k + 1);
+  out.samples[k] = stand;
+  for (std::size_t i = 1; i <= n; ++i) {
+    layout::TrajectorySample smp = stand;
+    smp.t = stand.t + static_cast<double>(i) * t.dt;
+    out.samples.push_back(smp);
+  }
+  for (std::size_t i = k + 1; i < t.samples.size(); ++i) {
+    layout::TrajectorySample smp = t.samples[i];
+    smp.t += static_cast<double>(n) * t.dt;
+    out.samples.push_back(smp);
+  }
+  return out;
+}
+}  // namespace
+
 const char* to_string(Status s) {
   switch (s) {
     case Status::Found: return "found";
@@ -773,6 +797,11 @@ JobPlan Planner::plan_job(const JobRequest& req, const ReservationTable& table) 
     // tried. Planned docking at once, a robot that stood at its pre-dock pose 5 s longer
     // than its plan was in the way of another pair's approach (2-pair benchmark, R1 / R3).
     std::string failed_e;
+    // Robot n's approach as a reservation: held at its start from the job's start, and
+    // docked until the transport.
+    auto approach_reservation = [&](int n, const layout::Trajectory& t) {
+      return Reservation{req.job_id, R[n]->id + " approach", t, rfp, req.start_time, inf};
+    };
     // `second`: the robot planned last (its approach keeps clear of its partner's through
     // the reservation check, made with it as the candidate; the same check is made here).
     auto wait_for_partner = [&](int second) -> bool {
@@ -788,36 +817,17 @@ JobPlan Planner::plan_job(const JobRequest& req, const ReservationTable& table) 
         const auto wait_n = static_cast<std::size_t>(std::ceil(std::abs(d1 - d0) / te.dt - 1e-6));
         wait = static_cast<double>(wait_n) * te.dt;
         // Standing at its pre-dock pose until then.
-        layout::Trajectory held = te;
-        if (wait_n > 0) {
-          const std::size_t ke = k[e];
-          layout::TrajectorySample stand = te.samples[ke];
-          stand.vx = stand.vy = stand.omega = stand.ax = stand.ay = stand.alpha = 0.0;
-          held.samples.resize(ke + 1);
-          held.samples[ke] = stand;
-          for (std::size_t i = 1; i <= wait_n; ++i) {
-            layout::TrajectorySample smp = stand;
-            smp.t = stand.t + static_cast<double>(i) * te.dt;
-            held.samples.push_back(smp);
-          }
-          for (std::size_t i = ke + 1; i < te.samples.size(); ++i) {
-            layout::TrajectorySample smp = te.samples[i];
-            smp.t += wait;
-            held.samples.push_back(smp);
-          }
-        }
+        layout::Trajectory held = standing_at(te, k[e], wait_n);
         ReservationTable own2(table.check_dt(), table.margin());
-        (void)own2.commit({Reservation{req.job_id, R[1 - e]->id + " approach", app[1 - e]->traj, rfp, req.start_time, inf}});
+        (void)own2.commit({approach_reservation(1 - e, app[1 - e]->traj)});
         auto conflict = [&](const layout::Trajectory& t) {
-          const Reservation cand{req.job_id, R[e]->id + " approach", t, rfp, req.start_time, inf};
+          const Reservation cand = approach_reservation(e, t);
           auto cc = table.first_conflict(cand, req.job_id, I.opt.time_clearance);
           if (cc) return cc;
           if (second == e) return own2.first_conflict(cand, {}, I.opt.partner_time_clearance);
           ReservationTable mine(table.check_dt(), table.margin());
           (void)mine.commit({cand});
-          return mine.first_conflict(
-              Reservation{req.job_id, R[1 - e]->id + " approach", app[1 - e]->traj, rfp, req.start_time, inf}, {},
-              I.opt.partner_time_clearance);
+          return mine.first_conflict(approach_reservation(1 - e, app[1 - e]->traj), {}, I.opt.partner_time_clearance);
         };
         c = conflict(held);
         // Or it waits where it starts and sets off that much later (its partner may pass
@@ -832,7 +842,7 @@ JobPlan Planner::plan_job(const JobRequest& req, const ReservationTable& table) 
         if (!c) {
           app[e]->traj = std::move(held);
           own = std::move(own2);
-          (void)own.commit({Reservation{req.job_id, R[e]->id + " approach", app[e]->traj, rfp, req.start_time, inf}});
+          (void)own.commit({approach_reservation(e, app[e]->traj)});
           return true;
         }
         if (round == 2) break;
@@ -885,7 +895,7 @@ JobPlan Planner::plan_job(const JobRequest& req, const ReservationTable& table) 
         run(Part::Approach, r.id, r.pose, predock(car_from, sides[n]), rshape, I.robot_lat.get(), true,
             keep_out(cx, rshape, {r.pose}, park), {}, {dock(car_from, sides[n])},
             keep_out(ins_app, rshape, {r.pose}, park), rlim, req.start_time, inf, own, app[n], st, why, !quick);
-        if (!app[n] || own.commit({Reservation{req.job_id, r.id + " approach", app[n]->traj, rfp, req.start_time, inf}})) {
+        if (!app[n] || own.commit({approach_reservation(n, app[n]->traj)})) {
           ok = false;
           if (order == 0 || failed.empty()) failed = r.id;
         }
