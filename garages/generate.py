@@ -17,7 +17,7 @@ COMMON = {
     "robot": {"length": 2.3, "width": 1.0, "dock_gap": 0.1, "insertion": 0.3,
               "max_speed": 1.0, "max_accel": 0.5, "max_yaw_rate": 0.6, "max_yaw_accel": 0.4},
     "transport": {"max_speed": 0.6, "max_accel": 0.25, "max_yaw_rate": 0.3, "max_yaw_accel": 0.2},
-    "max_car": {"length": 5.0, "width": 1.9, "wheelbase": 3.0, "track": 1.6},
+    "max_car": {"length": 5.0, "width": 1.9, "wheelbase": 3.0, "track": 1.6, "mass_kg": 2500},
 }
 
 

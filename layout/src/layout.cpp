@@ -1,4 +1,5 @@
 #include "icart/layout/layout.hpp"
+#include "icart/layout/car_mass.hpp"
 
 #include <cmath>
 #include <fstream>
@@ -181,13 +182,17 @@ Layout read(const json& doc) {
   L.transport.max_yaw_accel = positive(t, "transport", "max_yaw_accel");
 
   const json& c = member(doc, "", "max_car");
-  only_keys(c, "max_car", {"length", "width", "wheelbase", "track"});
+  only_keys(c, "max_car", {"length", "width", "wheelbase", "track", "mass_kg"});
   L.max_car.length = positive(c, "max_car", "length");
   L.max_car.width = positive(c, "max_car", "width");
   L.max_car.wheelbase = positive(c, "max_car", "wheelbase");
   L.max_car.track = positive(c, "max_car", "track");
   if (L.max_car.wheelbase >= L.max_car.length) fail("max_car.wheelbase", "must be shorter than the car");
   if (L.max_car.track >= L.max_car.width) fail("max_car.track", "must be narrower than the car");
+  L.max_car.mass_kg = optional_number(c, "max_car", "mass_kg", kDefaultMaxCarMassKg);
+  if (!(L.max_car.mass_kg >= kMinCarMassKg && L.max_car.mass_kg <= kMaxCarMassKg))
+    fail("max_car.mass_kg", "must be between " + std::to_string(static_cast<int>(kMinCarMassKg)) + " and " +
+                                std::to_string(static_cast<int>(kMaxCarMassKg)) + " kg");
 
   const json& slots = array(doc, "", "slots", true);
   for (std::size_t i = 0; i < slots.size(); ++i) {

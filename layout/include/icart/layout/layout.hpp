@@ -6,6 +6,7 @@
 #include <string_view>
 #include <vector>
 
+#include "icart/layout/car_mass.hpp"
 #include "icart/layout/geometry.hpp"
 
 namespace icart::layout {
@@ -36,6 +37,7 @@ struct CarSpec {
   double width = 0.0;      ///< (m)
   double wheelbase = 0.0;  ///< (m)
   double track = 0.0;      ///< (m)
+  double mass_kg = 0.0;    ///< (kg); 0: not known (see nominal_car_mass_kg)
 };
 
 /// A parking slot; `pose.theta` points towards the aisle the slot is reached from.
