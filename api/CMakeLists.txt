@@ -8,4 +8,4 @@ icart_add_library(api
     src/robot_protocol.cpp
     src/framing.cpp
     src/crypto.cpp
-  PRIVATE_DEPS nlohmann_json::nlohmann_json)
+  PRIVATE_DEPS icart::layout nlohmann_json::nlohmann_json)

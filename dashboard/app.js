@@ -325,6 +325,7 @@ async function submitJob(ev) {
   const body = { kind, plate };
   if (kind === 'park') {
     body.car = { length_m: Number($('#job-length').value), width_m: Number($('#job-width').value) };
+    if ($('#job-mass').value !== '') body.car.mass_kg = Number($('#job-mass').value);
     body.entry_bay = $('#job-bay').value;
     if ($('#job-slot').value) body.slot = $('#job-slot').value;
   } else {
@@ -364,6 +365,7 @@ function renderJobFacts(j) {
     ['bay', j.bay],
     ['slot', j.slot],
     ['car', j.car ? `${j.car.length_m} × ${j.car.width_m} m` : ''],
+    ['mass', j.car && j.car.mass_kg > 0 ? `${Math.round(j.car.mass_kg)} kg` : ''],
     ['leader', j.leader],
     ['follower', j.follower],
     ['created', fmtTime(j.created_ms)],

@@ -4,6 +4,7 @@
 #include <array>
 #include <cctype>
 
+#include "icart/layout/car_mass.hpp"
 #include "json_reader.hpp"
 
 namespace icart::api {
@@ -43,7 +44,24 @@ Pose2 read_pose(Reader& r, const char* key) {
   }
   return p;
 }
-json car_json(const CarDims& c) { return json{{"length_m", c.length_m}, {"width_m", c.width_m}}; }
+json car_json(const CarDims& c) {
+  json o{{"length_m", c.length_m}, {"width_m", c.width_m}};
+  if (c.mass_kg > 0) o["mass_kg"] = c.mass_kg;
+  return o;
+}
+/// The car of a job or vehicle view (mass_kg optional: views of jobs made
+/// before masses were recorded have none).
+CarDims read_car(Reader& r) {
+  CarDims car;
+  if (const json* c = r.obj("car", false)) {
+    Reader cr(*c, r.sub("car"));
+    car.length_m = cr.num("length_m").value_or(0);
+    car.width_m = cr.num("width_m").value_or(0);
+    car.mass_kg = cr.num("mass_kg", false).value_or(0);
+    r.absorb(cr);
+  }
+  return car;
+}
 
 json job_json(const JobView& j) {
   json o{{"id", j.id},
@@ -58,7 +76,7 @@ json job_json(const JobView& j) {
          {"progress", j.progress},
          {"created_ms", j.created_ms},
          {"updated_ms", j.updated_ms}};
-  if (j.kind == JobKind::park) o["car"] = car_json(j.car);
+  if (j.kind == JobKind::park || j.car.length_m > 0) o["car"] = car_json(j.car);
   return o;
 }
 
@@ -82,12 +100,7 @@ JobView read_job(Reader& r) {
   j.progress = r.num("progress", false).value_or(0);
   j.created_ms = r.integer("created_ms", false).value_or(0);
   j.updated_ms = r.integer("updated_ms", false).value_or(0);
-  if (const json* c = r.obj("car", false)) {
-    Reader cr(*c, r.sub("car"));
-    j.car.length_m = cr.num("length_m").value_or(0);
-    j.car.width_m = cr.num("width_m").value_or(0);
-    r.absorb(cr);
-  }
+  j.car = read_car(r);
   return j;
 }
 
@@ -192,14 +205,19 @@ Parsed<JobRequest> decode_job_request(std::string_view text) {
     if (!r.bad() && !valid_id(q.bay)) r.fail(400, "invalid_value", "entry_bay", "not a valid bay id");
     if (const json* c = r.obj("car")) {
       Reader cr(*c, "car");
-      if (cr.object({"length_m", "width_m"})) {
+      if (cr.object({"length_m", "width_m", "mass_kg"})) {
         q.car.length_m = cr.num("length_m").value_or(0);
         q.car.width_m = cr.num("width_m").value_or(0);
+        q.car.mass_kg = cr.num("mass_kg", false).value_or(0);
         if (!cr.bad() && (q.car.length_m < 2.0 || q.car.length_m > 7.0)) {
           cr.fail(400, "invalid_value", "car.length_m", "must be between 2 and 7 m");
         }
         if (!cr.bad() && (q.car.width_m < 1.0 || q.car.width_m > 3.0)) {
           cr.fail(400, "invalid_value", "car.width_m", "must be between 1 and 3 m");
+        }
+        if (!cr.bad() && c->contains("mass_kg") &&
+            !(q.car.mass_kg >= layout::kMinCarMassKg && q.car.mass_kg <= layout::kMaxCarMassKg)) {
+          cr.fail(400, "invalid_value", "car.mass_kg", "must be between 500 and 3000 kg");
         }
       }
       r.absorb(cr);
@@ -370,12 +388,7 @@ Parsed<VehicleView> decode_vehicle(std::string_view text) {
     v.plate = r.str("plate").value_or("");
     v.state = vehicle_state_from(r.str("state").value_or("")).value_or(VehicleState::parking);
     v.slot = r.str("slot", false).value_or("");
-    if (const json* c = r.obj("car", false)) {
-      Reader cr(*c, "car");
-      v.car.length_m = cr.num("length_m").value_or(0);
-      v.car.width_m = cr.num("width_m").value_or(0);
-      r.absorb(cr);
-    }
+    v.car = read_car(r);
     v.job_id = r.integer("job_id", false).value_or(0);
     v.updated_ms = r.integer("updated_ms", false).value_or(0);
     if (r.obj("position", false)) v.position = read_pose(r, "position");

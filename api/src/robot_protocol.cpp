@@ -4,6 +4,7 @@
 #include <limits>
 
 #include "icart/api/crypto.hpp"
+#include "icart/layout/car_mass.hpp"
 #include "json_reader.hpp"
 
 namespace icart::api::robot {
@@ -28,6 +29,22 @@ std::optional<Role> role_from(std::string_view s) {
   if (s == "leader") return Role::leader;
   if (s == "follower") return Role::follower;
   return std::nullopt;
+}
+/// A step's car: its size and mass, each finite and within what a job takes.
+CarDims read_step_car(Reader& r, const json& c) {
+  CarDims car;
+  Reader cr(c, "car");
+  if (cr.object({"length_m", "width_m", "mass_kg"})) {
+    car.length_m = cr.num("length_m").value_or(0);
+    car.width_m = cr.num("width_m").value_or(0);
+    car.mass_kg = cr.num("mass_kg").value_or(0);
+    if (!cr.bad() && !(car.length_m >= 2.0 && car.length_m <= 7.0 && car.width_m >= 1.0 && car.width_m <= 3.0))
+      cr.fail(400, "invalid_value", "car", "length_m must be 2-7 m and width_m 1-3 m");
+    if (!cr.bad() && !(car.mass_kg >= layout::kMinCarMassKg && car.mass_kg <= layout::kMaxCarMassKg))
+      cr.fail(400, "invalid_value", "car.mass_kg", "must be between 500 and 3000 kg");
+  }
+  r.absorb(cr);
+  return car;
 }
 std::optional<RobotMode> mode_from(std::string_view s) {
   for (auto m : {RobotMode::idle, RobotMode::busy, RobotMode::stopped, RobotMode::fault}) {
@@ -137,6 +154,9 @@ std::string encode(const Message& m) {
                     {"dock_offset", pose_json(s.dock_offset)},
                     {"trajectory", std::move(tr)}};
             if (s.start_s >= 0) sa["start_s"] = s.start_s;
+            if (s.car.mass_kg > 0) {
+              sa["car"] = json{{"length_m", s.car.length_m}, {"width_m", s.car.width_m}, {"mass_kg", s.car.mass_kg}};
+            }
             return sa;
           },
           [](const StepProgress& s) {
@@ -250,7 +270,7 @@ Parsed<Message> decode(std::string_view payload) {
     a.partner_link_address = r.str("partner_link_address", false).value_or("");
     out = a;
   } else if (type == "step_assign") {
-    if (!r.object({"type", "job_id", "step_id", "kind", "role", "trajectory", "dock_offset", "start_s"})) {
+    if (!r.object({"type", "job_id", "step_id", "kind", "role", "trajectory", "dock_offset", "start_s", "car"})) {
       return failed<Message>(r.error());
     }
     StepAssign s;
@@ -274,6 +294,7 @@ Parsed<Message> decode(std::string_view payload) {
       }
       r.absorb(dr);
     }
+    if (const json* c = r.obj("car", false)) s.car = read_step_car(r, *c);
     if (const json* tr = r.arr("trajectory")) {
       if (tr->size() > kMaxSamples) {
         r.fail(400, "invalid_value", "trajectory", "too many samples");

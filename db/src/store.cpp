@@ -86,6 +86,14 @@ ALTER TABLE vehicles ADD COLUMN x REAL;
 ALTER TABLE vehicles ADD COLUMN y REAL;
 ALTER TABLE vehicles ADD COLUMN theta REAL;
 )sql",
+    // 7: the car's mass (declared with the park, or assumed from its size), which the
+    // robots are told with their steps. 0: recorded before this version (the server then
+    // assumes the mass from the car's size, layout::nominal_car_mass_kg).
+    R"sql(
+ALTER TABLE jobs ADD COLUMN car_mass_kg REAL NOT NULL DEFAULT 0;
+ALTER TABLE vehicles ADD COLUMN mass_kg REAL NOT NULL DEFAULT 0;
+ALTER TABLE stranded_cars ADD COLUMN mass_kg REAL NOT NULL DEFAULT 0;
+)sql",
 };
 constexpr int kMigrationCount = static_cast<int>(sizeof(kMigrations) / sizeof(kMigrations[0]));
 static_assert(kMigrationCount == kSchemaVersion);
@@ -199,7 +207,7 @@ void open_conn(Conn& c, const std::string& path, int busy_ms, bool create) {
 
 api::JobView read_job_row(const Stmt& s) {
   // Columns: id, kind, plate, state, reason, bay, slot, car_length_m,
-  // car_width_m, created_ms, updated_ms, leader, follower, progress
+  // car_width_m, created_ms, updated_ms, leader, follower, progress, car_mass_kg
   api::JobView j;
   j.id = s.i64(0);
   j.kind = api::job_kind_from(s.str(1)).value_or(api::JobKind::park);
@@ -215,11 +223,12 @@ api::JobView read_job_row(const Stmt& s) {
   j.leader = s.str(11);
   j.follower = s.str(12);
   j.progress = s.f64(13);
+  j.car.mass_kg = s.f64(14);
   return j;
 }
 constexpr const char* kJobCols =
     "id, kind, plate, state, reason, bay, slot, car_length_m, car_width_m, created_ms, "
-    "updated_ms, leader, follower, progress";
+    "updated_ms, leader, follower, progress, car_mass_kg";
 
 api::SlotState slot_state_from(const std::string& s) {
   if (s == "reserved") return api::SlotState::reserved;
@@ -244,13 +253,14 @@ api::VehicleView read_vehicle_row(const Stmt& s) {
   v.plate = s.str(0);
   v.state = api::vehicle_state_from(s.str(1)).value_or(api::VehicleState::stranded);
   v.slot = s.str(2);
-  v.car = {s.f64(3), s.f64(4)};
+  v.car = {s.f64(3), s.f64(4), s.f64(10)};
   v.job_id = s.i64(5);
   v.updated_ms = s.i64(6);
   if (!s.null(7) && !s.null(8) && !s.null(9)) v.position = api::Pose2{s.f64(7), s.f64(8), s.f64(9)};
   return v;
 }
-constexpr const char* kVehicleCols = "plate, state, slot, length_m, width_m, job_id, updated_ms, x, y, theta";
+constexpr const char* kVehicleCols =
+    "plate, state, slot, length_m, width_m, job_id, updated_ms, x, y, theta, mass_kg";
 
 std::string cat(const char* a, const char* b, const char* c = "") {
   return std::string(a) + b + c;
@@ -450,9 +460,9 @@ std::int64_t Tx::insert_job(const api::JobView& j) {
   {
     Stmt s = c.prepare(
         "INSERT INTO jobs(kind, plate, state, reason, bay, slot, car_length_m, car_width_m, "
-        "created_ms, updated_ms) VALUES(?,?,'queued','',?,?,?,?,?,?)");
+        "created_ms, updated_ms, car_mass_kg) VALUES(?,?,'queued','',?,?,?,?,?,?,?)");
     s.bind(1, api::to_string(j.kind)).bind(2, j.plate).bind(3, j.bay).bind_opt(4, j.slot)
-        .bind(5, j.car.length_m).bind(6, j.car.width_m).bind(7, t).bind(8, t);
+        .bind(5, j.car.length_m).bind(6, j.car.width_m).bind(7, t).bind(8, t).bind(9, j.car.mass_kg);
     s.run();
   }
   const std::int64_t id = sqlite3_last_insert_rowid(c.db);
@@ -498,27 +508,28 @@ void Tx::set_job_progress(std::int64_t id, double progress) {
 
 void Tx::put_vehicle(const api::VehicleView& v) {
   Stmt s = C(conn_).prepare(
-      "INSERT INTO vehicles(plate, state, slot, length_m, width_m, job_id, updated_ms, x, y, theta) "
-      "VALUES(?,?,?,?,?,?,?,?,?,?) ON CONFLICT(plate) DO UPDATE SET state=excluded.state, "
+      "INSERT INTO vehicles(plate, state, slot, length_m, width_m, job_id, updated_ms, x, y, theta, mass_kg) "
+      "VALUES(?,?,?,?,?,?,?,?,?,?,?) ON CONFLICT(plate) DO UPDATE SET state=excluded.state, "
       "slot=excluded.slot, length_m=excluded.length_m, width_m=excluded.width_m, "
       "job_id=excluded.job_id, updated_ms=excluded.updated_ms, x=excluded.x, y=excluded.y, "
-      "theta=excluded.theta");
+      "theta=excluded.theta, mass_kg=excluded.mass_kg");
   s.bind(1, v.plate).bind(2, api::to_string(v.state)).bind_opt(3, v.slot).bind(4, v.car.length_m)
       .bind(5, v.car.width_m).bind(6, v.job_id).bind(7, now_ms());
   if (v.position) s.bind(8, v.position->x).bind(9, v.position->y).bind(10, v.position->theta);
   else s.bind_null(8).bind_null(9).bind_null(10);
+  s.bind(11, v.car.mass_kg);
   s.run();
 }
 
 namespace {
 constexpr const char* kStrandedColumns =
-    "SELECT plate, x, y, theta, length_m, width_m, leader, follower, job_id, since_ms FROM stranded_cars";
+    "SELECT plate, x, y, theta, length_m, width_m, leader, follower, job_id, since_ms, mass_kg FROM stranded_cars";
 /// A row of kStrandedColumns.
 StrandedRow stranded_row(const Stmt& s) {
   StrandedRow c;
   c.plate = s.str(0);
   if (!s.null(1) && !s.null(2) && !s.null(3)) c.pose = api::Pose2{s.f64(1), s.f64(2), s.f64(3)};
-  c.car = api::CarDims{s.f64(4), s.f64(5)};
+  c.car = api::CarDims{s.f64(4), s.f64(5), s.f64(10)};
   c.leader = s.str(6);
   c.follower = s.str(7);
   c.job_id = s.null(8) ? 0 : s.i64(8);
@@ -529,10 +540,10 @@ StrandedRow stranded_row(const Stmt& s) {
 
 void Tx::put_stranded(const StrandedRow& c) {
   Stmt s = C(conn_).prepare(
-      "INSERT INTO stranded_cars(plate, x, y, theta, length_m, width_m, leader, follower, job_id, since_ms) "
-      "VALUES(?,?,?,?,?,?,?,?,?,?) ON CONFLICT(plate) DO UPDATE SET x=excluded.x, y=excluded.y, "
+      "INSERT INTO stranded_cars(plate, x, y, theta, length_m, width_m, leader, follower, job_id, since_ms, "
+      "mass_kg) VALUES(?,?,?,?,?,?,?,?,?,?,?) ON CONFLICT(plate) DO UPDATE SET x=excluded.x, y=excluded.y, "
       "theta=excluded.theta, length_m=excluded.length_m, width_m=excluded.width_m, leader=excluded.leader, "
-      "follower=excluded.follower, job_id=excluded.job_id");
+      "follower=excluded.follower, job_id=excluded.job_id, mass_kg=excluded.mass_kg");
   s.bind(1, c.plate);
   if (c.pose) s.bind(2, c.pose->x).bind(3, c.pose->y).bind(4, c.pose->theta);
   else s.bind_null(2).bind_null(3).bind_null(4);
@@ -540,6 +551,7 @@ void Tx::put_stranded(const StrandedRow& c) {
   if (c.job_id) s.bind(9, c.job_id);
   else s.bind_null(9);
   s.bind(10, c.since_ms ? c.since_ms : now_ms());
+  s.bind(11, c.car.mass_kg);
   s.run();
 }
 

@@ -74,6 +74,11 @@ int main(int argc, char** argv) {
       ->check(CLI::PositiveNumber);
   app.add_option("--hardware", hardware, "sim://HOST:PORT of the simulated hardware")->required();
   app.add_option("--config", config_path, "Experiment configuration (controller, robot, link, move)");
+  std::string gains = "tuned";
+  app.add_option("--gains", gains,
+                 "tuned (the config's gains for every car) or by-mass (scaled to each transport's car; "
+                 "for icart-sim --carriage car)")
+      ->check(CLI::IsMember({"tuned", "by-mass"}));
   app.add_option("--compensation", mode, "off | on | improved | paper-sign")
       ->check(CLI::IsMember({"off", "on", "improved", "paper-sign"}));
   app.add_option("--link-bind", link_bind, "HOST:PORT of this end of the partner link (port printed)");
@@ -106,6 +111,9 @@ int main(int argc, char** argv) {
     p.controller = cfg.controller;
     p.controller.mode = icart::experiment::parseMode(mode);
     p.controller.dt = 1.0 / cfg.control_rate;
+    p.tuned_load = {cfg.rig.assembly.mass, cfg.rig.assembly.inertia};
+    p.lifter_mass_kg = cfg.lifter_mass;
+    p.gains_follow_load = gains == "by-mass";
     p.tracker = cfg.tracker;
     p.geometry = cfg.rig.geometry;
     const int want = robot >= 0 ? robot : (leader ? 0 : 1);

@@ -1,5 +1,7 @@
 #include "icart/robot_agent/garage.hpp"
 
+#include "icart/layout/car_mass.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -45,6 +47,12 @@ StepPlan* GarageExecutor::acquire() noexcept {
   return free_.pop(p) ? p : nullptr;
 }
 
+control::Load carried_load(const StepPlan& plan, const AgentParams& params) {
+  const double offset = std::hypot(params.base_in_car.x(), params.base_in_car.y());
+  return {plan.car_mass_kg + 2.0 * params.lifter_mass_kg,
+          layout::carried_yaw_inertia(plan.car_mass_kg, plan.car_length, plan.car_width, params.lifter_mass_kg, offset)};
+}
+
 void GarageExecutor::prepare(StepPlan& plan, const AgentParams& params) {
   plan.core.reset();
   plan.ref.reset();
@@ -56,6 +64,7 @@ void GarageExecutor::prepare(StepPlan& plan, const AgentParams& params) {
   p.stop_jerk_time = kStopJerkTime;
   p.partner_wait = kPartnerWait;  // the partner's step may reach it later (AgentParams::partner_wait)
   if (plan.role == Role::kLeader && plan.traj.empty()) throw std::invalid_argument("a leader's transport needs a trajectory");
+  if (params.gains_follow_load && plan.car_mass_kg > 0) p.controller = control::scale_for_load(params.controller, params.tuned_load, carried_load(plan, p));
   plan.core.emplace(p, Vec3::Zero(), plan.role == Role::kLeader ? plan.ref.get() : nullptr);
 }
 

@@ -330,6 +330,9 @@ void ServerLink::serve() {
               plan->traj.push_back({smp.t, smp.x, smp.y, smp.theta, smp.vx, smp.vy, smp.omega});
             plan->partner = impl_->partner;
             plan->start_s = step->start_s;
+            plan->car_length = step->car.length_m;
+            plan->car_width = step->car.width_m;
+            plan->car_mass_kg = step->car.mass_kg;
             if (step->start_s >= 0 && have_state && latest.t > step->start_s)  // both robots may not start on one tick
               std::fprintf(stderr, "icart-agent: step %s arrived %.3f s after its start (clock %.3f)\n",
                            step->step_id.c_str(), latest.t - step->start_s, latest.t);

@@ -1,6 +1,6 @@
 // icartctl: command-line client of the iCART garage REST API.
 //   icartctl [--server http://127.0.0.1:8080] [--token T | env ICART_TOKEN] COMMAND
-//   submit park --plate P --length L --width W --bay IN1 [--slot A01] [--watch]
+//   submit park --plate P --length L --width W [--mass KG] --bay IN1 [--slot A01] [--watch]
 //   submit retrieve --plate P --bay OUT1 [--watch]
 //   list [--state S] [--plate P] [--limit N]     show ID     watch ID
 //   cancel ID     slots     robots     garage
@@ -87,11 +87,18 @@ int report_error(int status, const std::string& body) {
   return 1;
 }
 
+std::string mass_text(const api::CarDims& c) {
+  if (!(c.mass_kg > 0)) return "-";
+  char b[32];
+  std::snprintf(b, sizeof b, "%.0f kg", c.mass_kg);
+  return b;
+}
+
 void print_job_line(const api::JobView& j) {
-  std::printf("%6lld  %-8s %-12s %-13s %3.0f%%  bay %-5s slot %-5s %s%s\n", static_cast<long long>(j.id),
+  std::printf("%6lld  %-8s %-12s %-13s %3.0f%%  bay %-5s slot %-5s %-7s %s%s\n", static_cast<long long>(j.id),
               std::string(api::to_string(j.kind)).c_str(), j.plate.c_str(),
               std::string(api::to_string(j.state)).c_str(), j.progress * 100, j.bay.c_str(),
-              j.slot.empty() ? "-" : j.slot.c_str(),
+              j.slot.empty() ? "-" : j.slot.c_str(), mass_text(j.car).c_str(),
               j.leader.empty() ? "" : ("robots " + j.leader + "+" + j.follower + " ").c_str(),
               j.reason.c_str());
 }
@@ -147,11 +154,12 @@ int main(int argc, char** argv) {
   submit->require_subcommand(1);
   auto* park = submit->add_subcommand("park", "park a car");
   std::string plate, bay, slot;
-  double length = 0, width = 0;
+  double length = 0, width = 0, mass = 0;
   bool then_watch = false;
   park->add_option("--plate", plate)->required();
   park->add_option("--length", length, "car length (m)")->required();
   park->add_option("--width", width, "car width (m)")->required();
+  park->add_option("--mass", mass, "car mass (kg, 500-3000; default: the server assumes it from the size)");
   park->add_option("--bay", bay, "entry bay")->required();
   park->add_option("--slot", slot, "slot (default: nearest free that fits)");
   park->add_flag("--watch", then_watch, "follow the job to its end");
@@ -190,7 +198,7 @@ int main(int argc, char** argv) {
       q.kind = park->parsed() ? api::JobKind::park : api::JobKind::retrieve;
       q.plate = plate;
       q.bay = bay;
-      q.car = {length, width};
+      q.car = {length, width, mass};
       if (!slot.empty()) q.slot = slot;
       auto [st, body] = c.call(http::verb::post, "/api/v1/jobs", api::encode(q));
       if (st != 201) return report_error(st, body);

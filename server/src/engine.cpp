@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 
 namespace icart::server {
@@ -22,6 +23,22 @@ std::string error_body(int status, const char* code, const std::string& field,
   return api::encode(api::ApiError{status, code, field, msg});
 }
 double dist(const api::Pose2& a, const api::Pose2& b) { return std::hypot(a.x - b.x, a.y - b.y); }
+std::string metres(double v) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.2f", v);
+  return b;
+}
+std::string kilograms(double v) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.0f kg", v);
+  return b;
+}
+/// The car with its mass: the declared one, or (0: not declared, or a job
+/// recorded before masses were) the one assumed from its size.
+api::CarDims with_mass(api::CarDims c) {
+  if (!(c.mass_kg > 0)) c.mass_kg = layout::nominal_car_mass_kg(c.length_m, c.width_m);
+  return c;
+}
 
 std::optional<rp::StepKind> step_for(JobState s) {
   switch (s) {
@@ -123,7 +140,18 @@ void Engine::submit(api::JobRequest q, Reply reply) {
     if (!garage_.carriable(q.car)) {
       ++metrics_.jobs_rejected;
       return reply(422, error_body(422, "car_too_large", "car",
-                                   "the car is larger than the robots can carry"));
+                                   "the car is larger than the robots can carry (at most " +
+                                       metres(garage_.layout.max_car.length) + " x " +
+                                       metres(garage_.layout.max_car.width) + " m)"));
+    }
+    const bool declared = q.car.mass_kg > 0;
+    q.car = with_mass(q.car);
+    if (q.car.mass_kg > garage_.layout.max_car.mass_kg) {
+      ++metrics_.jobs_rejected;
+      return reply(422, error_body(422, "car_too_heavy", "car.mass_kg",
+                                   "the car (" + kilograms(q.car.mass_kg) + (declared ? "" : ", assumed from its size") +
+                                       ") is heavier than the garage takes (at most " +
+                                       kilograms(garage_.layout.max_car.mass_kg) + ")"));
     }
     if (q.slot) {
       const auto* s = garage_.slot(*q.slot);
@@ -822,7 +850,8 @@ void Engine::send_step(std::int64_t id, const std::string& step_id) {
     auto& r = robots_.at(rid);
     if (!r.link) continue;
     rp::StepAssign a{j.view.id, j.step_id, *kind, role, traj(role),
-                     role == rp::Role::leader ? p.leader_dock_offset : p.follower_dock_offset};
+                     role == rp::Role::leader ? p.leader_dock_offset : p.follower_dock_offset, -1,
+                     with_mass(j.view.car)};
     // Times relative to the step's planned instant, the same for both robots,
     // so a planned wait at the head of a trajectory is kept.
     double shift = j.step_t0;

@@ -19,6 +19,44 @@ TEST(JobRequest, ParsesParkWithOptionalSlot) {
   EXPECT_EQ(*again.value->slot, "S3");
 }
 
+// The mass is optional (0: not declared; the server assumes one) and, when
+// given, 500 to 3,000 kg.
+TEST(JobRequest, TakesAnOptionalCarMassWithinTheGaragesRange) {
+  auto none = decode_job_request(R"({"kind":"park","plate":"A","car":{"length_m":4.5,"width_m":1.8},"entry_bay":"E1"})");
+  ASSERT_TRUE(none.ok()) << none.error.message;
+  EXPECT_EQ(none.value->car.mass_kg, 0.0);
+  EXPECT_EQ(encode(*none.value).find("mass_kg"), std::string::npos);
+  auto suv = decode_job_request(
+      R"({"kind":"park","plate":"A","car":{"length_m":5,"width_m":1.95,"mass_kg":2300},"entry_bay":"E1"})");
+  ASSERT_TRUE(suv.ok()) << suv.error.message;
+  EXPECT_EQ(suv.value->car.mass_kg, 2300.0);
+  EXPECT_EQ(decode_job_request(encode(*suv.value)).value->car.mass_kg, 2300.0);
+  for (const char* mass : {"499", "3000.5", "0", "-1"}) {
+    auto p = decode_job_request(std::string(R"({"kind":"park","plate":"A","car":{"length_m":4,"width_m":2,"mass_kg":)") +
+                                mass + R"(},"entry_bay":"E1"})");
+    ASSERT_FALSE(p.ok()) << mass;
+    EXPECT_EQ(p.error.code, "invalid_value") << mass;
+    EXPECT_EQ(p.error.field, "car.mass_kg") << mass;
+  }
+  auto text = decode_job_request(R"({"kind":"park","plate":"A","car":{"length_m":4,"width_m":2,"mass_kg":"1t"},"entry_bay":"E1"})");
+  EXPECT_EQ(text.error.field, "car.mass_kg");
+  EXPECT_EQ(text.error.code, "wrong_type");
+}
+
+TEST(Views, AJobAndAVehicleShowTheirCarsMass) {
+  JobView j;
+  j.kind = JobKind::retrieve;
+  j.plate = "SUV-1";
+  j.car = {5.0, 1.95, 2300.0};
+  auto back = decode_job_view(encode(j));
+  ASSERT_TRUE(back.ok()) << back.error.message;
+  EXPECT_EQ(back.value->car.mass_kg, 2300.0);
+  VehicleView v;
+  v.plate = "SUV-1";
+  v.car = {5.0, 1.95, 2300.0};
+  EXPECT_EQ(decode_vehicle(encode(v)).value->car.mass_kg, 2300.0);
+}
+
 TEST(JobRequest, ParsesRetrieve) {
   auto p = decode_job_request(R"({"kind":"retrieve","plate":"AB-123","exit_bay":"X1"})");
   ASSERT_TRUE(p.ok()) << p.error.message;

@@ -15,7 +15,11 @@ TEST(RobotProtocol, EveryMessageRoundTrips) {
   sa.role = Role::follower;
   sa.trajectory = {{0, 1, 2, 0.1, 0, 0, 0}, {0.5, 1.5, 2, 0.1, 1, 0, 0}};
   sa.dock_offset = {0.2, -1.5, 0};
+  StepAssign with_car = sa;
+  with_car.kind = StepKind::transport;
+  with_car.car = {4.6, 1.8, 1500.0};
   const std::vector<Message> all = {
+      with_car,
       Hello{"R1", kProtocolVersion, "127.0.0.1:7000"},
       Challenge{"00ff"},
       AuthResponse{"abcd"},
@@ -51,6 +55,26 @@ TEST(RobotProtocol, EveryMessageRoundTrips) {
   auto short_form = decode(R"({"type":"step_assign","job_id":1,"step_id":"a","kind":"approach","role":"leader","trajectory":[[0,1,2,3]]})");
   ASSERT_TRUE(short_form.ok());
   EXPECT_DOUBLE_EQ(std::get<StepAssign>(*short_form.value).trajectory[0].theta, 3);
+}
+
+// A step names its car (size and mass) so that the robots can set their gains.
+TEST(RobotProtocol, AStepsCarRoundTripsAndIsValidated) {
+  StepAssign sa;
+  sa.job_id = 4;
+  sa.step_id = "4:transport";
+  sa.kind = StepKind::transport;
+  sa.car = {4.6, 1.8, 1500.0};
+  auto back = decode(encode(sa));
+  ASSERT_TRUE(back.ok()) << back.error.message;
+  const auto& s = std::get<StepAssign>(*back.value);
+  EXPECT_DOUBLE_EQ(s.car.length_m, 4.6);
+  EXPECT_DOUBLE_EQ(s.car.width_m, 1.8);
+  EXPECT_DOUBLE_EQ(s.car.mass_kg, 1500.0);
+  const std::string head = R"({"type":"step_assign","job_id":1,"step_id":"a","kind":"lift","role":"leader","trajectory":[],"car":)";
+  EXPECT_EQ(decode(head + R"({"length_m":4.6,"width_m":1.8,"mass_kg":100}})").error.field, "car.mass_kg");
+  EXPECT_EQ(decode(head + R"({"length_m":4.6,"width_m":1.8}})").error.field, "car.mass_kg");
+  EXPECT_EQ(decode(head + R"({"length_m":40,"width_m":1.8,"mass_kg":1500}})").error.field, "car");
+  EXPECT_EQ(decode(head + R"({"length_m":4.6,"width_m":1.8,"mass_kg":1500,"colour":1}})").error.code, "unknown_field");
 }
 
 TEST(RobotProtocol, RejectsMalformedMessages) {

@@ -67,6 +67,7 @@ test('park a car through the dashboard and watch it happen', { timeout: 600000 }
   await page.fill('#job-plate', 'WEB-001');
   await page.fill('#job-length', '5.0');
   await page.fill('#job-width', '1.9');
+  await page.fill('#job-mass', '1800');
   await page.selectOption('#job-bay', 'IN1');
   await page.click('#job-submit');
   await page.waitForSelector('#job-result.ok[data-job-id]', { timeout: 10000 });
@@ -109,6 +110,8 @@ test('park a car through the dashboard and watch it happen', { timeout: 600000 }
   await page.click(`#jobs tr[data-job-id="${jobId}"] a`);
   await page.waitForSelector('#view-job:not([hidden])');
   await page.waitForSelector('#job-state.done');
+  const facts = await page.$eval('#job-facts', (e) => e.textContent);
+  assert.ok(facts.includes('1800 kg'), `the job's facts show its car's mass: ${facts}`);
   await page.waitForFunction(() => ['#plot-leader', '#plot-follower', '#plot-error']
     .every((s) => Number(document.querySelector(s).dataset.points || 0) > 10), null, { timeout: 15000 });
   const counts = await page.$$eval('svg.plot', (es) => es.map((e) => [e.id, Number(e.dataset.points), Number(e.dataset.series)]));

@@ -157,7 +157,7 @@ TEST(Store, MigratesFromVersionFiveAndKeepsAParkedCarsMeasuredPosition) {
   )sql"));
   db::Store s(t.path());
   seed_garage(s);
-  EXPECT_EQ(s.schema_version(), 6);
+  EXPECT_EQ(s.schema_version(), db::kSchemaVersion);
   ASSERT_TRUE(s.vehicle("OLD-1"));
   EXPECT_FALSE(s.vehicle("OLD-1")->position);
   const api::Pose2 at{11.725, 50.280, -1.557};
@@ -177,6 +177,36 @@ TEST(Store, MigratesFromVersionFiveAndKeepsAParkedCarsMeasuredPosition) {
   s.write([&](db::Tx& tx) { tx.put_vehicle({"NEW-1", api::VehicleState::retrieved, "", {4.6, 1.85}, 5, 0}); });
   EXPECT_FALSE(s.vehicle("NEW-1")->position);  // put_vehicle writes every field
   EXPECT_FALSE(s.vehicles({"NEW-1"})[0]->position);
+}
+
+// Version 7 records each car's mass on its job, its vehicle record and a
+// stranded car's record; rows from before it read 0 (not recorded: the
+// server then assumes the mass from the car's size).
+TEST(Store, MigratesFromVersionSixAndRecordsEachCarsMass) {
+  TempDb t;
+  ASSERT_NO_FATAL_FAILURE(old_db(t, 6, R"sql(
+    INSERT INTO bays(id,kind,x,y,theta) VALUES('E1','entry',0,0,0);
+    INSERT INTO jobs(kind,plate,state,bay,car_length_m,car_width_m,created_ms,updated_ms)
+      VALUES('park','OLD-1','done','E1',4.4,1.8,1,2);
+    INSERT INTO vehicles(plate,state,slot,length_m,width_m,job_id,updated_ms) VALUES('OLD-1','parked',NULL,4.4,1.8,1,7);
+  )sql"));
+  db::Store s(t.path());
+  seed_garage(s);
+  EXPECT_EQ(s.schema_version(), db::kSchemaVersion);
+  EXPECT_EQ(s.job(1)->car.mass_kg, 0.0);
+  EXPECT_EQ(s.vehicle("OLD-1")->car.mass_kg, 0.0);
+  api::JobView heavy = park("SUV-1");
+  heavy.car = {5.0, 1.95, 2300.0};
+  int64_t id = 0;
+  s.write([&](db::Tx& tx) {
+    id = tx.insert_job(heavy);
+    tx.put_vehicle({"SUV-1", api::VehicleState::parking, "", heavy.car, id, 0});
+    tx.put_stranded({"SUV-1", std::nullopt, heavy.car, "R1", "R2", id, 0});
+  });
+  EXPECT_DOUBLE_EQ(s.job(id)->car.mass_kg, 2300.0);
+  EXPECT_DOUBLE_EQ(s.vehicle("SUV-1")->car.mass_kg, 2300.0);
+  ASSERT_EQ(s.stranded_cars().size(), 1u);
+  EXPECT_DOUBLE_EQ(s.stranded_cars()[0].car.mass_kg, 2300.0);
 }
 
 TEST(Store, ReadsSeveralVehiclesInOneGo) {

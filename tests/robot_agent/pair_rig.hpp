@@ -34,6 +34,8 @@ inline AgentParams agentParams(double dt) {
   AgentParams p;
   p.controller = cfg.controller;
   p.controller.dt = dt;
+  p.tuned_load = {cfg.rig.assembly.mass, cfg.rig.assembly.inertia};
+  p.lifter_mass_kg = cfg.lifter_mass;
   p.tracker = cfg.tracker;
   p.geometry = cfg.rig.geometry;
   p.coupling_stiffness = cfg.rig.coupling.stiffness;
@@ -104,15 +106,17 @@ struct PairRig {
   /// follower_dock_error: robot 1 stands this far off its docked pose (car
   /// frame), as after a real dock; the lifter still takes the car at the
   /// nominal pose, so the lift preloads the couplings.
+  /// A sedan's footprint; its mass is the constructor's (0: assumed from the size, 1,510 kg).
+  static constexpr double kCarLength = 4.6, kCarWidth = 1.85;
   explicit PairRig(const Vec3& car, double follower_drop = 0.0, std::uint64_t seed = 1,
-                   const Vec3& follower_dock_error = Vec3::Zero())
+                   const Vec3& follower_dock_error = Vec3::Zero(), double car_mass_kg = 0.0)
       : link{PartnerLink{"127.0.0.1", 0}, PartnerLink{"127.0.0.1", 0, follower_drop, seed}} {
     wo.layout = icart::layout::load_layout(sourceDir() + "/garages/demo.json");
-    wo.cars.push_back({"C1", car, 4.6, 1.85});
+    wo.cars.push_back({"C1", car, kCarLength, kCarWidth, car_mass_kg});
     world = std::make_unique<icart::sim::GarageWorld>(wo);
     icart::layout::CarSpec spec = wo.layout.max_car;
-    spec.length = 4.6;
-    spec.width = 1.85;
+    spec.length = kCarLength;
+    spec.width = kCarWidth;
     const double off = icart::layout::dock_offset(wo.layout.robot, spec);
     params = agentParams(kDt);
     for (int i = 0; i < 2; ++i) {
@@ -134,6 +138,10 @@ struct PairRig {
     p->role = i == 0 ? Role::kLeader : Role::kFollower;
     p->traj = std::move(traj);
     p->start_s = start_s;
+    // The car, as the server names it in a step: the gains follow its mass.
+    p->car_length = kCarLength;
+    p->car_width = kCarWidth;
+    p->car_mass_kg = world->carMass(0);
     p->partner = icart::sim::net::makePeer("127.0.0.1", link[static_cast<std::size_t>(1 - i)].port());
     AgentParams ap = e.params();
     ap.base_in_car = dock[static_cast<std::size_t>(i)];

@@ -27,6 +27,12 @@ TEST(Icartctl, SubmitListShowCancelSlotsRobots) {
   // Refused by the server: exit code 1.
   EXPECT_EQ(c({"submit", "park", "--plate", "CTL-1", "--length", "4.4", "--width", "1.8", "--bay", "IN1"}).first, 1);
   EXPECT_EQ(c({"submit", "park", "--plate", "CTL-2", "--length", "4.4", "--width", "1.8", "--bay", "NOPE"}).first, 1);
+  // A declared mass is sent and shown; an overweight car is refused.
+  auto heavy = c({"submit", "park", "--plate", "CTL-3", "--length", "5", "--width", "1.9", "--mass", "2300", "--bay", "IN1"});
+  EXPECT_EQ(heavy.first, 0);
+  EXPECT_NE(heavy.second.find("2300 kg"), std::string::npos) << heavy.second;
+  auto over = c({"submit", "park", "--plate", "CTL-4", "--length", "5", "--width", "1.9", "--mass", "2900", "--bay", "IN1"});
+  EXPECT_EQ(over.first, 1);
   auto list = c({"list"});
   EXPECT_EQ(list.first, 0);
   EXPECT_NE(list.second.find("CTL-1"), std::string::npos);

@@ -65,6 +65,23 @@ TEST_F(Rest, SubmitPark_Returns201AndTheJobIsStored) {
   EXPECT_EQ(json::parse(v.body)["state"], "parking");
 }
 
+// A declared mass is kept; a car without one is taken at the mass its
+// size gives (layout::nominal_car_mass_kg: 1,410 kg for 4.5 x 1.8 m). Both
+// show in the job and the vehicle.
+TEST_F(Rest, SubmitPark_RecordsTheCarsDeclaredOrAssumedMass) {
+  auto r = post("/api/v1/jobs", R"({"kind":"park","plate":"MASS-1","car":{"length_m":5.0,"width_m":1.9,"mass_kg":2300},"entry_bay":"IN1"})");
+  ASSERT_EQ(r.status, 201) << r.body;
+  EXPECT_EQ(json::parse(r.body)["car"]["mass_kg"], 2300.0);
+  EXPECT_EQ(json::parse(get("/api/v1/vehicles/MASS-1").body)["car"]["mass_kg"], 2300.0);
+  r = post("/api/v1/jobs", park("MASS-2"));
+  ASSERT_EQ(r.status, 201) << r.body;
+  const double assumed = json::parse(r.body)["car"]["mass_kg"];
+  EXPECT_NEAR(assumed, 1225.0 + (4.5 * 1.8 - 4.2 * 1.75) * (1550.0 - 1225.0) / (4.75 * 1.825 - 4.2 * 1.75), 1e-9);
+  const auto id = json::parse(r.body)["id"].get<int64_t>();
+  EXPECT_EQ(json::parse(get("/api/v1/jobs/" + std::to_string(id)).body)["car"]["mass_kg"], assumed);
+  EXPECT_EQ(json::parse(get("/api/v1/vehicles/MASS-2").body)["car"]["mass_kg"], assumed);
+}
+
 TEST_F(Rest, SubmitRetrieve_UnknownOrBusyCar) {
   auto r = post("/api/v1/jobs", R"({"kind":"retrieve","plate":"NOPE-1","exit_bay":"OUT1"})");
   EXPECT_EQ(r.status, 404);
@@ -93,6 +110,11 @@ TEST_F(Rest, BadInput_NamesTheFieldAndChangesNothing) {
       {park("X-4", R"(,"slot":"Z99")"), 422, "slot"},
       {park("X-5", R"(,"slot":"A01")"), 409, "slot"},
       {R"({"kind":"park","plate":"X-6","car":{"length_m":6.5,"width_m":1.8},"entry_bay":"IN1"})", 422, "car"},
+      // The demo garage takes cars of up to 2,500 kg (max_car.mass_kg).
+      {R"({"kind":"park","plate":"X-7","car":{"length_m":4.5,"width_m":1.8,"mass_kg":2600},"entry_bay":"IN1"})", 422,
+       "car.mass_kg"},
+      {R"({"kind":"park","plate":"X-8","car":{"length_m":4.5,"width_m":1.8,"mass_kg":300},"entry_bay":"IN1"})", 400,
+       "car.mass_kg"},
       {park("HELD-1"), 409, "plate"},
       {R"({"kind":"retrieve","plate":"HELD-1","exit_bay":"NOWHERE"})", 422, "exit_bay"},
       {"{not json", 400, ""},

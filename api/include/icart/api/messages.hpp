@@ -60,14 +60,18 @@ bool is_valid_transition(JobState from, JobState to);
 /// The next state of the normal course (done stays done).
 JobState next_normal_state(JobState s);
 
-/// Car footprint (metres).
+/// A car: its footprint (metres) and mass (kg). In a park request the
+/// mass is optional (0: not declared); the server then assumes one from the
+/// footprint (layout::nominal_car_mass_kg), and every view shows the mass
+/// the garage carries the car with.
 struct CarDims {
   double length_m = 0;
   double width_m = 0;
+  double mass_kg = 0;
 };
 
 /// POST /api/v1/jobs body.
-///  park:     {"kind":"park","plate":"..","car":{"length_m":..,"width_m":..},
+///  park:     {"kind":"park","plate":"..","car":{"length_m":..,"width_m":..,"mass_kg":..(optional)},
 ///             "entry_bay":"..","slot":".."(optional)}
 ///  retrieve: {"kind":"retrieve","plate":"..","exit_bay":".."}
 struct JobRequest {

@@ -113,6 +113,10 @@ struct StepAssign {
   /// y to the left): with the car trajectory it gives the robot's own path.
   Pose2 dock_offset;
   double start_s = -1;
+  /// The car the step concerns (optional: mass_kg 0 = not sent), with its
+  /// mass: the robots set their controller's gains from it (a transport).
+  /// The follower still never receives the car's trajectory.
+  CarDims car;
 };
 struct StepProgress {
   std::int64_t job_id = 0;

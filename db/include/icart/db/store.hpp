@@ -24,7 +24,7 @@
 namespace icart::db {
 
 /// Latest schema version this build knows.
-inline constexpr int kSchemaVersion = 6;
+inline constexpr int kSchemaVersion = 7;
 
 /// An SQLite failure or a misuse of the store (e.g. an invalid transition).
 class StoreError : public std::runtime_error {

@@ -23,6 +23,7 @@
 /// and holds when it hears that. A limit or a lost link during a paced stop
 /// turns it into the frozen stop above (stopped_now is raised again).
 #include "icart/control/controllers.hpp"
+#include "icart/control/load.hpp"
 #include "icart/control/quintic.hpp"
 #include "icart/control/robot_frontend.hpp"
 #include "icart/robot_agent/hardware.hpp"
@@ -54,6 +55,13 @@ struct AgentParams {
   /// Paced stop: the deceleration reaches its limit in this time (bounded jerk) [s].
   double stop_jerk_time = 0.2;
   control::ControllerParams controller;  ///< dt is the control period
+  /// The load `controller`'s gains were tuned for. With gains_follow_load,
+  /// a garage transport whose step names its car scales them to that car's
+  /// assembly (GarageExecutor::prepare, control::scale_for_load); off by
+  /// default, as the simulated garage carries the paper's cart by default.
+  control::Load tuned_load;
+  bool gains_follow_load = false;
+  double lifter_mass_kg = 30.0;           ///< each of the two lifters, part of the carried load [kg]
   control::BaseTrackerParams tracker;
   control::CasterGeometry geometry;
   Vec3 base_in_car = Vec3::Zero();        ///< this robot's docked pose in the car frame

@@ -73,6 +73,9 @@ struct StepPlan {
   Role role = Role::kLeader;
   std::vector<TrajPoint> traj;
   double start_s = -1;                ///< start on the robot's clock (< 0: at once)
+  /// The car (a transport): its size [m] and mass [kg]; mass 0: not known,
+  /// the controller keeps the gains it was tuned with.
+  double car_length = 0, car_width = 0, car_mass_kg = 0;
   sim::net::UdpPeer partner;          ///< transport: where the partner's link listens
   std::optional<AgentCore> core;      ///< transport only
   std::unique_ptr<TrajectoryReference> ref;
@@ -101,6 +104,10 @@ struct TelemetryPoint {
   Vec3 force = Vec3::Zero();       ///< measured, at the car centre (what the controller uses)
   Vec3 estimate = Vec3::Zero();    ///< leader: its reference r; follower: its estimate x_ef
 };
+
+/// The load a transport carries: its car's mass and both lifters, and the
+/// car's yaw inertia with the lifters at this robot's docked offset.
+control::Load carried_load(const StepPlan& plan, const AgentParams& params);
 
 class GarageExecutor {
  public:
