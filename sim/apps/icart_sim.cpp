@@ -37,12 +37,21 @@ int main(int argc, char** argv) {
   std::uint64_t seed = 1;
   app.add_option("--config", config_path, "Rig: experiment configuration (rig, sensors, seed); defaults if not given");
   app.add_option("--garage", garage, "Simulate this garage layout instead of the paper's rig");
-  app.add_option("--car", cars, "Garage: a car at start, ID@SLOT, ID@BAY or ID@x,y,heading_deg, optionally :LxW (repeatable)");
+  app.add_option("--car", cars, "Garage: a car at start, ID@SLOT, ID@BAY or ID@x,y,heading_deg, optionally :LxW or :LxW:MASS (repeatable)");
   int control_port = 0;
   app.add_option("--control-port", control_port, "Garage: port of the NDJSON control channel (0: any; printed)");
   app.add_option("--odometry-bias", odo_bias, "Garage: relative wheel-encoder bias (drift) of every robot");
   app.add_option("--odometry-noise", odo_noise, "Garage: relative wheel-encoder noise of every robot");
   app.add_option("--force-noise", force_noise, "Garage: force sensor noise [N]");
+  double rolling = icart::sim::CarriageParams{}.rolling_coefficient;
+  app.add_option("--rolling-coefficient", rolling,
+                 "Garage: rolling resistance of the lifters' load wheels, of the weight they carry")
+      ->check(CLI::Range(0.0, 0.1));
+  std::string carriage = "cart";
+  app.add_option("--carriage", carriage,
+                 "Garage: cart (every car carried as the paper's 146 kg rig) or car (each car's own mass, "
+                 "inertia and rolling friction)")
+      ->check(CLI::IsMember({"cart", "car"}));
   app.add_option("--seed", seed, "Garage: noise seed");
   app.add_option("--status-every", status_every, "Garage: print a status line every this many simulated seconds");
   app.add_option("--clock", mode, "lockstep | realtime")->check(CLI::IsMember({"lockstep", "realtime"}));
@@ -73,6 +82,9 @@ int main(int argc, char** argv) {
       o.world.layout = icart::layout::load_layout(garage);
       for (const auto& c : cars) o.world.cars.push_back(icart::sim::parseCarPlacement(c, o.world.layout));
       o.world.force_noise = force_noise;
+      o.world.carriage.rolling_coefficient = rolling;
+      o.world.carriage.model = carriage == "car" ? icart::sim::CarriageParams::Model::kCar
+                                                 : icart::sim::CarriageParams::Model::kPaperCart;
       o.world.seed = seed;
       if (odo_bias != 0.0 || odo_noise != 0.0)
         o.world.odometry.assign(o.world.layout.robots.size(), icart::sim::OdometryNoise{odo_noise, odo_bias, 0.0});

@@ -141,6 +141,7 @@ struct GarageServer::Impl {
         CarPlacement c = parseCarPlacement(id + "@" + at, opt.world.layout);
         c.length = j.value("length_m", 0.0);
         c.width = j.value("width_m", 0.0);
+        c.mass_kg = j.value("mass_kg", 0.0);
         world.addCar(c);
         out["ok"] = true;
       } else if (cmd == "remove_car") {

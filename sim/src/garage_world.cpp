@@ -70,6 +70,21 @@ bool overlap(const std::array<Eigen::Vector2d, 4>& A, const std::array<Eigen::Ve
 
 }  // namespace
 
+AssemblyParams assembly_for_car(const CarriageParams& k, double car_mass_kg, const layout::CarSpec& car,
+                                double lifter_offset_m) {
+  if (!(car_mass_kg > 0) || !(k.lifter_mass_kg >= 0) || !(k.rolling_coefficient >= 0))
+    throw std::invalid_argument("assembly: car mass must be positive, lifter mass and rolling coefficient >= 0");
+  AssemblyParams a;
+  a.mass = car_mass_kg + 2.0 * k.lifter_mass_kg;
+  a.inertia = layout::carried_yaw_inertia(car_mass_kg, car.length, car.width, k.lifter_mass_kg, lifter_offset_m);
+  a.friction_force = k.rolling_coefficient * a.mass * kGravity;
+  a.friction_torque = a.friction_force * 0.5 * std::hypot(car.wheelbase, car.track);
+  a.static_factor = k.static_factor;
+  a.stick_speed = k.stick_speed;
+  a.stick_rate = k.stick_rate;
+  return a;
+}
+
 double rectangleDistance(const Vec3& a, double la, double wa, const Vec3& b, double lb, double wb) noexcept {
   const auto A = corners(a, la, wa), B = corners(b, lb, wb);
   if (overlap(A, B)) return 0.0;
@@ -121,6 +136,9 @@ struct GarageWorld::Impl {
     CarPlacement c = c0;
     if (c.length <= 0) c.length = opt.layout.max_car.length;
     if (c.width <= 0) c.width = opt.layout.max_car.width;
+    if (c.mass_kg <= 0) c.mass_kg = layout::nominal_car_mass_kg(c.length, c.width);
+    if (!(c.mass_kg >= layout::kMinCarMassKg && c.mass_kg <= layout::kMaxCarMassKg))
+      throw std::invalid_argument("car '" + c.id + "': mass must be 500-3000 kg");
     if (!(c.length > 0 && c.width > 0 && c.length < 20 && c.width < 5) || !c.pose.allFinite())
       throw std::invalid_argument("car '" + c.id + "': bad size or pose");
     for (std::size_t i = 0; i < cars.size(); ++i)
@@ -129,8 +147,13 @@ struct GarageWorld::Impl {
     carried.emplace_back();
     present.push_back(1);
     layout::CarSpec sp = opt.layout.max_car;
+    // The wheelbase and track scale with the car's size, as the server's
+    // planner adapter takes them.
+    sp.wheelbase = opt.layout.max_car.wheelbase * c.length / opt.layout.max_car.length;
+    sp.track = opt.layout.max_car.track * c.width / opt.layout.max_car.width;
     sp.length = c.length;
     sp.width = c.width;
+    sp.mass_kg = c.mass_kg;
     spec.push_back(sp);
     car_object.push_back(static_cast<int>(objects.size()));
     addObject("car " + c.id, 2, static_cast<int>(cars.size() - 1), c.length, c.width, c.pose);
@@ -143,6 +166,11 @@ struct GarageWorld::Impl {
   Vec3 carTwist(int c) const { return carried[static_cast<std::size_t>(c)] ? carried[static_cast<std::size_t>(c)]->twist() : Vec3::Zero(); }
   Vec3 carPose(int c) const {
     return carried[static_cast<std::size_t>(c)] ? carried[static_cast<std::size_t>(c)]->pose() : cars[static_cast<std::size_t>(c)].pose;
+  }
+
+  AssemblyParams assembly(std::size_t c) const {
+    if (opt.carriage.model == CarriageParams::Model::kPaperCart) return AssemblyParams{};
+    return assembly_for_car(opt.carriage, spec[c].mass_kg, spec[c], layout::dock_offset(opt.layout.robot, spec[c]));
   }
 
   // Engages robot i's lifter with a car at one of its docked poses.
@@ -167,7 +195,7 @@ struct GarageWorld::Impl {
     int n = 0;
     for (std::size_t i = 0; i < bases.size(); ++i) n += engaged[i] == static_cast<int>(c) ? 1 : 0;
     auto& a = carried[c];
-    if (n >= 2 && !a) a = std::make_unique<Assembly>(opt.assembly, cars[c].pose);
+    if (n >= 2 && !a) a = std::make_unique<Assembly>(assembly(c), cars[c].pose);
     if (n < 2 && a) {  // set down: it rests on its tyres where it is
       cars[c].pose = a->pose();
       a.reset();
@@ -370,6 +398,8 @@ bool GarageWorld::lifted(int r) const noexcept { return impl_->engaged[static_ca
 int GarageWorld::liftedCar(int r) const noexcept { return impl_->engaged[static_cast<std::size_t>(r)]; }
 Vec3 GarageWorld::carPose(int c) const noexcept { return impl_->carPose(c); }
 bool GarageWorld::carCarried(int c) const noexcept { return impl_->carried[static_cast<std::size_t>(c)] != nullptr; }
+double GarageWorld::carMass(int c) const noexcept { return impl_->spec[static_cast<std::size_t>(c)].mass_kg; }
+AssemblyParams GarageWorld::carAssembly(int c) const { return impl_->assembly(static_cast<std::size_t>(c)); }
 const std::vector<WorldContact>& GarageWorld::contacts() const noexcept { return impl_->contacts; }
 const RobotClearance& GarageWorld::minRobotClearance() const noexcept { return impl_->clearance; }
 const RobotClearance& GarageWorld::minCarriedClearance() const noexcept { return impl_->carried_clearance; }
@@ -377,14 +407,18 @@ const RobotClearance& GarageWorld::minCarriedClearance() const noexcept { return
 CarPlacement parseCarPlacement(const std::string& text, const layout::Layout& L) {
   const auto at = text.find('@');
   if (at == std::string::npos || at == 0 || at + 1 == text.size())
-    throw std::invalid_argument("car placement '" + text + "': expected ID@SLOT, ID@BAY or ID@x,y,heading_deg (optionally :LxW)");
+    throw std::invalid_argument("car placement '" + text + "': expected ID@SLOT, ID@BAY or ID@x,y,heading_deg (optionally :LxW or :LxW:MASS)");
   CarPlacement c;
   c.id = text.substr(0, at);
   std::string where = text.substr(at + 1);
-  if (const auto colon = where.find(':'); colon != std::string::npos) {  // ID@WHERE:LxW
+  if (const auto colon = where.find(':'); colon != std::string::npos) {  // ID@WHERE:LxW[:MASS]
     char tail = 0;
-    if (std::sscanf(where.c_str() + colon + 1, "%lfx%lf%c", &c.length, &c.width, &tail) != 2)
-      throw std::invalid_argument("car placement '" + text + "': size must be LENGTHxWIDTH in metres");
+    const std::string spec = where.substr(colon + 1);
+    const bool with_mass = spec.find(':') != std::string::npos;
+    const int n = with_mass ? std::sscanf(spec.c_str(), "%lfx%lf:%lf%c", &c.length, &c.width, &c.mass_kg, &tail)
+                            : std::sscanf(spec.c_str(), "%lfx%lf%c", &c.length, &c.width, &tail);
+    if (n != (with_mass ? 3 : 2))
+      throw std::invalid_argument("car placement '" + text + "': size must be LENGTHxWIDTH in metres, optionally :MASS in kg");
     where = where.substr(0, colon);
   }
   if (const auto* s = L.find_slot(where)) c.pose = v3(s->pose);

@@ -156,3 +156,38 @@ TEST(GarageWorld, CarsArriveAndLeaveWithTheirOwnSize) {
   EXPECT_THROW(w.removeCar("C2"), std::invalid_argument);
   for (int k = 0; k < 100; ++k) w.step(1e-3);
 }
+
+// A car's own assembly (CarriageParams::Model::kCar): its mass and both
+// lifters', the car's yaw inertia and the lifters' at the docked offset,
+// rolling friction of the coefficient times the weight, and its moment at
+// the load wheels (half the wheelbase x track diagonal).
+TEST(GarageWorld, ACarsAssemblyFollowsItsMassSizeAndTheRollingCoefficient) {
+  auto o = demo({"KEI@A01:3.4x1.48:800", "SUV@A02:5.0x1.95:2300", "SEDAN@A03:4.6x1.8"});
+  o.carriage.model = CarriageParams::Model::kCar;
+  GarageWorld w(o);
+  EXPECT_EQ(w.carMass(0), 800.0);
+  EXPECT_EQ(w.carMass(1), 2300.0);
+  EXPECT_EQ(w.carMass(2), icart::layout::nominal_car_mass_kg(4.6, 1.8));
+  const AssemblyParams suv = w.carAssembly(1);
+  const double m = 2300.0 + 2 * 30.0;
+  EXPECT_DOUBLE_EQ(suv.mass, m);
+  icart::layout::CarSpec spec = o.layout.max_car;
+  spec.width = 1.95;
+  const double offset = icart::layout::dock_offset(o.layout.robot, spec);
+  EXPECT_NEAR(suv.inertia, 1.15 * 2300.0 * (25.0 + 1.95 * 1.95) / 12.0 + 2 * 30.0 * offset * offset, 1e-9);
+  EXPECT_NEAR(suv.friction_force, 0.015 * m * kGravity, 1e-9);
+  // Wheelbase and track scale with the car: 3.0 x 1.6 m for the 5.0 x 1.9 m max_car.
+  EXPECT_NEAR(suv.friction_torque, suv.friction_force * 0.5 * std::hypot(3.0, 1.6 * 1.95 / 1.9), 1e-9);
+  o.carriage.rolling_coefficient = 0.02;
+  EXPECT_NEAR(GarageWorld(o).carAssembly(0).friction_force, 0.02 * 860.0 * kGravity, 1e-9);
+  EXPECT_THROW(parseCarPlacement("C9@A01:4x1.8:x", o.layout), std::invalid_argument);
+  auto bad = demo({"HEAVY@A01:5x1.9:3500"});
+  EXPECT_THROW(GarageWorld{bad}, std::invalid_argument);
+}
+
+// By default every car is carried as the paper's rig (146 kg, 86 N).
+TEST(GarageWorld, ByDefaultEveryCarIsCarriedAsThePapersCart) {
+  GarageWorld w(demo({"SUV@A02:5.0x1.95:2300"}));
+  EXPECT_EQ(w.carAssembly(0).mass, AssemblyParams{}.mass);
+  EXPECT_EQ(w.carAssembly(0).friction_force, AssemblyParams{}.friction_force);
+}

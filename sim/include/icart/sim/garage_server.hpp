@@ -39,7 +39,8 @@ class GarageServer {
   int port() const noexcept;
   /// The control channel: one JSON object per line each way, answered
   /// between ticks:
-  ///   {"cmd":"place_car","id":"C7","at":"IN1"|"SLOT"|"x,y,heading_deg","length_m":4.5,"width_m":1.8}
+  ///   {"cmd":"place_car","id":"C7","at":"IN1"|"SLOT"|"x,y,heading_deg","length_m":4.5,"width_m":1.8,
+///    "mass_kg":1500 (optional: assumed from the size)}
   ///   {"cmd":"remove_car","id":"C7"}        {"cmd":"status"}
   /// -> {"ok":true,...} or {"ok":false,"error":"..."}; lines over 4 KiB close the connection.
   int controlPort() const noexcept;

@@ -30,7 +30,41 @@ struct CarPlacement {
   Vec3 pose = Vec3::Zero();
   double length = 0.0;  ///< [m]; 0: the layout's max_car
   double width = 0.0;
+  double mass_kg = 0.0;  ///< [kg]; 0: assumed from its size (layout::nominal_car_mass_kg)
 };
+
+/// How a carried car rolls: its weight and the two lifters' rest on the
+/// lifters' load wheels, under the car's tyres (docs/sim.md, "The carried
+/// assembly").
+struct CarriageParams {
+  /// What a carried car weighs in the simulation. kPaperCart: every car is
+  /// carried as the paper's rig, the 86 kg town cart on two lifters
+  /// (AssemblyParams' defaults, 146 kg, 86 N), whatever its size and mass:
+  /// the garage's controller is tuned for it and does not yet carry real
+  /// masses (docs/control.md, "Real masses"). kCar: each car's own
+  /// assembly (assembly_for_car).
+  enum class Model : std::uint8_t { kPaperCart, kCar };
+  Model model = Model::kPaperCart;
+  double lifter_mass_kg = 30.0;     ///< each of the two lifters [kg]
+  /// Rolling resistance of the load wheels, of the weight they carry:
+  /// polyurethane on concrete is quoted at 0.01-0.02 (real-cars notes).
+  double rolling_coefficient = 0.015;
+  double static_factor = 1.2;       ///< stiction limit / rolling friction
+  double stick_speed = 1e-4;        ///< [m/s]
+  double stick_rate = 1e-4;         ///< [rad/s]
+};
+
+/// The carried assembly of one car: its mass and the lifters', the car's
+/// yaw inertia (layout::car_yaw_inertia) plus the lifters' at the docked
+/// offset `lifter_offset_m` from the centre, rolling friction of
+/// rolling_coefficient x the weight, and a friction moment of that force at
+/// the load wheels' distance from the centre (half the diagonal of the
+/// wheelbase x track rectangle).
+AssemblyParams assembly_for_car(const CarriageParams& carriage, double car_mass_kg, const layout::CarSpec& car,
+                                double lifter_offset_m);
+
+/// Standard gravity [m/s^2].
+inline constexpr double kGravity = 9.80665;
 
 /// Odometry error of one robot's wheel encoders (drift = bias).
 struct OdometryNoise {
@@ -45,7 +79,7 @@ struct GarageWorldOptions {
   control::CasterGeometry geometry;
   CasterLimits limits;
   CouplingParams coupling;
-  AssemblyParams assembly;  ///< per carried car (mass of car + 2 lifters, friction)
+  CarriageParams carriage;  ///< each carried car's assembly follows from it (assembly_for_car)
   double force_noise = 0.0;  ///< [N] per axis
   double moment_noise = 0.0;
   std::vector<OdometryNoise> odometry;  ///< per robot (missing: exact)
@@ -115,6 +149,10 @@ class GarageWorld {
   int liftedCar(int robot) const noexcept;    ///< that car, or -1
   Vec3 carPose(int car) const noexcept;
   bool carCarried(int car) const noexcept;
+  /// The car's mass [kg] (its placement's, or the one assumed from its size).
+  double carMass(int car) const noexcept;
+  /// The assembly a car is carried as (built when both lifters engage).
+  AssemblyParams carAssembly(int car) const;
   const std::vector<WorldContact>& contacts() const noexcept;
   /// The smallest robot-robot clearance seen by the monitor (every check).
   const RobotClearance& minRobotClearance() const noexcept;
@@ -128,7 +166,8 @@ class GarageWorld {
   std::unique_ptr<Impl> impl_;
 };
 
-/// Parses "ID@SLOT", "ID@BAY" or "ID@x,y,theta_deg" against a layout;
+/// Parses "ID@SLOT", "ID@BAY" or "ID@x,y,theta_deg", each optionally with
+/// ":LxW" (metres) or ":LxW:MASS" (kg) after it, against a layout;
 /// throws std::invalid_argument naming what is wrong.
 CarPlacement parseCarPlacement(const std::string& text, const layout::Layout& layout);
 
