@@ -212,21 +212,25 @@ struct Options {
   std::string garage;
   bool real_carriage = true;
   bool gains_by_mass = true;
-  double coupling_scale = 1.0;  // translational stiffness and damping, of the config's
+  double coupling_scale = 1.0;  // translational stiffness and damping, of the garage robots'
+  
   double torsion_scale = 1.0;   // rotational
   icart::control::Compensation mode = icart::control::Compensation::kOn;
+  double estimator_a = 0, estimator_b = 0;  // 0: the config's
+  bool at_anchor = AgentParams{}.impedance_at_anchor;       // the agent's defaults
+  bool count_deflection = AgentParams{}.count_deflection;
+  int trace = -1;  // run whose time series goes to stderr
 };
 
 /// Two executors docked either side of one car, stepped tick by tick.
 class Pair {
  public:
-  Pair(const Options& o, const icart::layout::Layout& L, const RunSpec& r) : spec_(r) {
+  Pair(const Options& o, const icart::layout::Layout& L, const RunSpec& r) : spec_(r), trace_(o.trace == r.index) {
     const auto cfg = icart::experiment::defaultConfig();
     icart::sim::GarageWorldOptions wo;
     wo.layout = L;
     wo.carriage.model = o.real_carriage ? icart::sim::CarriageParams::Model::kCar : icart::sim::CarriageParams::Model::kPaperCart;
     wo.carriage.rolling_coefficient *= r.friction_scale;
-    wo.coupling = cfg.rig.coupling;
     wo.coupling.stiffness = wo.coupling.stiffness.cwiseProduct(Vec3(o.coupling_scale, o.coupling_scale, o.torsion_scale));
     wo.coupling.damping = wo.coupling.damping.cwiseProduct(Vec3(o.coupling_scale, o.coupling_scale, o.torsion_scale));
     wo.force_noise = r.force_noise;
@@ -243,12 +247,16 @@ class Pair {
     params_.controller = cfg.controller;
     params_.controller.dt = kDt;
     params_.controller.mode = o.mode;
+    if (o.estimator_a > 0) params_.controller.estimator.a = o.estimator_a;
+    if (o.estimator_b > 0) params_.controller.estimator.b = o.estimator_b;
     params_.tracker = cfg.tracker;
     params_.geometry = cfg.rig.geometry;
     params_.coupling_stiffness = wo.coupling.stiffness;
     params_.tuned_load = {cfg.rig.assembly.mass, cfg.rig.assembly.inertia};
     params_.lifter_mass_kg = cfg.lifter_mass;
     params_.gains_follow_load = o.gains_by_mass;
+    params_.impedance_at_anchor = o.at_anchor;
+    params_.count_deflection = o.count_deflection;
     params_.link_latency_ticks = r.latency_ticks;
     link_[0] = std::make_unique<PartnerLink>("127.0.0.1", 0, r.link_drop, r.seed ^ 0x5a5aULL);
     link_[1] = std::make_unique<PartnerLink>("127.0.0.1", 0, r.link_drop, r.seed ^ 0xa5a5ULL);
@@ -277,6 +285,7 @@ class Pair {
     while (t() < start + traj.back().t + 30.0 && !(end_[0] && end_[1])) {
       step();
       if (++k % 10 == 0) measure(res, t() >= start && t() <= start + traj.back().t + 1.0);
+      if (trace_ && k % 100 == 0) print_trace(t() - start);
     }
     res.completed = both_completed();
     res.reason = res.completed ? "" : reason();
@@ -370,6 +379,21 @@ class Pair {
     const double th = world_->basePose(i).z();
     return {std::cos(th) * w.x() - std::sin(th) * w.y(), std::sin(th) * w.x() + std::cos(th) * w.y()};
   }
+  /// One line of the time series: the car, each body against the car, the
+  /// world-frame forces, the leader's reference and the follower's estimate.
+  void print_trace(double t_rel) const {
+    const Vec3 c = world_->carPose(0);
+    std::fprintf(stderr, "t %6.2f car %8.4f %8.4f %7.4f", t_rel, c.x(), c.y(), c.z());
+    for (int i = 0; i < 2; ++i) {
+      const Vec3 b = icart::control::compose(icart::control::inverse(c), world_->basePose(i));
+      const Eigen::Vector2d f = world_force(i);
+      std::fprintf(stderr, " | b%d %7.4f %7.4f %7.4f f %7.0f %7.0f m %6.0f est %8.4f %8.4f %7.4f st %d", i, b.x(), b.y(), b.z(),
+                   f.x(), f.y(), world_->sensorWrench(i).z(), cmd_[static_cast<std::size_t>(i)].estimate.x(),
+                   cmd_[static_cast<std::size_t>(i)].estimate.y(), cmd_[static_cast<std::size_t>(i)].estimate.z(),
+                   static_cast<int>(cmd_[static_cast<std::size_t>(i)].state));
+    }
+    std::fprintf(stderr, "\n");
+  }
   void measure(RunResult& res, bool moving) {
     const Vec3 c = world_->carPose(0);
     for (int i = 0; i < 2; ++i)
@@ -395,6 +419,7 @@ class Pair {
   std::array<icart::robot_agent::CommandSample, 2> cmd_{};
   std::array<std::optional<StepEvent>, 2> end_;
   std::uint64_t tick_ = 0;
+  bool trace_ = false;
 };
 
 double percentile(std::vector<double> v, double p) {
@@ -457,14 +482,23 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"car", "cart"}));
   app.add_option("--gains", gains, "by-mass (scaled to each car) or tuned")->check(CLI::IsMember({"by-mass", "tuned"}));
   app.add_option("--compensation", mode, "on or improved")->check(CLI::IsMember({"on", "improved"}));
-  app.add_option("--coupling-scale", o.coupling_scale, "Coupling stiffness and damping (x, y) of the config's, times this")
+  app.add_option("--coupling-scale", o.coupling_scale, "Coupling stiffness and damping (x, y) of the garage robots', times this")
       ->check(CLI::PositiveNumber);
-  app.add_option("--torsion-scale", o.torsion_scale, "Coupling torsion stiffness and damping of the config's, times this")
+  app.add_option("--torsion-scale", o.torsion_scale, "Coupling torsion stiffness and damping of the garage robots', times this")
       ->check(CLI::PositiveNumber);
+  app.add_option("--estimator-a", o.estimator_a, "The follower's estimator gain a (default: the config's)");
+  app.add_option("--estimator-b", o.estimator_b, "The follower's estimator gain b (default: the config's)");
+  std::string at = o.at_anchor ? "anchor" : "centre";
+  app.add_option("--impedance-at", at, "centre (the paper's) or anchor (diagonal at each robot's lifter)")
+      ->check(CLI::IsMember({"centre", "anchor"}));
+  app.add_flag("--count-deflection,!--no-count-deflection", o.count_deflection,
+               "The follower counts its coupling's deflection in its motion error (default: as the agent)");
+  app.add_option("--trace", o.trace, "Print this run's time series (every 0.1 s) on stderr");
   app.add_flag("--json", as_json, "Print one JSON object");
   app.add_flag("--verbose", verbose, "One line per run on stderr");
   CLI11_PARSE(app, argc, argv);
   o.real_carriage = carriage == "car";
+  o.at_anchor = at == "anchor";
   o.gains_by_mass = gains == "by-mass";
   o.mode = mode == "improved" ? icart::control::Compensation::kImproved : icart::control::Compensation::kOn;
   try {
@@ -495,6 +529,7 @@ int main(int argc, char** argv) {
     out["by_mass"] = bm;
     out["by_move"] = bk;
     out["config"] = {{"seed", seed}, {"carriage", carriage}, {"gains", gains}, {"compensation", mode},
+                     {"estimator_a", o.estimator_a}, {"estimator_b", o.estimator_b}, {"impedance_at", at}, {"count_deflection", o.count_deflection},
                      {"coupling_scale", o.coupling_scale}, {"torsion_scale", o.torsion_scale}};
     out["wall_s"] = wall;
     out["load1"] = load1();

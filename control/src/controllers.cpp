@@ -4,6 +4,24 @@
 
 namespace icart::control {
 
+namespace {
+/// The wrench at the car centre moved to the anchor r (world frame, from
+/// the centre): the same force; the moment less the force's lever.
+Vec3 to_anchor(const Vec3& f, const Vec2& r) noexcept {
+  return {f.x(), f.y(), f.z() - (r.x() * f.y() - r.y() * f.x())};
+}
+/// A displacement (or rate) of the anchor r moved to the car centre: the
+/// same rotation; the translation less the rotation's lever phi x r.
+Vec3 to_centre(const Vec3& d, const Vec2& r) noexcept { return {d.x() + d.z() * r.y(), d.y() - d.z() * r.x(), d.z()}; }
+/// The model's displacement and rate at the car centre, for an anchor at
+/// `anchor` (car frame) on a car heading `heading`.
+void model_at_centre(const ImpedanceModel::State& m, const Vec2& anchor, double heading, Vec3& dx, Vec3& dv) noexcept {
+  const Vec2 r = rotate(heading, anchor);
+  dx = to_centre(m.dx, r);
+  dv = to_centre(m.dv, r);
+}
+}  // namespace
+
 LeaderController::LeaderController(const ControllerParams& p)
     : params_(p), imp_(p.impedance, p.dt), href_(p.estimator, p.dt) {
   if (!(p.improved_tau > 0.0)) throw std::invalid_argument("leader: improved_tau must be positive");
@@ -41,11 +59,14 @@ ControlTarget LeaderController::step(State& s, const Vec3& x_d, const Vec3& xd_r
     s.shift += params_.dt * shift_rate;
     r_rate -= shift_rate;
   }
-  imp_.step(s.imp, deadband(f, params_.force_deadband));
+  const Vec2 anchor_w = rotate(x.z(), params_.anchor);
+  imp_.step(s.imp, deadband(to_anchor(f, anchor_w), params_.force_deadband));
+  Vec3 dx, dv;
+  model_at_centre(s.imp, params_.anchor, x.z(), dx, dv);
   ControlTarget out;
-  out.pose = r + s.imp.dx;
+  out.pose = r + dx;
   out.pose.z() = wrapAngle(out.pose.z());
-  out.rate = r_rate + s.imp.dv;
+  out.rate = r_rate + dv;
   return out;
 }
 
@@ -58,16 +79,19 @@ FollowerController::State FollowerController::initial(const Vec3& x0) const noex
   return s;
 }
 
-ControlTarget FollowerController::step(State& s, const Vec3& dx_fr, const Vec3& f,
-                                       bool reference_at_rest) const noexcept {
-  imp_.step(s.imp, deadband(f, params_.force_deadband));
-  s.u = trajectoryError(params_.mode, s.imp.dx, dx_fr);
+ControlTarget FollowerController::step(State& s, const Vec3& dx_fr, const Vec3& f, bool reference_at_rest,
+                                       const Vec3& deflection) const noexcept {
+  const double heading = s.est.x_ef.z();
+  imp_.step(s.imp, deadband(to_anchor(f, rotate(heading, params_.anchor)), params_.force_deadband));
+  Vec3 dx, dv;
+  model_at_centre(s.imp, params_.anchor, heading, dx, dv);
+  s.u = trajectoryError(params_.mode, params_.count_deflection ? Vec3(dx + deflection) : dx, dx_fr);
   Vec3 est_rate = Vec3::Zero();
   if (reference_at_rest) {
     s.est.w.setZero();  // the reference's rate is zero: so is the estimate's
     if (params_.mode == Compensation::kImproved) {
       // Unload: the estimate moves onto the follower's own motion error.
-      est_rate = s.imp.dx / params_.rest_unload_tau;
+      est_rate = dx / params_.rest_unload_tau;
       s.est.x_ef += params_.dt * est_rate;
     }
   } else {
@@ -75,9 +99,9 @@ ControlTarget FollowerController::step(State& s, const Vec3& dx_fr, const Vec3& 
     est_.step(s.est, s.u);
   }
   ControlTarget out;
-  out.pose = s.est.x_ef + s.imp.dx;
+  out.pose = s.est.x_ef + dx;
   out.pose.z() = wrapAngle(out.pose.z());
-  out.rate = est_rate + s.imp.dv;
+  out.rate = est_rate + dv;
   return out;
 }
 

@@ -74,10 +74,10 @@ int main(int argc, char** argv) {
       ->check(CLI::PositiveNumber);
   app.add_option("--hardware", hardware, "sim://HOST:PORT of the simulated hardware")->required();
   app.add_option("--config", config_path, "Experiment configuration (controller, robot, link, move)");
-  std::string gains = "tuned";
+  std::string gains = "by-mass";
   app.add_option("--gains", gains,
-                 "tuned (the config's gains for every car) or by-mass (scaled to each transport's car; "
-                 "for icart-sim --carriage car)")
+                 "by-mass (a transport's gains scaled to its car's mass and inertia) or tuned (the config's "
+                 "gains for every car: for icart-sim --carriage cart)")
       ->check(CLI::IsMember({"tuned", "by-mass"}));
   app.add_option("--compensation", mode, "off | on | improved | paper-sign")
       ->check(CLI::IsMember({"off", "on", "improved", "paper-sign"}));
@@ -165,6 +165,7 @@ int main(int argc, char** argv) {
     if (info.robot < 0 || (!garage_mode && info.robot > 1)) throw std::runtime_error("hardware gave an unknown robot index");
     p.base_in_car = cfg.rig.anchors[static_cast<std::size_t>(std::min(info.robot, 1))];
     if (std::abs(info.dt - p.controller.dt) > 1e-12) throw std::runtime_error("hardware period differs from the config's");
+    if (info.coupling_stiffness.minCoeff() > 0) p.coupling_stiffness = info.coupling_stiffness;
 
     const icart::control::QuinticMove move(icart::control::Vec3::Zero(), cfg.move, cfg.move_time, cfg.start_time);
     const ra::QuinticReference reference(move);

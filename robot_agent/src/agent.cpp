@@ -185,7 +185,7 @@ TickOutput AgentCore::step(const TickInput& in) noexcept {
       else ref_->at(t - ref_wait_, pos, vel);
       target = leader_.step(ls_, pos, vel, m.control_point, m.wrench);
     } else {
-      target = follower_.step(fs_, held_, m.wrench, held_rest_);
+      target = follower_.step(fs_, held_, m.wrench, held_rest_, m.deflection);
     }
     last_target_ = target;
     const bool over_force = m.wrench.head<2>().norm() > p_.safety.max_force;

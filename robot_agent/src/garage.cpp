@@ -64,7 +64,10 @@ void GarageExecutor::prepare(StepPlan& plan, const AgentParams& params) {
   p.stop_jerk_time = kStopJerkTime;
   p.partner_wait = kPartnerWait;  // the partner's step may reach it later (AgentParams::partner_wait)
   if (plan.role == Role::kLeader && plan.traj.empty()) throw std::invalid_argument("a leader's transport needs a trajectory");
-  if (params.gains_follow_load && plan.car_mass_kg > 0) p.controller = control::scale_for_load(params.controller, params.tuned_load, carried_load(plan, p));
+  if (params.gains_follow_load && plan.car_mass_kg > 0)
+    p.controller = control::scale_for_load(params.controller, params.tuned_load, carried_load(plan, p));
+  if (params.impedance_at_anchor) p.controller.anchor = params.base_in_car.head<2>();
+  p.controller.count_deflection = params.count_deflection;
   plan.core.emplace(p, Vec3::Zero(), plan.role == Role::kLeader ? plan.ref.get() : nullptr);
 }
 
@@ -363,7 +366,7 @@ CommandSample GarageExecutor::step(const TickInput& in, PartnerLink& link) noexc
           // axis relaxes with time constant kLiftRelaxTau.
           const control::Vec2 f = control::rotate(solo_.odometry().z(), w.head<2>());
           const Vec3& k = params_.coupling_stiffness;
-          target.rate = Vec3(f.x() / k.x(), f.y() / k.y(), w.z() / k.z()) / kLiftRelaxTau;
+          target.rate = Vec3(f.x() / k.x() / kLiftRelaxTau, f.y() / k.y() / kLiftRelaxTau, w.z() / k.z() / kLiftRelaxTauYaw);
           hold_ += target.rate * dt;
           target.pose = hold_;
         } else if (rel > 5.0) {

@@ -51,6 +51,8 @@ class SimHardware final : public HardwareInterface {
     info.dt = f.welcome.dt;
     info.base_pose = Vec3(f.welcome.base_pose[0], f.welcome.base_pose[1], f.welcome.base_pose[2]);
     info.ticks = f.welcome.ticks;
+    info.coupling_stiffness = Vec3(f.welcome.coupling_stiffness[0], f.welcome.coupling_stiffness[1],
+                                   f.welcome.coupling_stiffness[2]);
     lockstep_ = info.lockstep;
     if (lockstep_) sim::net::setRecvTimeout(fd_.get(), lost_ms_);
     else sim::net::setNonBlocking(fd_.get(), true);

@@ -47,10 +47,10 @@ int main(int argc, char** argv) {
   app.add_option("--rolling-coefficient", rolling,
                  "Garage: rolling resistance of the lifters' load wheels, of the weight they carry")
       ->check(CLI::Range(0.0, 0.1));
-  std::string carriage = "cart";
+  std::string carriage = "car";
   app.add_option("--carriage", carriage,
-                 "Garage: cart (every car carried as the paper's 146 kg rig) or car (each car's own mass, "
-                 "inertia and rolling friction)")
+                 "Garage: car (each car's own mass, inertia and rolling friction) or cart (every car carried "
+                 "as the paper's 146 kg rig)")
       ->check(CLI::IsMember({"cart", "car"}));
   app.add_option("--seed", seed, "Garage: noise seed");
   app.add_option("--status-every", status_every, "Garage: print a status line every this many simulated seconds");

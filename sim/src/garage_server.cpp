@@ -109,6 +109,8 @@ struct GarageServer::Impl {
       const Vec3& p = world.basePose(r);
       w.base_pose = {p.x(), p.y(), p.z()};
       w.ticks = opt.ticks;
+      const Vec3& k = opt.world.coupling.stiffness;
+      w.coupling_stiffness = {k.x(), k.y(), k.z()};
       hw::Buffer b;
       if (!net::sendAll(a.fd.get(), b.data(), hw::encode(w, b))) {
         drop(a, "write failed");

@@ -36,7 +36,7 @@ struct Reader {
 };
 
 constexpr std::size_t kHelloSize = kIdSize + 4;
-constexpr std::size_t kWelcomeSize = 4 + 1 + 8 + 24 + 8;
+constexpr std::size_t kWelcomeSize = 4 + 1 + 8 + 24 + 8 + 24;
 constexpr std::size_t kSensorSize = 8 + 8 + 16 + 16 + 24 + 4;
 constexpr std::size_t kCommandSize = 8 + 16 + 16 + 3 + 72;
 constexpr std::size_t kEndSize = 8 + 1;
@@ -79,6 +79,7 @@ std::size_t encode(const Welcome& m, Buffer& out) noexcept {
   w.put(m.dt);
   w.put(m.base_pose);
   w.put(m.ticks);
+  w.put(m.coupling_stiffness);
   return done(w, out);
 }
 std::size_t encode(const Sensor& m, Buffer& out) noexcept {
@@ -170,6 +171,7 @@ FrameReader::Status FrameReader::next(Frame& out) noexcept {
       r.get(out.welcome.dt);
       r.get(out.welcome.base_pose);
       r.get(out.welcome.ticks);
+      r.get(out.welcome.coupling_stiffness);
       break;
     }
     case MsgType::kSensor:

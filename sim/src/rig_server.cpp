@@ -281,6 +281,7 @@ struct RigServer::Impl {
       w.dt = opt.dt;
       w.base_pose = arr(rig.base(static_cast<int>(i)).pose());
       w.ticks = opt.ticks;
+      w.coupling_stiffness = arr(opt.rig.coupling.stiffness);
       hw::Buffer b;
       if (!net::sendAll(robot[i]->fd.get(), b.data(), hw::encode(w, b))) lose(*robot[i], 0, rep);
       if (robot[i]->fd) {

@@ -40,6 +40,8 @@ TEST_F(RealTime, ControlStepsNeverAllocateLockOrThrow) {
   p.impedance.K = Vec3(2000, 2000, 1000).asDiagonal();
   p.force_deadband = Vec3(1.5, 1.5, 0.6);
   p.mode = Compensation::kImproved;
+  p.anchor = Vec2(0.0, 0.8);  // the garage's form: the impedance at the anchor, the deflection counted
+  p.count_deflection = true;
   const LeaderController leader(p);
   const FollowerController follower(p);
   const BaseTracker tracker(BaseTrackerParams{});
@@ -51,6 +53,7 @@ TEST_F(RealTime, ControlStepsNeverAllocateLockOrThrow) {
   const std::array<double, 2> steer{};
   static_assert(noexcept(leader.step(std::declval<LeaderController::State&>(), v, v, v, v)));
   static_assert(noexcept(follower.step(std::declval<FollowerController::State&>(), v, v)));
+  static_assert(noexcept(follower.step(std::declval<FollowerController::State&>(), v, v, false, v)));
   static_assert(noexcept(tracker.bodyTwist(ct, v, v)));
   static_assert(noexcept(kin.inverse(v, steer)));
   static_assert(noexcept(kin.forward(cs)));
@@ -71,7 +74,7 @@ TEST_F(RealTime, ControlStepsNeverAllocateLockOrThrow) {
     const auto ml = fl.update(cl, f, 1e-3);
     const auto mf = ff.update(cf, f, 1e-3);
     const ControlTarget tl = leader.step(ls, ref.pos, ref.vel, ml.control_point, ml.wrench);
-    const ControlTarget tf = follower.step(fs, ls.dx_fr, mf.wrench);
+    const ControlTarget tf = follower.step(fs, ls.dx_fr, mf.wrench, false, mf.deflection);
     cl = fl.command(tl, cl);
     cf = ff.command(tf, cf);
     sink += tl.pose.y() + tf.pose.y() + kin.forward(cl).x() + integrateTwist(ml.base_pose, Vec3(0, 1, 0), 1e-3).y();

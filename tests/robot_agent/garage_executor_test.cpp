@@ -80,6 +80,7 @@ struct Rig {
     world->setRobotPose(0, Vec3(5.0, 9.0, 0.0));
     world->setRobotPose(1, Vec3(30.0, 9.0, 0.0));  // out of the way
     params = icart::robot_agent::test::agentParams(kDt);
+    params.coupling_stiffness = wo.coupling.stiffness;  // as the hardware reports it
     // The garage's robots start with their casters across (90 degrees); the
     // paths here start along +x. These tests are about a step's time base,
     // so the casters point along the path first (else the executor turns
@@ -664,7 +665,7 @@ TEST(GarageExecutor, BendingTransportsKeepEachRobotParallelToItsCar) {
     double sign, kappa;
   };
   const std::array<Move, 6> moves{{{1, 0}, {-1, 0}, {1, 0.15}, {-1, 0.15}, {1, -0.15}, {-1, -0.15}}};
-  const double k_theta = icart::robot_agent::test::agentParams(1e-3).coupling_stiffness.z();
+  const double k_theta = icart::sim::GarageWorldOptions{}.coupling.stiffness.z();
   double worst = 0;
   for (const auto& mv : moves) {
     double worst_move = 0;

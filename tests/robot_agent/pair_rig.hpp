@@ -119,6 +119,7 @@ struct PairRig {
     spec.width = kCarWidth;
     const double off = icart::layout::dock_offset(wo.layout.robot, spec);
     params = agentParams(kDt);
+    params.coupling_stiffness = wo.coupling.stiffness;  // as the hardware reports it
     for (int i = 0; i < 2; ++i) {
       dock[static_cast<std::size_t>(i)] = Vec3(0, i == 0 ? off : -off, 0);
       const Vec3 stand = dock[static_cast<std::size_t>(i)] + (i == 1 ? follower_dock_error : Vec3::Zero());

@@ -87,10 +87,10 @@ TEST(AgentRealTime, GarageExecutorStepsThroughATransportAndItsPacedStopNeverAllo
   // The run really went through the transport and its stop.
   EXPECT_TRUE(stopping_seen);
   // The give-way ran in the guarded steps: the docking error loaded the
-  // follower's coupling (41 N), its lift went on after the lifter took hold
-  // (here to its 1.5 s limit), and the force came down. It does not reach
-  // kLiftRelaxForce here: it ends at about 16 N, the car swinging on its
-  // couplings while the casters turn after the force (README, Known problems).
+  // follower's coupling (about 190 N against a 1,510 kg car that stiction
+  // holds), its lift went on after the lifter took hold (here to its 1.5 s
+  // limit), and the force came down (to about 20 N: the casters turn after
+  // the force before the base can follow it).
   EXPECT_GT(lift_peak, 30.0) << "the docking error did not load the coupling";
   EXPECT_GT(lift_done - lifted_at, 0.2) << "the lift ended without giving way";
   EXPECT_LT(lift_end, 0.5 * lift_peak) << "the give-way did not unload the coupling";

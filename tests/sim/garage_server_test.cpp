@@ -4,6 +4,7 @@
 #include "icart/control/caster.hpp"
 #include "icart/launch/child.hpp"
 #include "icart/launch/garage.hpp"
+#include "icart/sim/garage_world.hpp"
 #include "icart/sim/hw_protocol.hpp"
 #include "icart/sim/net.hpp"
 
@@ -90,6 +91,9 @@ TEST_F(GarageServer, LockstepClientDrivesIntoTheWallAndTheMonitorRecordsIt) {
   ASSERT_EQ(f.type, hw::MsgType::kWelcome);
   EXPECT_EQ(f.welcome.robot, 0u);
   EXPECT_EQ(f.welcome.base_pose[0], 0.9);  // its home, H1
+  // The robot's coupling calibration, which its agent needs.
+  const icart::control::Vec3 k = icart::sim::GarageWorldOptions{}.coupling.stiffness;
+  EXPECT_EQ(f.welcome.coupling_stiffness, (std::array<double, 3>{k.x(), k.y(), k.z()}));
   icart::control::CasterKinematics kin{icart::control::CasterGeometry{}};
   int ticks = 0;
   while (next(fd.get(), r, f) && f.type == hw::MsgType::kSensor) {

@@ -66,6 +66,10 @@ TEST(GarageWorld, MonitorRecordsARobotDrivenIntoTheWall) {
 
 TEST(GarageWorld, TwoLiftersCarryTheCarAndItRestsWhenLowered) {
   auto o = demo({"C1@20,8.9,0"});
+  // The mechanism, with the paper's cart's known friction: a real car rings
+  // on the couplings (2,070 kg on 4e4 N/m, damping ratio 0.08) for longer
+  // than this open-loop drive lasts.
+  o.carriage.model = CarriageParams::Model::kPaperCart;
   GarageWorld w(o);
   w.setRobotPose(0, docked(w, o, 0, 1));
   w.setRobotPose(1, docked(w, o, 0, -1));
@@ -185,9 +189,13 @@ TEST(GarageWorld, ACarsAssemblyFollowsItsMassSizeAndTheRollingCoefficient) {
   EXPECT_THROW(GarageWorld{bad}, std::invalid_argument);
 }
 
-// By default every car is carried as the paper's rig (146 kg, 86 N).
-TEST(GarageWorld, ByDefaultEveryCarIsCarriedAsThePapersCart) {
-  GarageWorld w(demo({"SUV@A02:5.0x1.95:2300"}));
+// By default each car is its own assembly; kPaperCart carries every car as
+// the paper's rig (146 kg, 86 N).
+TEST(GarageWorld, ByDefaultACarIsItsOwnAssemblyOrOnRequestThePapersCart) {
+  auto o = demo({"SUV@A02:5.0x1.95:2300"});
+  EXPECT_DOUBLE_EQ(GarageWorld(o).carAssembly(0).mass, 2360.0);
+  o.carriage.model = CarriageParams::Model::kPaperCart;
+  GarageWorld w(o);
   EXPECT_EQ(w.carAssembly(0).mass, AssemblyParams{}.mass);
   EXPECT_EQ(w.carAssembly(0).friction_force, AssemblyParams{}.friction_force);
 }

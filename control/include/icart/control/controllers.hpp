@@ -35,6 +35,22 @@ struct ControllerParams {
   /// model (per axis: N, N, N m): f' = sign(f) max(0, |f| - band). It keeps
   /// sensor noise from walking a robot at rest; zero disables it.
   Vec3 force_deadband = Vec3::Zero();
+  /// Where this robot holds the car: its lifter's anchor in the car frame
+  /// [m]. Zero (the paper's form): M, D and K are diagonal at the car
+  /// centre, so a robot that pulls from beside the car reads the pull's
+  /// lever as a moment and its model turns. Non-zero: they are diagonal at
+  /// the anchor, M_c = T^T M T (likewise D, K) with T the map from a
+  /// displacement of the car centre to one of the anchor: a pull moves the
+  /// model without turning it, and only the coupling's own moment turns it
+  /// (docs/control.md, "Impedance at the anchor").
+  Vec2 anchor = Vec2::Zero();
+  /// The follower's motion error fed to the estimator counts its coupling's
+  /// deflection (RobotFrontEnd::Measurement::deflection) with its model's
+  /// displacement: the leader's dx_fr is formed from the car pose it
+  /// measures through its own deflected coupling, and with a load that
+  /// deflects the couplings as much as the model moves (a stiff model on a
+  /// heavy car) eq. 16 holds only if both count it (docs/control.md).
+  bool count_deflection = false;
 };
 
 /// The deadband of ControllerParams::force_deadband. Real-time safe.
@@ -113,6 +129,7 @@ class LeaderController {
 /// step() is real-time safe.
 class FollowerController {
  public:
+  inline static const Vec3 kNoDeflection = Vec3::Zero();
   struct State {
     ImpedanceModel::State imp;
     EstimatorIntegrator::State est;
@@ -132,7 +149,14 @@ class FollowerController {
   /// them through the type-2 G against the stuck car (with the caster
   /// base's deadband for small lateral motions) grows into a lateral limit
   /// cycle; a first-order unload cannot. docs/control.md.
-  ControlTarget step(State& s, const Vec3& dx_fr, const Vec3& f, bool reference_at_rest = false) const noexcept;
+  ControlTarget step(State& s, const Vec3& dx_fr, const Vec3& f, bool reference_at_rest = false) const noexcept {
+    return step(s, dx_fr, f, reference_at_rest, kNoDeflection);
+  }
+  /// The same, with the coupling's deflection at the control point
+  /// (RobotFrontEnd::Measurement::deflection), which the motion error
+  /// counts with ControllerParams::count_deflection.
+  ControlTarget step(State& s, const Vec3& dx_fr, const Vec3& f, bool reference_at_rest,
+                     const Vec3& deflection) const noexcept;
 
   const ControllerParams& params() const noexcept { return params_; }
 

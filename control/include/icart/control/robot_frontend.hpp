@@ -18,6 +18,10 @@ class RobotFrontEnd {
     Vec3 base_pose;      ///< odometry, world frame
     Vec3 control_point;  ///< the car centre as this robot sees it
     Vec3 wrench;         ///< sensed wrench moved to the car centre, world frame
+    /// What the coupling's deflection moves the control point by: the car
+    /// centre as seen through the deflected coupling, less the one a rigid
+    /// coupling would give (world frame).
+    Vec3 deflection = Vec3::Zero();
   };
 
   /// base_in_car: the base's docked pose in the car frame; stiffness: its
@@ -62,6 +66,9 @@ class RobotFrontEnd {
     m.control_point = {lifter.x() + cl * car_in_lifter_.x() - sl * car_in_lifter_.y(),
                        lifter.y() + sl * car_in_lifter_.x() + cl * car_in_lifter_.y(),
                        wrapAngle(th + car_in_lifter_.z())};
+    const Vec2 rigid(odom_.x() + c * car_in_lifter_.x() - s * car_in_lifter_.y(),
+                     odom_.y() + s * car_in_lifter_.x() + c * car_in_lifter_.y());
+    m.deflection = {m.control_point.x() - rigid.x(), m.control_point.y() - rigid.y(), d.z()};
     const Vec2 fw(c * body_wrench.x() - s * body_wrench.y(), s * body_wrench.x() + c * body_wrench.y());
     m.wrench = shiftWrench(Vec3(fw.x(), fw.y(), body_wrench.z()), odom_.head<2>(), m.control_point.head<2>());
     return m;

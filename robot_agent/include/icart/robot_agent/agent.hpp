@@ -57,10 +57,16 @@ struct AgentParams {
   control::ControllerParams controller;  ///< dt is the control period
   /// The load `controller`'s gains were tuned for. With gains_follow_load,
   /// a garage transport whose step names its car scales them to that car's
-  /// assembly (GarageExecutor::prepare, control::scale_for_load); off by
-  /// default, as the simulated garage carries the paper's cart by default.
+  /// assembly (GarageExecutor::prepare, control::scale_for_load).
   control::Load tuned_load;
-  bool gains_follow_load = false;
+  bool gains_follow_load = true;
+  /// A garage transport's impedance is diagonal at this robot's anchor
+  /// (control::ControllerParams::anchor = base_in_car) instead of at the
+  /// car centre.
+  bool impedance_at_anchor = true;
+  /// A garage transport's follower counts its coupling's deflection in its
+  /// motion error (control::ControllerParams::count_deflection).
+  bool count_deflection = true;
   double lifter_mass_kg = 30.0;           ///< each of the two lifters, part of the carried load [kg]
   control::BaseTrackerParams tracker;
   control::CasterGeometry geometry;

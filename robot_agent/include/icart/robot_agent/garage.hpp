@@ -173,11 +173,17 @@ class GarageExecutor {
   /// loads the two couplings against each other, and the transport started
   /// from that internal force (130-140 N seen in the 3-pair run, the
   /// follower then ringing at 2.5 Hz). Giving way (the base moved along the
-  /// force with time constant kLiftRelaxTau) unloads them before the car
-  /// moves.
+  /// force with time constant kLiftRelaxTau, and turned along the moment
+  /// with kLiftRelaxTauYaw) unloads them before the car moves. Its casters
+  /// must turn first (3 rad/s): a time constant shorter than that turn
+  /// drove the base across the force while they turned, and with a car
+  /// that stiction holds (a real car's, 1.2 x 0.015 of its weight) the
+  /// force circled at 130-190 N instead of falling (0.1 s: 191 N to 139 N
+  /// in 1.5 s; 0.3 s: to 16 N).
   static constexpr double kLiftRelaxForce = 5.0;
   static constexpr double kLiftRelaxMoment = 3.0;
-  static constexpr double kLiftRelaxTau = 0.1;
+  static constexpr double kLiftRelaxTau = 0.3;
+  static constexpr double kLiftRelaxTauYaw = 0.5;
   static constexpr double kLiftRelaxMaxTime = 1.5;
 
  private:

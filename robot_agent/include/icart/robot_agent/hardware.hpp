@@ -33,6 +33,9 @@ struct HardwareInfo {
   double dt = 1e-3;           ///< control period [s]
   Vec3 base_pose = Vec3::Zero();  ///< initial pose (localisation at start)
   std::uint64_t ticks = 0;    ///< announced length of the session (0: open-ended)
+  /// The force-sensing coupling's stiffness as the hardware is calibrated
+  /// (zero: not reported; the agent keeps its configuration's).
+  Vec3 coupling_stiffness = Vec3::Zero();
 };
 
 /// One period's readings.

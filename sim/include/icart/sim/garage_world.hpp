@@ -37,14 +37,12 @@ struct CarPlacement {
 /// lifters' load wheels, under the car's tyres (docs/sim.md, "The carried
 /// assembly").
 struct CarriageParams {
-  /// What a carried car weighs in the simulation. kPaperCart: every car is
-  /// carried as the paper's rig, the 86 kg town cart on two lifters
-  /// (AssemblyParams' defaults, 146 kg, 86 N), whatever its size and mass:
-  /// the garage's controller is tuned for it and does not yet carry real
-  /// masses (docs/control.md, "Real masses"). kCar: each car's own
-  /// assembly (assembly_for_car).
+  /// What a carried car weighs in the simulation. kCar: each car's own
+  /// assembly (assembly_for_car). kPaperCart: every car is carried as the
+  /// paper's rig, the 86 kg town cart on two lifters (AssemblyParams'
+  /// defaults, 146 kg, 86 N), whatever its size and mass.
   enum class Model : std::uint8_t { kPaperCart, kCar };
-  Model model = Model::kPaperCart;
+  Model model = Model::kCar;
   double lifter_mass_kg = 30.0;     ///< each of the two lifters [kg]
   /// Rolling resistance of the load wheels, of the weight they carry:
   /// polyurethane on concrete is quoted at 0.01-0.02 (real-cars notes).
@@ -78,7 +76,12 @@ struct GarageWorldOptions {
   std::vector<CarPlacement> cars;
   control::CasterGeometry geometry;
   CasterLimits limits;
-  CouplingParams coupling;
+  /// The garage robots' couplings: the rig's in translation, ten times its
+  /// torsion (5e4 N m/rad, damping likewise). A robot pulls a car along its
+  /// side from 1.4-1.5 m off its centre; with real masses the rig's 5e3 N
+  /// m/rad let the car turn against the pair by up to 5 degrees in the
+  /// transport envelope, and touch (docs/control.md, "Real masses").
+  CouplingParams coupling{Vec3(2e4, 2e4, 5e4), Vec3(725.0, 725.0, 2120.0)};
   CarriageParams carriage;  ///< each carried car's assembly follows from it (assembly_for_car)
   double force_noise = 0.0;  ///< [N] per axis
   double moment_noise = 0.0;

@@ -11,7 +11,8 @@
 /// Every message has a fixed payload size; a frame whose length does not
 /// match its type is rejected. Session:
 ///   agent -> Hello{robot_id, robot index wanted}
-///   sim   -> Welcome{robot index, clock mode, dt, initial base pose, ticks}
+///   sim   -> Welcome{robot index, clock mode, dt, initial base pose, ticks,
+///                  coupling stiffness}
 ///   sim   -> Sensor{tick k}   agent -> Command{tick k}   (every period)
 ///   sim   -> End{reason}
 /// In lockstep mode the simulator advances tick k only after every connected
@@ -25,7 +26,7 @@
 namespace icart::sim::hw {
 
 inline constexpr std::uint32_t kMagic = 0x57484349u;  // "ICHW" read little-endian
-inline constexpr std::uint16_t kVersion = 1;
+inline constexpr std::uint16_t kVersion = 2;
 inline constexpr std::size_t kHeaderSize = 12;
 inline constexpr std::size_t kMaxPayload = 256;
 inline constexpr std::size_t kMaxFrame = kHeaderSize + kMaxPayload;
@@ -47,6 +48,10 @@ struct Welcome {
   double dt = 1e-3;
   std::array<double, 3> base_pose{};  ///< initial pose of the base (localisation at start)
   std::uint64_t ticks = 0;            ///< ticks the run will last (0: open-ended)
+  /// The calibration of the robot's force-sensing coupling: its stiffness
+  /// (x, y [N/m], theta [N m/rad]), with which the agent turns a reading
+  /// into the coupling's deflection.
+  std::array<double, 3> coupling_stiffness{};
 };
 /// Sensor flags.
 inline constexpr std::uint32_t kFlagLifted = 1u << 0;
