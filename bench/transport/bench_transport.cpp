@@ -12,6 +12,7 @@
 // (docs/control.md, "The transport envelope").
 #include "icart/layout/car_mass.hpp"
 #include "icart/layout/layout.hpp"
+#include "icart/layout/trajectory.hpp"
 #include "icart/robot_agent/garage.hpp"
 #include "icart/robot_agent/link.hpp"
 #include "icart/sim/garage_world.hpp"
@@ -66,33 +67,7 @@ const char* name(MoveKind k) {
   return "?";
 }
 
-/// A rest-to-rest trapezoidal profile over `dist` at `v`, `a`.
-struct Trapezoid {
-  double d, v, a, ta, tc, T;
-  Trapezoid(double dist, double vmax, double amax) : d(dist), v(vmax), a(amax) {
-    ta = v / a;
-    if (a * ta * ta > d) {
-      ta = std::sqrt(d / a);
-      v = a * ta;
-    }
-    tc = (d - a * ta * ta) / v;
-    T = 2 * ta + tc;
-  }
-  void at(double t, double& s, double& sp) const {
-    t = std::clamp(t, 0.0, T);
-    if (t < ta) {
-      s = 0.5 * a * t * t;
-      sp = a * t;
-    } else if (t < ta + tc) {
-      s = 0.5 * a * ta * ta + v * (t - ta);
-      sp = v;
-    } else {
-      const double r = T - t;
-      s = d - 0.5 * a * r * r;
-      sp = a * r;
-    }
-  }
-};
+using icart::layout::Trapezoid;
 
 /// One move of the car centre: a path in arc length (heading and travel
 /// direction) or a turn in place, time-parametrised within the limits.

@@ -8,6 +8,28 @@
 
 namespace icart::layout {
 
+Trapezoid::Trapezoid(double distance_m, double v, double acc)
+    : distance(distance_m), a(acc), ta(std::min(v / acc, std::sqrt(distance_m / acc))) {
+  v_peak = a * ta;
+  tc = v_peak > 0 ? (distance - a * ta * ta) / v_peak : 0.0;
+  T = 2 * ta + tc;
+}
+
+void Trapezoid::at(double t, double& s, double& speed) const {
+  const double tt = std::clamp(t, 0.0, T);
+  if (tt < ta) {
+    s = 0.5 * a * tt * tt;
+    speed = a * tt;
+  } else if (tt < ta + tc) {
+    s = 0.5 * a * ta * ta + v_peak * (tt - ta);
+    speed = v_peak;
+  } else {
+    const double td = T - tt;
+    s = distance - 0.5 * a * td * td;
+    speed = a * td;
+  }
+}
+
 double Trajectory::length() const {
   double L = 0;
   for (std::size_t k = 1; k < samples.size(); ++k)

@@ -4,6 +4,7 @@
 // deceleration, then fails with the cause; a step with a start instant waits
 // for it.
 #include "icart/experiment/config.hpp"
+#include "icart/layout/trajectory.hpp"
 #include "icart/robot_agent/garage.hpp"
 #include "icart/robot_agent/link.hpp"
 #include "icart/sim/garage_world.hpp"
@@ -451,30 +452,7 @@ TEST(GarageExecutor, AFollowerWhoseTransportArrivesLateIsWaitedForAndTheTranspor
 }
 
 namespace {
-/// A trapezoidal profile over `dist` at speed `v` and acceleration `a`
-/// (a triangle if too short to reach v): distance and speed at time t.
-struct Trapezoid {
-  double dist, a, ta, vp, tc, T;
-  Trapezoid(double d, double v, double acc) : dist(d), a(acc), ta(std::min(v / acc, std::sqrt(d / acc))) {
-    vp = a * ta;
-    tc = (dist - a * ta * ta) / vp;
-    T = 2 * ta + tc;
-  }
-  void at(double t, double& s, double& sp) const {
-    const double tt = std::min(t, T);
-    if (tt < ta) {
-      s = 0.5 * a * tt * tt;
-      sp = a * tt;
-    } else if (tt < ta + tc) {
-      s = 0.5 * a * ta * ta + vp * (tt - ta);
-      sp = vp;
-    } else {
-      const double td = T - tt;
-      s = dist - 0.5 * a * td * td;
-      sp = a * td;
-    }
-  }
-};
+using icart::layout::Trapezoid;
 
 /// A straight move of `dist` from `p0` along the world direction `dir`
 /// (heading kept), trapezoidal at `v`, `a`; samples every 0.1 s.

@@ -39,6 +39,15 @@ struct Trajectory {
   double length() const;
 };
 
+/// A rest-to-rest trapezoidal profile over `distance` at speed `v` and
+/// acceleration `a` (a triangle when too short to reach v): the distance
+/// travelled and the speed at time t, held at the end after T.
+struct Trapezoid {
+  double distance = 0, a = 1, ta = 0, v_peak = 0, tc = 0, T = 0;
+  Trapezoid(double distance_m, double v, double acc);
+  void at(double t, double& s, double& speed) const;
+};
+
 /// State at time t: cubic Hermite interpolation of pose from the neighbouring samples'
 /// poses and velocities, linear in acceleration; before the start / after the end the
 /// trajectory holds its first / last pose at rest. Real-time safe (no allocation).
