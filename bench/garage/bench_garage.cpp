@@ -85,7 +85,8 @@ int main(int argc, char** argv) {
     json row{{"pairs", n}, {"cars", cars_per_pair * n}, {"load_avg_1m_before", l0}, {"load_avg_1m_after", load1()}};
     if (r.is_object()) {
       for (const char* k : {"cars_per_hour", "retrieve_mean_s", "retrieve_p95_s", "mean_job_s", "jobs_done", "jobs_failed",
-                            "collisions", "min_carried_clearance_m", "sim_s", "wall_s"})
+                            "collisions", "min_carried_clearance_m", "placement_error_median_mm",
+                            "placement_error_max_mm", "sim_s", "wall_s"})
         if (r.contains(k)) row[k] = r[k];
     } else {
       row["error"] = "icart-demo gave no summary; see " + dir + ".log";

@@ -18,6 +18,7 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -39,9 +40,15 @@ namespace {
 std::atomic<bool> g_interrupted{false};
 extern "C" void on_signal(int) { g_interrupted.store(true); }
 
+struct CarClass {
+  double length, width, mass_kg;
+};
+/// The demo's cars (docs/garage-format.md's classes of car).
+constexpr std::array<CarClass, 3> kCarMix{{{4.7, 1.8, 1500.0}, {3.4, 1.48, 800.0}, {5.0, 1.9, 2300.0}}};
+
 struct Car {
   std::string plate;
-  double length = 4.5, width = 1.8;
+  double length = 4.5, width = 1.8, mass_kg = 1500;
   std::string entry, exit;
   // The two jobs and what the demo saw of them (simulated seconds).
   std::int64_t park_id = 0, retrieve_id = 0;
@@ -50,6 +57,7 @@ struct Car {
   bool in_sim = false;       // the simulator has this car
   bool removed = false;      // driven away from the exit bay
   std::string slot;
+  double placement_m = -1;   // its centre from its slot's once parked (the simulator's pose)
 };
 
 // v with `prec` decimals in at least `width` characters.
@@ -145,8 +153,11 @@ int main(int argc, char** argv) {
     char plate[32];
     std::snprintf(plate, sizeof plate, "DEMO-%02d", i + 1);
     c.plate = plate;
-    c.length = std::min(L.max_car.length, 4.2 + 0.13 * (i % 6));
-    c.width = std::min(L.max_car.width, 1.74 + 0.03 * (i % 4));
+    // A mix of real cars, in turn: a sedan, a kei car and a large SUV.
+    const CarClass& k = kCarMix[static_cast<std::size_t>(i) % kCarMix.size()];
+    c.length = std::min(L.max_car.length, k.length);
+    c.width = std::min(L.max_car.width, k.width);
+    c.mass_kg = std::min(L.max_car.mass_kg, k.mass_kg);
     c.entry = entries[static_cast<std::size_t>(i) % entries.size()];
     c.exit = exits[static_cast<std::size_t>(i) % exits.size()];
     sizes[c.plate] = {c.length, c.width};
@@ -155,6 +166,13 @@ int main(int argc, char** argv) {
   const launch::RestClient api = g->rest();
   double now_t = 0;
   launch::SimStatus sim_now;
+  // Where a parked car stands against its slot's centre, as the simulator has it.
+  auto record_placement = [&](Car& c) {
+    const auto* slot = L.find_slot(c.slot);
+    const launch::SimStatus s = g->sim_status();
+    const launch::SimCar* car = s.car(c.plate);
+    if (slot && car) c.placement_m = std::hypot(car->x - slot->pose.x, car->y - slot->pose.y);
+  };
   auto sim_t = [&] {
     try {
       sim_now = g->sim_status();
@@ -231,6 +249,7 @@ int main(int argc, char** argv) {
           say(c, park, *j);
         }
         if (j->terminal()) end_t = now_t;
+        if (park && j->state == "done") record_placement(c);
         // The driver takes the delivered car away once it is down.
         if (!park && !c.removed && (j->state == "returning" || j->state == "done")) {
           if (g->remove_car(c.plate).empty()) c.removed = true;
@@ -245,14 +264,14 @@ int main(int argc, char** argv) {
     // Next arrivals: a car enters an entry bay when the bay is clear.
     for (Car& c : cars) {
       if (c.park_id != 0 || !bay_clear_for_park(c.entry)) continue;
-      const std::string err = g->place_car(c.plate, c.entry, c.length, c.width);
+      const std::string err = g->place_car(c.plate, c.entry, c.length, c.width, c.mass_kg);
       if (!err.empty()) {
         log << "icart-demo: cannot drive " << c.plate << " into " << c.entry << ": " << err << "\n";
         break;
       }
       c.in_sim = true;
       sim_t();  // the new car is now in the bay
-      const launch::Submitted s = api.submit_park(c.plate, c.length, c.width, c.entry);
+      const launch::Submitted s = api.submit_park(c.plate, c.length, c.width, c.entry, "", c.mass_kg);
       if (s.status != 201 || !s.job) {
         log << "icart-demo: park " << c.plate << " refused: " << s.status << " " << s.body << "\n";
         c.park_id = -1;
@@ -368,6 +387,12 @@ int main(int argc, char** argv) {
   for (double x : rt) rt_mean += x / static_cast<double>(rt.size());
   // p95: nearest rank.
   const double rt_p95 = rt.empty() ? 0.0 : rt[static_cast<std::size_t>(std::ceil(0.95 * static_cast<double>(rt.size()))) - 1];
+  std::vector<double> placed;
+  for (const Car& c : cars)
+    if (c.placement_m >= 0) placed.push_back(1000 * c.placement_m);
+  std::sort(placed.begin(), placed.end());
+  const double place_median = placed.empty() ? -1.0 : placed[(placed.size() - 1) / 2];
+  const double place_max = placed.empty() ? -1.0 : placed.back();
   const double span = last_t - std::max(0.0, first_t);
   const double cph = done > 0 && span > 0 ? done * 3600.0 / span : 0.0;
   const double mean = done > 0 ? sum_job / done : 0.0;
@@ -381,6 +406,8 @@ int main(int argc, char** argv) {
            {"retrieve_mean_s", std::round(rt_mean * 10) / 10},
            {"retrieve_p95_s", std::round(rt_p95 * 10) / 10},
            {"min_carried_clearance_m", std::round(rep.min_carried_clearance_m * 1000) / 1000},
+           {"placement_error_median_mm", std::round(place_median * 10) / 10},
+           {"placement_error_max_mm", std::round(place_max * 10) / 10},
            {"sim_s", std::round(end_t * 10) / 10},
            {"wall_s", std::round(wall * 10) / 10},
            {"pairs", g->pairs()},
@@ -404,6 +431,10 @@ int main(int argc, char** argv) {
                                                         rep.min_carried_clearance_robot + " / " +
                                                         rep.min_carried_clearance_car + ")")
               << "  (a robot to the car it carried; the dock gap less the couplings' give)\n"
+              << "  placement      "
+              << (placed.empty() ? std::string("no car parked")
+                                 : "median " + fmt(0, 1, place_median) + " mm, max " + fmt(0, 1, place_max) + " mm")
+              << "  (each parked car's centre from its slot's, as the simulator has it)\n"
               << "  simulated      " << fmt(0, 1, end_t) << " s in " << fmt(0, 1, wall) << " s of wall time ("
               << fmt(0, 1, wall > 0 ? end_t / wall : 0) << "x)\n"
               << "  database       " << g->db_path() << "  (left for inspection: sqlite3 " << g->db_path()

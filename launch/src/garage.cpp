@@ -350,24 +350,25 @@ std::string Garage::sim_command(const std::string& line) const {
 
 SimStatus Garage::sim_status() const { return parse_sim_status(sim_command(R"({"cmd":"status"})")); }
 
-std::string Garage::place_car(const std::string& id, const std::string& at, double length_m, double width_m) const {
-  const json r = json::parse(
-      sim_command(json{{"cmd", "place_car"}, {"id", id}, {"at", at}, {"length_m", length_m}, {"width_m", width_m}}.dump()),
-      nullptr, false);
+std::string Garage::place_car(const std::string& id, const std::string& at, double length_m, double width_m,
+                              double mass_kg) const {
+  json cmd{{"cmd", "place_car"}, {"id", id}, {"at", at}, {"length_m", length_m}, {"width_m", width_m}};
+  if (mass_kg > 0) cmd["mass_kg"] = mass_kg;
+  const json r = json::parse(sim_command(cmd.dump()), nullptr, false);
   if (r.is_object() && r.value("ok", false)) return "";
   return r.is_object() ? r.value("error", "refused") : "bad answer";
 }
 
-Submitted Garage::arrive_and_park(const std::string& plate, const std::string& bay, double length_m,
-                                  double width_m) const {
-  const std::string err = place_car(plate, bay, length_m, width_m);
+Submitted Garage::arrive_and_park(const std::string& plate, const std::string& bay, double length_m, double width_m,
+                                  double mass_kg) const {
+  const std::string err = place_car(plate, bay, length_m, width_m, mass_kg);
   if (!err.empty()) {
     Submitted s;
     s.error_code = "place_car";
     s.body = "place_car " + plate + "@" + bay + ": " + err;
     return s;
   }
-  return rest().submit_park(plate, length_m, width_m, bay);
+  return rest().submit_park(plate, length_m, width_m, bay, "", mass_kg);
 }
 
 std::string Garage::remove_car(const std::string& id) const {

@@ -170,8 +170,9 @@ Submitted RestClient::submit(const std::string& body_json) const {
 }
 
 Submitted RestClient::submit_park(const std::string& plate, double length_m, double width_m,
-                                  const std::string& entry_bay, const std::string& slot) const {
+                                  const std::string& entry_bay, const std::string& slot, double mass_kg) const {
   json b{{"kind", "park"}, {"plate", plate}, {"car", {{"length_m", length_m}, {"width_m", width_m}}}, {"entry_bay", entry_bay}};
+  if (mass_kg > 0) b["car"]["mass_kg"] = mass_kg;
   if (!slot.empty()) b["slot"] = slot;
   return submit(b.dump());
 }

@@ -7,6 +7,7 @@
 #include "icart/launch/garage.hpp"
 #include "icart/layout/layout.hpp"
 
+#include <array>
 #include <gtest/gtest.h>
 #include <sqlite3.h>
 
@@ -105,12 +106,19 @@ inline ::testing::AssertionResult car_at(const launch::SimStatus& s, const std::
   return ::testing::AssertionSuccess() << d * 100 << " cm, " << a << " deg";
 }
 
+/// The real cars the whole-garage tests carry, in turn: a sedan, a kei car
+/// and a large SUV (docs/garage-format.md's classes).
+struct CarClass {
+  double length, width, mass_kg;
+};
+inline constexpr std::array<CarClass, 3> kCarMix{{{4.7, 1.8, 1500.0}, {3.4, 1.48, 800.0}, {5.0, 1.9, 2300.0}}};
+
 /// Drives a car into a bay and submits its park; the job id (0 on failure,
 /// with a test failure: the car refused by the simulator or the park by the
 /// server, as the message says).
 inline std::int64_t arrive_and_park(const launch::Garage& g, const std::string& plate, const std::string& bay,
-                                    double length = 4.6, double width = 1.85) {
-  const auto s = g.arrive_and_park(plate, bay, length, width);
+                                    double length = 4.6, double width = 1.85, double mass_kg = 0) {
+  const auto s = g.arrive_and_park(plate, bay, length, width, mass_kg);
   EXPECT_EQ(s.status, 201) << s.body;
   return s.job ? s.job->id : 0;
 }

@@ -115,7 +115,8 @@ TEST(E2E, ThreePairsThirtyJobsNoCollisionEveryCarWhereTheDbSays) {
     for (std::size_t k = next; k < cars.size() && k < next + 2; ++k) {
       Car& c = cars[k];
       if (c.id != 0 || !bay_clear(s, c.bay)) continue;
-      c.id = arrive_and_park(g, c.plate, c.bay);
+      const auto& m = kCarMix[k % kCarMix.size()];
+      c.id = arrive_and_park(g, c.plate, c.bay, m.length, m.width, m.mass_kg);
       ASSERT_GT(c.id, 0);
     }
     while (next < cars.size() && cars[next].id != 0) ++next;

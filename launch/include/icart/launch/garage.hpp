@@ -134,15 +134,20 @@ class Garage {
   /// One raw command line (JSON) and its answer line; throws on I/O failure.
   std::string sim_command(const std::string& json_line) const;
   SimStatus sim_status() const;
-  /// A car driven into a bay or slot ("IN1", "A03" or "x,y,heading_deg").
-  /// Returns "" or the simulator's error.
-  std::string place_car(const std::string& id, const std::string& at, double length_m, double width_m) const;
+  /// A car driven into a bay or slot ("IN1", "A03" or "x,y,heading_deg"),
+  /// of this mass (0: the simulator assumes it from the size). Returns ""
+  /// or the simulator's error.
+  std::string place_car(const std::string& id, const std::string& at, double length_m, double width_m,
+                        double mass_kg = 0) const;
   std::string remove_car(const std::string& id) const;
   /// A car arrives: driven into the bay (place_car), then its park submitted
   /// through the REST API (operator token). The server's answer; if the
   /// simulator refused the car, nothing is submitted and the answer has
   /// status 0, error_code "place_car" and the simulator's error as body.
-  Submitted arrive_and_park(const std::string& plate, const std::string& bay, double length_m, double width_m) const;
+  /// The park declares mass_kg (0: none; the server assumes the same mass
+  /// from the size).
+  Submitted arrive_and_park(const std::string& plate, const std::string& bay, double length_m, double width_m,
+                            double mass_kg = 0) const;
 
   // --- waiting ---
   /// Until every agent's robot reports `idle` through the API; false on timeout.

@@ -44,8 +44,9 @@ class RestClient {
   /// Sends these exact bytes and reads one response (for malformed requests).
   HttpReply raw(const std::string& bytes) const;
 
+  /// mass_kg 0: not declared.
   Submitted submit_park(const std::string& plate, double length_m, double width_m, const std::string& entry_bay,
-                        const std::string& slot = "") const;
+                        const std::string& slot = "", double mass_kg = 0) const;
   Submitted submit_retrieve(const std::string& plate, const std::string& exit_bay) const;
   Submitted submit(const std::string& body_json) const;
   HttpReply cancel(std::int64_t id) const;
