@@ -28,6 +28,7 @@ ExperimentConfig defaultConfig() {
   c.controller.estimator = {2.0, 2.0};  // see EstimatorGains
   c.controller.dt = 1.0 / c.control_rate;
   c.controller.improved_tau = 2.0;
+  c.controller.improved_min_speed = 0.005;
   c.controller.force_deadband = Vec3(1.5, 1.5, 0.6);
   c.rig.assembly.mass = c.car_mass + 2.0 * c.lifter_mass;
   c.rig.initial_steer = 1.5707963267948966;

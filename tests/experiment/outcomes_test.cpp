@@ -60,12 +60,15 @@ TEST(Experiment, WithCompensationEachRobotCarriesHalfAndTheEstimateSettles) {
   EXPECT_LT(s.shortfall_mm, 0.5 * summary(Compensation::kOff).shortfall_mm + 0.15 * FoverK_mm());
 }
 
+// The requirement: `improved` puts the car within 1 mm of its target
+// (against the 43 mm compliance offset F/K that `off` leaves), with the load
+// still shared.
+constexpr double kImprovedFinalErrorMm = 1.0;
+
 TEST(Experiment, ImprovedModeRemovesTheShortfallAndStillSharesTheLoad) {
   const Summary& s = summary(Compensation::kImproved);
   ASSERT_TRUE(s.converged) << s.abort_reason;
-  // ~1.7 mm with the estimator gains a = b = 2 (0.5 mm with 4, 4), against
-  // the 43 mm compliance offset F/K the other modes leave.
-  EXPECT_LT(s.final_error_mm, 4.0);
+  EXPECT_LT(s.final_error_mm, kImprovedFinalErrorMm);
   EXPECT_NEAR(s.leader_force_N, -F() / 2, 0.1 * F());
   EXPECT_NEAR(s.follower_force_N, -F() / 2, 0.1 * F());
   // The leader's reference was shifted by about each robot's share F/(2K).
