@@ -13,10 +13,9 @@ Vec3 to_anchor(const Vec3& f, const Vec2& r) noexcept {
 /// A displacement (or rate) of the anchor r moved to the car centre: the
 /// same rotation; the translation less the rotation's lever phi x r.
 Vec3 to_centre(const Vec3& d, const Vec2& r) noexcept { return {d.x() + d.z() * r.y(), d.y() - d.z() * r.x(), d.z()}; }
-/// The model's displacement and rate at the car centre, for an anchor at
-/// `anchor` (car frame) on a car heading `heading`.
-void model_at_centre(const ImpedanceModel::State& m, const Vec2& anchor, double heading, Vec3& dx, Vec3& dv) noexcept {
-  const Vec2 r = rotate(heading, anchor);
+/// The model's displacement and rate at the car centre, for an anchor at r
+/// from it (world frame).
+void model_at_centre(const ImpedanceModel::State& m, const Vec2& r, Vec3& dx, Vec3& dv) noexcept {
   dx = to_centre(m.dx, r);
   dv = to_centre(m.dv, r);
 }
@@ -62,7 +61,7 @@ ControlTarget LeaderController::step(State& s, const Vec3& x_d, const Vec3& xd_r
   const Vec2 anchor_w = rotate(x.z(), params_.anchor);
   imp_.step(s.imp, deadband(to_anchor(f, anchor_w), params_.force_deadband));
   Vec3 dx, dv;
-  model_at_centre(s.imp, params_.anchor, x.z(), dx, dv);
+  model_at_centre(s.imp, anchor_w, dx, dv);
   ControlTarget out;
   out.pose = r + dx;
   out.pose.z() = wrapAngle(out.pose.z());
@@ -81,10 +80,10 @@ FollowerController::State FollowerController::initial(const Vec3& x0) const noex
 
 ControlTarget FollowerController::step(State& s, const Vec3& dx_fr, const Vec3& f, bool reference_at_rest,
                                        const Vec3& deflection) const noexcept {
-  const double heading = s.est.x_ef.z();
-  imp_.step(s.imp, deadband(to_anchor(f, rotate(heading, params_.anchor)), params_.force_deadband));
+  const Vec2 anchor_w = rotate(s.est.x_ef.z(), params_.anchor);
+  imp_.step(s.imp, deadband(to_anchor(f, anchor_w), params_.force_deadband));
   Vec3 dx, dv;
-  model_at_centre(s.imp, params_.anchor, heading, dx, dv);
+  model_at_centre(s.imp, anchor_w, dx, dv);
   s.u = trajectoryError(params_.mode, params_.count_deflection ? Vec3(dx + deflection) : dx, dx_fr);
   Vec3 est_rate = Vec3::Zero();
   if (reference_at_rest) {
