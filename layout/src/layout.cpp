@@ -349,6 +349,10 @@ Layout load_layout(const std::string& path) {
   return parse_layout(ss.str(), path);
 }
 
+CarSpec car_of_size(const CarSpec& max_car, double length, double width, double mass_kg) {
+  return {length, width, max_car.wheelbase * length / max_car.length, max_car.track * width / max_car.width, mass_kg};
+}
+
 Box robot_box(const RobotSpec& robot, const Pose2& pose) { return {pose, robot.length, robot.width}; }
 Box car_box(const CarSpec& car, const Pose2& pose) { return {pose, car.length, car.width}; }
 double dock_offset(const RobotSpec& robot, const CarSpec& car) { return car.width / 2 + robot.dock_gap + robot.width / 2; }

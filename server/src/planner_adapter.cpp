@@ -308,12 +308,10 @@ class PlannerAdapter final : public JobPlanner {
   }
 
  private:
-  /// The API gives a car's length and width; wheelbase and track scale from
-  /// the garage's largest car.
+  /// The API gives a car's length, width and mass; wheelbase and track
+  /// scale from the garage's largest car (layout::car_of_size).
   layout::CarSpec car_spec(const api::CarDims& c) const {
-    const auto& m = layout_.max_car;
-    return layout::CarSpec{c.length_m, c.width_m, m.wheelbase * c.length_m / m.length,
-                           m.track * c.width_m / m.width};
+    return layout::car_of_size(layout_.max_car, c.length_m, c.width_m, c.mass_kg);
   }
   static layout::Pose2 to_layout(const api::Pose2& p) { return {p.x, p.y, p.theta}; }
 

@@ -146,15 +146,7 @@ struct GarageWorld::Impl {
     cars.push_back(c);
     carried.emplace_back();
     present.push_back(1);
-    layout::CarSpec sp = opt.layout.max_car;
-    // The wheelbase and track scale with the car's size, as the server's
-    // planner adapter takes them.
-    sp.wheelbase = opt.layout.max_car.wheelbase * c.length / opt.layout.max_car.length;
-    sp.track = opt.layout.max_car.track * c.width / opt.layout.max_car.width;
-    sp.length = c.length;
-    sp.width = c.width;
-    sp.mass_kg = c.mass_kg;
-    spec.push_back(sp);
+    spec.push_back(layout::car_of_size(opt.layout.max_car, c.length, c.width, c.mass_kg));
     car_object.push_back(static_cast<int>(objects.size()));
     addObject("car " + c.id, 2, static_cast<int>(cars.size() - 1), c.length, c.width, c.pose);
     if (register_now) {

@@ -136,6 +136,10 @@ Layout parse_layout(std::string_view json_text, std::string_view source);
 /// returns every issue found, empty when the layout is usable. Lines are 0 here.
 std::vector<LayoutIssue> validate_layout(const Layout& layout);
 
+/// A car of this size and mass as the garage models it: its wheelbase and
+/// track scale from max_car's by its length and width.
+CarSpec car_of_size(const CarSpec& max_car, double length, double width, double mass_kg);
+
 /// Footprint helpers derived from a layout, used by planner, server and simulator alike.
 /// Robot footprint at `pose`.
 Box robot_box(const RobotSpec& robot, const Pose2& pose);
