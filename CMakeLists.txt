@@ -49,6 +49,7 @@ include(IcartTargets)
 
 add_subdirectory(control)
 add_subdirectory(layout)
+add_subdirectory(hw)
 add_subdirectory(sim)
 add_subdirectory(experiment)
 add_subdirectory(planner)

@@ -4,14 +4,10 @@
 icart_add_library(sim_rig
   SOURCES src/rig.cpp
   PUBLIC_DEPS icart::control)
-# The simulator <-> agent hardware protocol and loopback socket helpers
-# (used by both icart-sim and icart-agent).
-icart_add_library(sim_protocol
-  SOURCES src/hw_protocol.cpp src/net.cpp)
 # The simulator process's engine: the rig served over TCP, lockstep or real time.
 icart_add_library(sim
   SOURCES src/rig_server.cpp src/process.cpp src/rig_launch.cpp src/garage_world.cpp src/garage_server.cpp
-  PUBLIC_DEPS icart::sim_rig icart::sim_protocol icart::layout
+  PUBLIC_DEPS icart::sim_rig icart::hw icart::layout
   PRIVATE_DEPS nlohmann_json::nlohmann_json fcl Eigen3::Eigen)
 icart_add_executable(icart-sim SOURCES apps/icart_sim.cpp
   DEPS icart::sim icart::experiment CLI11::CLI11)

@@ -16,7 +16,7 @@
 #include "icart/robot_agent/garage.hpp"
 #include "icart/robot_agent/link.hpp"
 #include "icart/sim/garage_world.hpp"
-#include "icart/sim/net.hpp"
+#include "icart/hw/net.hpp"
 
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
@@ -291,7 +291,7 @@ class Pair {
     icart::control::CasterState c;
     c.steer = steer;
     for (int k = 0; k < 1500; ++k) {
-      for (int i = 0; i < 2; ++i) world_->command(i, c, icart::sim::hw::Lift::kKeep);
+      for (int i = 0; i < 2; ++i) world_->command(i, c, icart::hw::Lift::kKeep);
       world_->step(kDt);
     }
     tick_ += 1500;
@@ -309,7 +309,7 @@ class Pair {
     p->car_length = spec_.length;
     p->car_width = spec_.width;
     p->car_mass_kg = spec_.mass_kg;
-    p->partner = icart::sim::net::makePeer("127.0.0.1", link_[static_cast<std::size_t>(1 - i)]->port());
+    p->partner = icart::hw::net::make_peer("127.0.0.1", link_[static_cast<std::size_t>(1 - i)]->port());
     AgentParams ap = e.params();
     ap.base_in_car = dock_[static_cast<std::size_t>(i)];
     e.prepare(*p, ap);
@@ -376,7 +376,7 @@ class Pair {
     // Internal force: what the two robots push against each other, half
     // their forces' difference (each should carry half the load).
     res.internal_max = std::max(res.internal_max, 0.5 * (world_force(0) - world_force(1)).norm());
-    if (moving && cmd_[0].state == icart::sim::hw::AgentState::kRunning) {
+    if (moving && cmd_[0].state == icart::robot_agent::AgentState::kRunning) {
       // The leader reports its reference r, the follower its estimate x_ef.
       const double e = std::hypot(cmd_[0].estimate.x() - cmd_[1].estimate.x(), cmd_[0].estimate.y() - cmd_[1].estimate.y());
       res.est_errs.push_back(e);

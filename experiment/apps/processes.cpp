@@ -1,6 +1,6 @@
 #include "processes.hpp"
 
-#include "icart/sim/hw_protocol.hpp"
+#include "icart/hw/protocol.hpp"
 #include "icart/sim/rig_launch.hpp"
 
 #include <Eigen/LU>
@@ -44,7 +44,7 @@ Summary summarise(const ExperimentConfig& cfg, control::Compensation mode, const
       } else {
         const int i = r.cause[0] != 0 ? 0 : 1;
         why = std::string(i == 0 ? "leader" : "follower") + " stopped: " +
-              std::string(sim::hw::toString(static_cast<sim::hw::StopCause>(r.cause[i])));
+              std::string(hw::stop_cause_name(r.cause[i]));
       }
       figures.abort(r.t, why);
       x = v3(r.car);

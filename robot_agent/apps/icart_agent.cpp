@@ -9,7 +9,7 @@
 #include "icart/robot_agent/garage.hpp"
 #include "icart/robot_agent/rt.hpp"
 #include "icart/robot_agent/server_link.hpp"
-#include "icart/sim/net.hpp"
+#include "icart/hw/net.hpp"
 
 #include <CLI/CLI.hpp>
 #include <signal.h>
@@ -27,7 +27,7 @@
 #include <vector>
 
 namespace ra = icart::robot_agent;
-namespace hw = icart::sim::hw;
+namespace hw = icart::hw;
 
 namespace {
 
@@ -124,11 +124,11 @@ int main(int argc, char** argv) {
     p.safety = safety;
 
     ra::PartnerLink link = [&] {
-      const auto ep = icart::sim::net::parseEndpoint(link_bind);
+      const auto ep = icart::hw::net::parse_endpoint(link_bind);
       return ra::PartnerLink(ep.host, ep.port, link_drop, link_seed);
     }();
     if (!link_peer.empty()) {
-      const auto ep = icart::sim::net::parseEndpoint(link_peer);
+      const auto ep = icart::hw::net::parse_endpoint(link_peer);
       link.setPeer(ep.host, ep.port);
     }
     emit({{"event", "link"}, {"port", link.port()}});
@@ -139,7 +139,7 @@ int main(int argc, char** argv) {
       std::ifstream sf(secret_file);
       std::string secret;
       if (!sf || !std::getline(sf, secret) || secret.empty()) throw std::runtime_error("cannot read a secret from " + secret_file);
-      const auto sep = icart::sim::net::parseEndpoint(server);
+      const auto sep = icart::hw::net::parse_endpoint(server);
       ra::ServerLinkOptions so;
       so.host = sep.host;
       so.port = sep.port;
@@ -155,7 +155,7 @@ int main(int argc, char** argv) {
             {"heartbeat_timeout_ms", server_link->heartbeatTimeoutMs()}});
     }
 
-    const auto hw_ep = icart::sim::net::parseEndpoint(hardware);
+    const auto hw_ep = icart::hw::net::parse_endpoint(hardware);
     auto hardware_if = ra::makeSimHardware(hw_ep.host, hw_ep.port, id, want, 10000, lost_ms, spin_us);
     ra::HardwareInfo info;
     if (hardware_if->configure(info) != ra::HwStatus::kOk) throw std::runtime_error("hardware refused configuration");
@@ -283,8 +283,8 @@ int main(int argc, char** argv) {
       Event e;
       while (events.pop(e)) {
         if (e.kind == Event::kStop) {
-          nlohmann::ordered_json j{{"event", "stop"}, {"id", id}, {"cause", hw::toString(e.cause)}, {"tick", e.tick}, {"t", e.t}};
-          if (e.cause == ra::StopCause::kPeerStopped) j["partner_cause"] = hw::toString(e.peer_cause);
+          nlohmann::ordered_json j{{"event", "stop"}, {"id", id}, {"cause", to_string(e.cause)}, {"tick", e.tick}, {"t", e.t}};
+          if (e.cause == ra::StopCause::kPeerStopped) j["partner_cause"] = to_string(e.peer_cause);
           emit(j);
         } else if (e.kind == Event::kHardwareLost) {
           emit({{"event", "hardware_lost"}, {"id", id}, {"tick", e.tick}});
@@ -322,8 +322,8 @@ int main(int argc, char** argv) {
     }
     nlohmann::ordered_json j{{"event", "end"},
                              {"id", id},
-                             {"state", hw::toString(exec ? exec->state() : core.state())},
-                             {"cause", hw::toString(exec ? exec->cause() : core.cause())},
+                             {"state", to_string(exec ? exec->state() : core.state())},
+                             {"cause", to_string(exec ? exec->cause() : core.cause())},
                              {"ticks", ticks_run},
                              {"link_sent", link.sent()},
                              {"link_dropped", link.dropped()}};

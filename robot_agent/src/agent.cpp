@@ -232,7 +232,7 @@ TickOutput AgentCore::step(const TickInput& in) noexcept {
   CommandSample& c = out.command;
   c.tick = k;
   c.casters = io_.command(target, in.sensor.encoders);
-  c.lift = sim::hw::Lift::kKeep;
+  c.lift = hw::Lift::kKeep;
   c.state = state_;
   c.cause = cause_;
   if (leader) {

@@ -135,8 +135,8 @@ void GarageExecutor::begin(double t, PartnerLink& link) noexcept {
     p->core->restart(solo_.odometry());
     if (p->partner.valid) link.setPeer(p->partner);
   }
-  if (p->kind == StepKind::kLift) lift_ = sim::hw::Lift::kUp;
-  if (p->kind == StepKind::kLower) lift_ = sim::hw::Lift::kDown;
+  if (p->kind == StepKind::kLift) lift_ = hw::Lift::kUp;
+  if (p->kind == StepKind::kLower) lift_ = hw::Lift::kDown;
 }
 
 void GarageExecutor::beginAlign(const control::CasterState& encoders) noexcept {
@@ -190,7 +190,7 @@ void GarageExecutor::pathStop(double dt, control::ControlTarget& target) noexcep
   target.rate = vel;
   if (pace_.still() || pace_.time() >= end_t_) {
     target.rate.setZero();
-    finish(StepEvent::kFailed, stop_why_, sim::hw::toString(stop_why_).data());
+    finish(StepEvent::kFailed, stop_why_, to_string(stop_why_).data());
     hold_ = pos;  // hold on the path, where the reference stopped
   }
 }
@@ -256,12 +256,12 @@ CommandSample GarageExecutor::step(const TickInput& in, PartnerLink& link) noexc
         // its pose from one tick to the next: 1.28 m/s^2 on the car when the
         // follower died mid-transport, 0.90 with the deceleration).
         if (core.state() == AgentState::kHolding)
-          finish(StepEvent::kFailed, core.cause(), sim::hw::toString(core.cause()).data());
+          finish(StepEvent::kFailed, core.cause(), to_string(core.cause()).data());
       } else if (core.state() == AgentState::kHolding) {
         // A paced stop is over (the car still, on its path). The leader goes
         // on for a moment so that the follower hears it holds.
         if (p.role == Role::kFollower || ++held_ticks_ > kHoldFlagTicks)
-          finish(StepEvent::kFailed, core.cause(), sim::hw::toString(core.cause()).data());
+          finish(StepEvent::kFailed, core.cause(), to_string(core.cause()).data());
       }
     } else if (p.role == Role::kLeader) {
       if (finishing_ticks_ < 0 && ref_rel > end_t_ + 1.0) {
@@ -291,7 +291,7 @@ CommandSample GarageExecutor::step(const TickInput& in, PartnerLink& link) noexc
       beginPathStop(why, rel, dt);  // slow down along the path, then give the step up
     } else {  // not moving (waiting to start, lifting, lowering): give it up at once
       hold_ = solo_.odometry();
-      finish(StepEvent::kFailed, why, sim::hw::toString(why).data());
+      finish(StepEvent::kFailed, why, to_string(why).data());
     }
   }
   if (active_ && aligning_ && !path_stopping_) {

@@ -57,21 +57,21 @@ bool decodeLink(const std::uint8_t* data, std::size_t n, LinkMessage& out) noexc
   out.flags = static_cast<std::uint8_t>(flags);
   out.kind = static_cast<LinkKind>(kind);
   out.seq = seq;
-  out.cause = static_cast<sim::hw::StopCause>(cause);
+  out.cause = static_cast<StopCause>(cause);
   out.tick = tick;
   out.dx_fr = control::Vec3(d[0], d[1], d[2]);
   return out.dx_fr.allFinite();
 }
 
 PartnerLink::PartnerLink(const std::string& host, int port, double drop, std::uint64_t seed)
-    : fd_(sim::net::bindUdp(host, port)), drop_(drop), rng_(seed) {
+    : fd_(hw::net::bind_udp(host, port)), drop_(drop), rng_(seed) {
   if (!(drop >= 0.0 && drop <= 1.0)) throw std::invalid_argument("link drop probability must be in [0, 1]");
-  sim::net::setNonBlocking(fd_.get(), true);
+  hw::net::set_non_blocking(fd_.get(), true);
 }
 
-void PartnerLink::setPeer(const std::string& host, int port) { peer_ = sim::net::makePeer(host, port); }
+void PartnerLink::setPeer(const std::string& host, int port) { peer_ = hw::net::make_peer(host, port); }
 
-int PartnerLink::port() const { return sim::net::localPort(fd_.get()); }
+int PartnerLink::port() const { return hw::net::local_port(fd_.get()); }
 
 bool PartnerLink::send(const LinkMessage& m) noexcept {
   if (!peer_.valid) return false;

@@ -4,7 +4,7 @@
 
 #include "icart/api/framing.hpp"
 #include "icart/api/robot_protocol.hpp"
-#include "icart/sim/net.hpp"
+#include "icart/hw/net.hpp"
 
 #include <poll.h>
 #include <sys/socket.h>
@@ -26,19 +26,19 @@ namespace rp = api::robot;
 using Clock = std::chrono::steady_clock;
 
 struct ServerLink::Impl {
-  sim::net::Fd fd;
+  hw::net::Fd fd;
   api::FrameDecoder decoder{1u << 20};
   std::thread thread;
   mutable std::mutex mu;  // guards stop_cause (I/O thread and reporting only, never the loop)
   std::string stop_cause;
   std::int64_t job_id = 0;
-  sim::net::UdpPeer partner;
+  hw::net::UdpPeer partner;
   PublishedState latest;  // the loop's newest snapshot, kept across sessions
   bool have_state = false;
 
   bool send(const rp::Message& m) {
     const std::string f = api::encode_frame(rp::encode(m));
-    return sim::net::sendAll(fd.get(), f.data(), f.size());
+    return hw::net::send_all(fd.get(), f.data(), f.size());
   }
 
   // Next message, waiting up to timeout_ms. nullopt on timeout; throws on a broken stream.
@@ -82,7 +82,7 @@ struct Refused : std::runtime_error {
 void ServerLink::handshake(int connect_timeout_ms) {
   impl_->fd.reset();
   impl_->decoder = api::FrameDecoder{1u << 20};  // a fresh stream: no bytes of the old one
-  impl_->fd = sim::net::connectTcp(opt_.host, opt_.port, connect_timeout_ms);
+  impl_->fd = hw::net::connect_tcp(opt_.host, opt_.port, connect_timeout_ms);
   rp::Hello h;
   h.robot_id = opt_.robot_id;
   h.link_address = opt_.link_address;
@@ -205,7 +205,7 @@ void ServerLink::serve() {
     PublishedState& latest = impl_->latest;
     bool& have_state = impl_->have_state;
     bool reported_stop = false;
-    sim::hw::AgentState last_mode = sim::hw::AgentState::kIdle;
+    AgentState last_mode = AgentState::kIdle;
     bool last_busy = false;
     double last_report_t = -1e300;
     // Transport telemetry, batched: up to 10 samples (0.5 s of the robot's
@@ -241,11 +241,11 @@ void ServerLink::serve() {
           // car from an ended job, e.g. before a server restart): stopped,
           // so that the server gives it no work until the car is seen to.
           r.mode = latest.busy ? rp::RobotMode::busy
-                               : (latest.state == sim::hw::AgentState::kHolding || latest.lifted ? rp::RobotMode::stopped
+                               : (latest.state == AgentState::kHolding || latest.lifted ? rp::RobotMode::stopped
                                                                                                  : rp::RobotMode::idle);
         else
-          r.mode = latest.state == sim::hw::AgentState::kRunning || latest.state == sim::hw::AgentState::kIdle
-                       ? (latest.state == sim::hw::AgentState::kIdle ? rp::RobotMode::idle : rp::RobotMode::busy)
+          r.mode = latest.state == AgentState::kRunning || latest.state == AgentState::kIdle
+                       ? (latest.state == AgentState::kIdle ? rp::RobotMode::idle : rp::RobotMode::busy)
                        : rp::RobotMode::stopped;
         r.lifted = latest.lifted;
         r.job_id = impl_->job_id;
@@ -277,17 +277,17 @@ void ServerLink::serve() {
           if (ev.kind == StepEvent::kProgress) ok = impl_->send(rp::StepProgress{ev.job_id, sid, ev.fraction});
           else if (ev.kind == StepEvent::kCompleted) ok = impl_->send(rp::StepCompleted{ev.job_id, sid, ev.t});
           else {
-            if (ev.cause != sim::hw::StopCause::kNone)
-              ok = impl_->send(rp::Stopped{ev.job_id, std::string(sim::hw::toString(ev.cause))});
+            if (ev.cause != StopCause::kNone)
+              ok = impl_->send(rp::Stopped{ev.job_id, std::string(to_string(ev.cause))});
             ok = ok && impl_->send(rp::StepFailed{ev.job_id, sid, std::string(ev.reason.data(), ::strnlen(ev.reason.data(), ev.reason.size()))});
           }
           if (!ok) throw std::runtime_error("cannot write to the server");
         }
       }
-      if (have_state && latest.cause != sim::hw::StopCause::kNone && !reported_stop && !executor_) {
+      if (have_state && latest.cause != StopCause::kNone && !reported_stop && !executor_) {
         rp::Stopped st;
         st.job_id = impl_->job_id;
-        st.cause = std::string(sim::hw::toString(latest.cause));
+        st.cause = std::string(to_string(latest.cause));
         if (!impl_->send(st)) throw std::runtime_error("cannot write to the server");
         reported_stop = true;
       }
@@ -304,8 +304,8 @@ void ServerLink::serve() {
           impl_->job_id = role->job_id;
           impl_->partner = {};
           try {
-            const auto ep = sim::net::parseEndpoint(role->partner_link_address);
-            impl_->partner = sim::net::makePeer(ep.host, ep.port);
+            const auto ep = hw::net::parse_endpoint(role->partner_link_address);
+            impl_->partner = hw::net::make_peer(ep.host, ep.port);
           } catch (const std::exception& e) {
             std::fprintf(stderr, "icart-agent: partner link address '%s': %s\n", role->partner_link_address.c_str(), e.what());
           }

@@ -1,5 +1,5 @@
 #include "icart/robot_agent/hardware.hpp"
-#include "icart/sim/net.hpp"
+#include "icart/hw/net.hpp"
 
 #include <sched.h>
 #include <sys/socket.h>
@@ -11,7 +11,6 @@
 
 namespace icart::robot_agent {
 
-namespace hw = sim::hw;
 
 namespace {
 
@@ -32,13 +31,13 @@ class SimHardware final : public HardwareInterface {
         spin_us_(spin_us) {}
 
   HwStatus configure(HardwareInfo& info) override {
-    fd_ = sim::net::connectTcp(host_, port_, connect_ms_);
+    fd_ = hw::net::connect_tcp(host_, port_, connect_ms_);
     hw::Hello h;
     std::strncpy(h.robot_id.data(), id_.c_str(), h.robot_id.size() - 1);
     h.want_robot = want_;
     hw::Buffer b;
-    if (!sim::net::sendAll(fd_.get(), b.data(), hw::encode(h, b))) return HwStatus::kLost;
-    sim::net::setRecvTimeout(fd_.get(), connect_ms_);
+    if (!hw::net::send_all(fd_.get(), b.data(), hw::encode(h, b))) return HwStatus::kLost;
+    hw::net::set_recv_timeout(fd_.get(), connect_ms_);
     hw::Frame f;
     for (;;) {
       const auto st = pull(f, true);
@@ -54,8 +53,8 @@ class SimHardware final : public HardwareInterface {
     info.coupling_stiffness = Vec3(f.welcome.coupling_stiffness[0], f.welcome.coupling_stiffness[1],
                                    f.welcome.coupling_stiffness[2]);
     lockstep_ = info.lockstep;
-    if (lockstep_) sim::net::setRecvTimeout(fd_.get(), lost_ms_);
-    else sim::net::setNonBlocking(fd_.get(), true);
+    if (lockstep_) hw::net::set_recv_timeout(fd_.get(), lost_ms_);
+    else hw::net::set_non_blocking(fd_.get(), true);
     return HwStatus::kOk;
   }
 
@@ -96,11 +95,11 @@ class SimHardware final : public HardwareInterface {
     m.dx_fr = {c.dx_fr.x(), c.dx_fr.y(), c.dx_fr.z()};
     hw::Buffer b;
     const std::size_t n = hw::encode(m, b);
-    if (lockstep_) return sim::net::sendAll(fd_.get(), b.data(), n) ? HwStatus::kOk : HwStatus::kLost;
+    if (lockstep_) return hw::net::send_all(fd_.get(), b.data(), n) ? HwStatus::kOk : HwStatus::kLost;
     const ssize_t k = ::send(fd_.get(), b.data(), n, MSG_NOSIGNAL | MSG_DONTWAIT);
     if (k == static_cast<ssize_t>(n)) return HwStatus::kOk;
     if (k < 0 && (errno == EAGAIN || errno == EWOULDBLOCK)) return HwStatus::kNoData;  // dropped, stream still whole
-    if (k >= 0) return sim::net::sendAll(fd_.get(), b.data() + k, n - static_cast<std::size_t>(k)) ? HwStatus::kOk : HwStatus::kLost;
+    if (k >= 0) return hw::net::send_all(fd_.get(), b.data() + k, n - static_cast<std::size_t>(k)) ? HwStatus::kOk : HwStatus::kLost;
     return HwStatus::kLost;
   }
 
@@ -111,19 +110,19 @@ class SimHardware final : public HardwareInterface {
       const auto st = reader_.next(f);
       if (st == hw::FrameReader::Status::kFrame) return HwStatus::kOk;
       if (st != hw::FrameReader::Status::kNeedMore) return HwStatus::kError;
-      ssize_t n = ::recv(fd_.get(), reader_.space(), reader_.spaceSize(), MSG_DONTWAIT);
+      ssize_t n = ::recv(fd_.get(), reader_.space(), reader_.space_size(), MSG_DONTWAIT);
       if (block && n < 0 && (errno == EAGAIN || errno == EWOULDBLOCK) && spin_us_ > 0) {
         timespec t0{}, now{};
         ::clock_gettime(CLOCK_MONOTONIC, &t0);
         do {
           ::sched_yield();
-          n = ::recv(fd_.get(), reader_.space(), reader_.spaceSize(), MSG_DONTWAIT);
+          n = ::recv(fd_.get(), reader_.space(), reader_.space_size(), MSG_DONTWAIT);
           ::clock_gettime(CLOCK_MONOTONIC, &now);
         } while (n < 0 && (errno == EAGAIN || errno == EWOULDBLOCK) &&
                  (now.tv_sec - t0.tv_sec) * 1000000L + (now.tv_nsec - t0.tv_nsec) / 1000 <= spin_us_);
       }
       if (block && n < 0 && (errno == EAGAIN || errno == EWOULDBLOCK))
-        n = ::recv(fd_.get(), reader_.space(), reader_.spaceSize(), 0);
+        n = ::recv(fd_.get(), reader_.space(), reader_.space_size(), 0);
       if (n > 0) {
         reader_.commit(static_cast<std::size_t>(n));
         continue;
@@ -141,7 +140,7 @@ class SimHardware final : public HardwareInterface {
   int want_;
   int connect_ms_, lost_ms_, spin_us_;
   bool lockstep_ = true;
-  sim::net::Fd fd_;
+  hw::net::Fd fd_;
   hw::FrameReader reader_;
 };
 

@@ -4,7 +4,7 @@
 //  * --garage FILE: every robot and car of a garage layout.
 #include "icart/experiment/config.hpp"
 #include "icart/sim/garage_server.hpp"
-#include "icart/sim/net.hpp"
+#include "icart/hw/net.hpp"
 #include "icart/sim/rig_server.hpp"
 
 #include <CLI/CLI.hpp>
@@ -75,8 +75,8 @@ int main(int argc, char** argv) {
       std::cerr << "icart-sim: SCHED_FIFO refused: " << std::strerror(e) << "\n";
   }
   try {
-    const auto ep = icart::sim::net::parseEndpoint(listen);
-    const auto clock = mode == "realtime" ? icart::sim::hw::ClockMode::kRealTime : icart::sim::hw::ClockMode::kLockstep;
+    const auto ep = icart::hw::net::parse_endpoint(listen);
+    const auto clock = mode == "realtime" ? icart::hw::ClockMode::kRealTime : icart::hw::ClockMode::kLockstep;
     if (!garage.empty()) {
       icart::sim::GarageServerOptions o;
       o.world.layout = icart::layout::load_layout(garage);

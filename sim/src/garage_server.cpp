@@ -1,6 +1,6 @@
 #include "icart/sim/garage_server.hpp"
 
-#include "icart/sim/net.hpp"
+#include "icart/hw/net.hpp"
 
 #include <poll.h>
 #include <sys/socket.h>
@@ -20,7 +20,7 @@ namespace icart::sim {
 namespace {
 
 struct Agent {
-  net::Fd fd;
+  hw::net::Fd fd;
   hw::FrameReader reader;
   int robot = -1;
   bool welcomed = false;
@@ -33,14 +33,14 @@ nlohmann::ordered_json pose(const Vec3& p) { return {p.x(), p.y(), p.z()}; }
 }  // namespace
 
 struct ControlConn {
-  net::Fd fd;
+  hw::net::Fd fd;
   std::string in;
 };
 
 struct GarageServer::Impl {
   GarageServerOptions opt;
-  net::Fd listener;
-  net::Fd control;
+  hw::net::Fd listener;
+  hw::net::Fd control;
   std::vector<std::unique_ptr<ControlConn>> controls;
   GarageWorld world;
   std::vector<std::unique_ptr<Agent>> agents;
@@ -70,7 +70,7 @@ struct GarageServer::Impl {
       if (a->fd && !a->welcomed) pf.push_back({a->fd.get(), POLLIN, 0});
     if (::poll(pf.data(), pf.size(), wait_ms) <= 0) return;
     if (pf[0].revents & POLLIN) {
-      net::Fd fd = net::acceptTcp(listener.get());
+      hw::net::Fd fd = hw::net::accept_tcp(listener.get());
       if (fd) {
         auto a = std::make_unique<Agent>();
         a->fd = std::move(fd);
@@ -80,7 +80,7 @@ struct GarageServer::Impl {
     for (auto& ap : agents) {
       Agent& a = *ap;
       if (!a.fd || a.welcomed) continue;
-      const ssize_t n = ::recv(a.fd.get(), a.reader.space(), a.reader.spaceSize(), MSG_DONTWAIT);
+      const ssize_t n = ::recv(a.fd.get(), a.reader.space(), a.reader.space_size(), MSG_DONTWAIT);
       if (n == 0 || (n < 0 && errno != EAGAIN && errno != EWOULDBLOCK && errno != EINTR)) {
         a.fd.reset();
         continue;
@@ -112,12 +112,12 @@ struct GarageServer::Impl {
       const Vec3& k = opt.world.coupling.stiffness;
       w.coupling_stiffness = {k.x(), k.y(), k.z()};
       hw::Buffer b;
-      if (!net::sendAll(a.fd.get(), b.data(), hw::encode(w, b))) {
+      if (!hw::net::send_all(a.fd.get(), b.data(), hw::encode(w, b))) {
         drop(a, "write failed");
         continue;
       }
-      if (opt.mode == hw::ClockMode::kLockstep) net::setRecvTimeout(a.fd.get(), opt.agent_timeout_ms);
-      else net::setNonBlocking(a.fd.get(), true);
+      if (opt.mode == hw::ClockMode::kLockstep) hw::net::set_recv_timeout(a.fd.get(), opt.agent_timeout_ms);
+      else hw::net::set_non_blocking(a.fd.get(), true);
       a.welcomed = true;
       ++ever_connected;
     }
@@ -163,7 +163,7 @@ struct GarageServer::Impl {
       const int fd = ::accept4(control.get(), nullptr, nullptr, SOCK_CLOEXEC | SOCK_NONBLOCK);
       if (fd < 0) break;
       auto c = std::make_unique<ControlConn>();
-      c->fd = net::Fd(fd);
+      c->fd = hw::net::Fd(fd);
       controls.push_back(std::move(c));
     }
     for (auto& c : controls) {
@@ -182,9 +182,9 @@ struct GarageServer::Impl {
       while ((nl = c->in.find('\n')) != std::string::npos) {
         const std::string reply = handle(c->in.substr(0, nl)) + "\n";
         c->in.erase(0, nl + 1);
-        net::setNonBlocking(c->fd.get(), false);
-        const bool ok = net::sendAll(c->fd.get(), reply.data(), reply.size());
-        net::setNonBlocking(c->fd.get(), true);
+        hw::net::set_non_blocking(c->fd.get(), false);
+        const bool ok = hw::net::send_all(c->fd.get(), reply.data(), reply.size());
+        hw::net::set_non_blocking(c->fd.get(), true);
         if (!ok) {
           c->fd.reset();
           break;
@@ -227,7 +227,7 @@ struct GarageServer::Impl {
         if (std::chrono::steady_clock::now() >= deadline) return false;  // timed out
         serviceControl();
       }
-      const ssize_t n = ::recv(a.fd.get(), a.reader.space(), a.reader.spaceSize(), MSG_DONTWAIT);
+      const ssize_t n = ::recv(a.fd.get(), a.reader.space(), a.reader.space_size(), MSG_DONTWAIT);
       if (n > 0) a.reader.commit(static_cast<std::size_t>(n));
       else if (!(n < 0 && (errno == EINTR || errno == EAGAIN || errno == EWOULDBLOCK))) return false;
     }
@@ -238,7 +238,7 @@ struct GarageServer::Impl {
   bool drainCommands(Agent& a) {
     hw::Frame f;
     for (;;) {
-      const ssize_t n = ::recv(a.fd.get(), a.reader.space(), a.reader.spaceSize(), MSG_DONTWAIT);
+      const ssize_t n = ::recv(a.fd.get(), a.reader.space(), a.reader.space_size(), MSG_DONTWAIT);
       if (n > 0) a.reader.commit(static_cast<std::size_t>(n));
       else if (n == 0 || (errno != EAGAIN && errno != EWOULDBLOCK && errno != EINTR)) return false;
       for (;;) {
@@ -331,7 +331,7 @@ struct GarageServer::Impl {
         const Vec3& w = world.sensorWrench(a->robot);
         s.wrench = {w.x(), w.y(), w.z()};
         s.flags = world.lifted(a->robot) ? hw::kFlagLifted : 0u;
-        if (!net::sendAll(a->fd.get(), b.data(), hw::encode(s, b))) drop(*a, "write failed");
+        if (!hw::net::send_all(a->fd.get(), b.data(), hw::encode(s, b))) drop(*a, "write failed");
       }
       for (Agent* a : by_robot) {
         if (!a) continue;
@@ -354,8 +354,8 @@ struct GarageServer::Impl {
       hw::End e;
       e.tick = tick;
       hw::Buffer b;
-      if (rt) net::setNonBlocking(a->fd.get(), false);
-      (void)net::sendAll(a->fd.get(), b.data(), hw::encode(e, b));
+      if (rt) hw::net::set_non_blocking(a->fd.get(), false);
+      (void)hw::net::send_all(a->fd.get(), b.data(), hw::encode(e, b));
     }
     auto rep = snapshot("end");
     auto contacts = nlohmann::ordered_json::array();
@@ -368,14 +368,14 @@ struct GarageServer::Impl {
 
 GarageServer::GarageServer(const GarageServerOptions& options) : impl_(std::make_unique<Impl>(options)) {
   if (!(options.dt > 0.0)) throw std::invalid_argument("dt must be positive");
-  impl_->listener = net::listenTcp(options.host, options.port);
-  impl_->control = net::listenTcp(options.host, options.control_port);
-  net::setNonBlocking(impl_->control.get(), true);
+  impl_->listener = hw::net::listen_tcp(options.host, options.port);
+  impl_->control = hw::net::listen_tcp(options.host, options.control_port);
+  hw::net::set_non_blocking(impl_->control.get(), true);
 }
 
 GarageServer::~GarageServer() = default;
-int GarageServer::port() const noexcept { return net::localPort(impl_->listener.get()); }
-int GarageServer::controlPort() const noexcept { return net::localPort(impl_->control.get()); }
+int GarageServer::port() const noexcept { return hw::net::local_port(impl_->listener.get()); }
+int GarageServer::controlPort() const noexcept { return hw::net::local_port(impl_->control.get()); }
 void GarageServer::run(const std::function<void(const std::string&)>& line) { impl_->run(line); }
 void GarageServer::requestStop() noexcept { impl_->stop.store(true); }
 

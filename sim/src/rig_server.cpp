@@ -1,6 +1,6 @@
 #include "icart/sim/rig_server.hpp"
 
-#include "icart/sim/net.hpp"
+#include "icart/hw/net.hpp"
 
 #include <netinet/in.h>
 #include <poll.h>
@@ -49,7 +49,7 @@ bool boxesOverlap(const Vec3& a, const Vec3& b, const Vec2& size) {
 }
 
 struct Conn {
-  net::Fd fd;
+  hw::net::Fd fd;
   hw::FrameReader reader;
   std::string id;
   int robot = -1;
@@ -128,7 +128,7 @@ std::string reportJson(const RigReport& r) {
     o["final_base_pose"] = {r.final_base[i].x(), r.final_base[i].y(), r.final_base[i].z()};
     if (rr.lost_tick >= 0) o["lost_tick"] = rr.lost_tick;
     if (rr.stop_tick >= 0) {
-      o["stop_cause"] = hw::toString(static_cast<hw::StopCause>(rr.stop_cause));
+      o["stop_cause"] = hw::stop_cause_name(rr.stop_cause);
       o["stop_tick"] = rr.stop_tick;
     }
     if (rr.still_tick >= 0) o["still_tick"] = rr.still_tick;
@@ -146,7 +146,7 @@ std::string reportJson(const RigReport& r) {
 
 struct RigServer::Impl {
   RigServerOptions opt;
-  net::Fd listener;
+  hw::net::Fd listener;
   std::vector<std::unique_ptr<Conn>> conns;
   std::array<Conn*, 2> robot{nullptr, nullptr};
   std::FILE* log = nullptr;
@@ -173,7 +173,7 @@ struct RigServer::Impl {
       if (st == hw::FrameReader::Status::kNeedMore) break;
       if (st != hw::FrameReader::Status::kFrame || f.type != hw::MsgType::kHello || c.robot >= 0) {
         std::fprintf(stderr, "icart-sim: dropping a connection: %s\n",
-                     st == hw::FrameReader::Status::kFrame ? "expected one Hello" : hw::toString(st).data());
+                     st == hw::FrameReader::Status::kFrame ? "expected one Hello" : hw::to_string(st).data());
         c.fd.reset();
         return;
       }
@@ -203,7 +203,7 @@ struct RigServer::Impl {
         if (c->fd && c->robot < 0) pf.push_back({c->fd.get(), POLLIN, 0});
       if (::poll(pf.data(), pf.size(), 50) < 0 && errno != EINTR) throw std::runtime_error("poll failed");
       if (pf[0].revents & POLLIN) {
-        net::Fd fd = net::acceptTcp(listener.get());
+        hw::net::Fd fd = hw::net::accept_tcp(listener.get());
         if (fd) {
           auto c = std::make_unique<Conn>();
           c->fd = std::move(fd);
@@ -238,8 +238,8 @@ struct RigServer::Impl {
         continue;  // stale or other frames are ignored
       }
       if (st != hw::FrameReader::Status::kNeedMore) return false;
-      ssize_t n = spinRecv(c.fd.get(), c.reader.space(), c.reader.spaceSize(), opt.spin_us);
-      if (n < 0 && (errno == EAGAIN || errno == EWOULDBLOCK)) n = ::recv(c.fd.get(), c.reader.space(), c.reader.spaceSize(), 0);
+      ssize_t n = spinRecv(c.fd.get(), c.reader.space(), c.reader.space_size(), opt.spin_us);
+      if (n < 0 && (errno == EAGAIN || errno == EWOULDBLOCK)) n = ::recv(c.fd.get(), c.reader.space(), c.reader.space_size(), 0);
       if (n > 0) {
         c.reader.commit(static_cast<std::size_t>(n));
         continue;
@@ -253,7 +253,7 @@ struct RigServer::Impl {
   bool drainCommands(Conn& c) {
     hw::Frame f;
     for (;;) {
-      const ssize_t n = ::recv(c.fd.get(), c.reader.space(), c.reader.spaceSize(), MSG_DONTWAIT);
+      const ssize_t n = ::recv(c.fd.get(), c.reader.space(), c.reader.space_size(), MSG_DONTWAIT);
       if (n > 0) c.reader.commit(static_cast<std::size_t>(n));
       else if (n == 0) return false;
       else if (errno != EAGAIN && errno != EWOULDBLOCK && errno != EINTR) return false;
@@ -283,10 +283,10 @@ struct RigServer::Impl {
       w.ticks = opt.ticks;
       w.coupling_stiffness = arr(opt.rig.coupling.stiffness);
       hw::Buffer b;
-      if (!net::sendAll(robot[i]->fd.get(), b.data(), hw::encode(w, b))) lose(*robot[i], 0, rep);
+      if (!hw::net::send_all(robot[i]->fd.get(), b.data(), hw::encode(w, b))) lose(*robot[i], 0, rep);
       if (robot[i]->fd) {
-        if (opt.mode == hw::ClockMode::kLockstep) net::setRecvTimeout(robot[i]->fd.get(), opt.agent_timeout_ms);
-        else net::setNonBlocking(robot[i]->fd.get(), true);
+        if (opt.mode == hw::ClockMode::kLockstep) hw::net::set_recv_timeout(robot[i]->fd.get(), opt.agent_timeout_ms);
+        else hw::net::set_non_blocking(robot[i]->fd.get(), true);
       }
     }
     if (!opt.log_path.empty()) {
@@ -340,7 +340,7 @@ struct RigServer::Impl {
         s.wheel_rate = e.wheel_rate;
         s.wrench = arr(rig.sensorWrench(static_cast<int>(i)));
         s.flags = hw::kFlagLifted;
-        if (!net::sendAll(c->fd.get(), b.data(), hw::encode(s, b))) lose(*c, k, rep);
+        if (!hw::net::send_all(c->fd.get(), b.data(), hw::encode(s, b))) lose(*c, k, rep);
         else ++alive;
       }
       if (alive == 0 && (opt.ticks == 0 || !rt)) break;
@@ -373,7 +373,7 @@ struct RigServer::Impl {
             rr.stop_cause = c->last.cause;
           }
           if (rr.stop_tick >= 0 && rr.still_tick < 0 &&
-              c->last.state == static_cast<std::uint8_t>(hw::AgentState::kHolding))
+              c->last.state == hw::kStateHolding)
             rr.still_tick = static_cast<std::int64_t>(k);
         }
       }
@@ -404,8 +404,8 @@ struct RigServer::Impl {
       hw::End e;
       e.tick = k;
       hw::Buffer b;
-      if (rt) net::setNonBlocking(c->fd.get(), false);
-      (void)net::sendAll(c->fd.get(), b.data(), hw::encode(e, b));
+      if (rt) hw::net::set_non_blocking(c->fd.get(), false);
+      (void)hw::net::send_all(c->fd.get(), b.data(), hw::encode(e, b));
     }
     if (log) {
       std::fclose(log);
@@ -441,12 +441,12 @@ RigServer::RigServer(const RigServerOptions& options) : impl_(std::make_unique<I
   if (options.agents < 1 || options.agents > 2) throw std::invalid_argument("the rig takes 1 or 2 agents");
   if (!(options.dt > 0.0)) throw std::invalid_argument("dt must be positive");
   impl_->opt = options;
-  impl_->listener = net::listenTcp(options.host, options.port);
+  impl_->listener = hw::net::listen_tcp(options.host, options.port);
 }
 
 RigServer::~RigServer() = default;
 
-int RigServer::port() const noexcept { return net::localPort(impl_->listener.get()); }
+int RigServer::port() const noexcept { return hw::net::local_port(impl_->listener.get()); }
 
 RigReport RigServer::run() { return impl_->run(); }
 

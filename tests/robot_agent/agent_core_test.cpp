@@ -124,7 +124,7 @@ TEST(AgentCore, FollowerStopsSafelyWhenTheLinkFallsSilent) {
   EXPECT_EQ(f.core.stopTick(), 201u);  // silent for more than 200 ms
   for (int i = 0; i < 2000; ++i) {
     const auto out = f.tick(k++);
-    EXPECT_EQ(out.command.lift, icart::sim::hw::Lift::kKeep);  // the car stays lifted
+    EXPECT_EQ(out.command.lift, icart::hw::Lift::kKeep);  // the car stays lifted
     if (out.send_link) {
       EXPECT_EQ(out.link.cause, StopCause::kLinkLost);  // and the partner is told
     }

@@ -112,7 +112,7 @@ struct Rig {
     in.cancel = cancel;
     const CommandSample c = exec->step(in, link);
     world->command(0, c.casters, c.lift);
-    world->command(1, world->encoders(1), icart::sim::hw::Lift::kKeep);
+    world->command(1, world->encoders(1), icart::hw::Lift::kKeep);
     world->step(kDt);
     ++tick;
     return c;
@@ -139,7 +139,7 @@ TEST(GarageExecutor, CancelledPathStepSlowsDownAlongItsPathAtTheStopDeceleration
     const bool cancel = rig.t() >= cancel_at && !cancelled;
     if (cancel) cancelled = true;
     const CommandSample c = rig.step(cancel);
-    if (c.state == icart::sim::hw::AgentState::kStopping) ++stopping_ticks;
+    if (c.state == icart::robot_agent::AgentState::kStopping) ++stopping_ticks;
     poses.push_back(rig.world->basePose(0));
     const std::size_t n = poses.size();
     if (n > 20) speed.push_back((poses[n - 1] - poses[n - 21]).head<2>().norm() / 0.02);
@@ -295,7 +295,7 @@ TEST(GarageExecutor, ACancelledTransportSlowsTheCarDownAlongItsCurvedPath) {
       cancel_pose = rig.world->carPose(0);
     }
     const auto c = rig.step({cancel, false});  // only the leader is told; the follower hears it on the link
-    if (c[0].state == icart::sim::hw::AgentState::kStopping) ++stopping_ticks;
+    if (c[0].state == icart::robot_agent::AgentState::kStopping) ++stopping_ticks;
     const Vec3 car = rig.world->carPose(0);
     poses.push_back(car);
     const std::size_t n = poses.size();
@@ -336,8 +336,8 @@ TEST(GarageExecutor, ACancelledTransportSlowsTheCarDownAlongItsCurvedPath) {
   EXPECT_TRUE(rig.world->carCarried(0));
   EXPECT_TRUE(rig.world->lifted(0) && rig.world->lifted(1));
   EXPECT_LT((rig.world->carPose(0) - stop_pose).head<2>().norm(), 0.002) << "the car did not stay still";
-  EXPECT_EQ(rig.exec[0]->state(), icart::sim::hw::AgentState::kHolding);
-  EXPECT_EQ(rig.exec[1]->state(), icart::sim::hw::AgentState::kHolding);
+  EXPECT_EQ(rig.exec[0]->state(), icart::robot_agent::AgentState::kHolding);
+  EXPECT_EQ(rig.exec[1]->state(), icart::robot_agent::AgentState::kHolding);
   // Nothing touched during or after the stop. (Contacts of the car with its
   // own robots in the first seconds of the transport are the known
   // transport-start instability, README "Known problems", not the stop's.)

@@ -9,7 +9,7 @@
 // Skipped if icart-server is not built.
 #include "icart/launch/garage.hpp"
 #include "icart/layout/layout.hpp"
-#include "icart/sim/net.hpp"
+#include "icart/hw/net.hpp"
 
 #include <gtest/gtest.h>
 #include <sys/socket.h>
@@ -43,10 +43,10 @@ std::string src(const std::string& p) {
 
 // One NDJSON request on the server's plain TCP job port.
 json request(int port, const json& req) {
-  auto fd = icart::sim::net::connectTcp("127.0.0.1", port, 5000);
-  icart::sim::net::setRecvTimeout(fd.get(), 10000);
+  auto fd = icart::hw::net::connect_tcp("127.0.0.1", port, 5000);
+  icart::hw::net::set_recv_timeout(fd.get(), 10000);
   const std::string line = req.dump() + "\n";
-  if (!icart::sim::net::sendAll(fd.get(), line.data(), line.size())) return {};
+  if (!icart::hw::net::send_all(fd.get(), line.data(), line.size())) return {};
   std::string in;
   char buf[4096];
   while (in.find('\n') == std::string::npos) {

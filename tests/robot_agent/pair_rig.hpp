@@ -7,7 +7,7 @@
 #include "icart/robot_agent/garage.hpp"
 #include "icart/robot_agent/link.hpp"
 #include "icart/sim/garage_world.hpp"
-#include "icart/sim/net.hpp"
+#include "icart/hw/net.hpp"
 
 #include <gtest/gtest.h>
 
@@ -82,7 +82,7 @@ inline void turnCastersTo(icart::sim::GarageWorld& world, int n, const std::arra
   c.steer = steer;
   c.wheel_rate = {0.0, 0.0};
   for (int k = 0; k < 1000; ++k) {
-    for (int i = 0; i < n; ++i) world.command(i, c, icart::sim::hw::Lift::kKeep);
+    for (int i = 0; i < n; ++i) world.command(i, c, icart::hw::Lift::kKeep);
     world.step(1e-3);
   }
 }
@@ -143,7 +143,7 @@ struct PairRig {
     p->car_length = kCarLength;
     p->car_width = kCarWidth;
     p->car_mass_kg = world->carMass(0);
-    p->partner = icart::sim::net::makePeer("127.0.0.1", link[static_cast<std::size_t>(1 - i)].port());
+    p->partner = icart::hw::net::make_peer("127.0.0.1", link[static_cast<std::size_t>(1 - i)].port());
     AgentParams ap = e.params();
     ap.base_in_car = dock[static_cast<std::size_t>(i)];
     e.prepare(*p, ap);

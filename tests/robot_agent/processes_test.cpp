@@ -3,7 +3,7 @@
 // and icart-experiment --processes against the in-process run. Nothing here
 // depends on wall-clock timing.
 #include "icart/experiment/config.hpp"
-#include "icart/sim/hw_protocol.hpp"
+#include "icart/hw/protocol.hpp"
 #include "icart/sim/process.hpp"
 #include "icart/sim/rig_launch.hpp"
 #include "icart/sim/rig_server.hpp"

@@ -68,7 +68,7 @@ TEST(AgentRealTime, GarageExecutorStepsThroughATransportAndItsPacedStopNeverAllo
       lift_end = f;
     }
     const auto c = rig.step({cancel, false});
-    for (const auto& x : c) stopping_seen |= x.state == icart::sim::hw::AgentState::kStopping;
+    for (const auto& x : c) stopping_seen |= x.state == icart::robot_agent::AgentState::kStopping;
     // The I/O thread's side, outside the guard.
     TelemetryPoint tp;
     StepEvent e;
@@ -97,6 +97,6 @@ TEST(AgentRealTime, GarageExecutorStepsThroughATransportAndItsPacedStopNeverAllo
   EXPECT_GT(telemetry, 200);  // 20 Hz x 2 robots x ~6 s at least
   EXPECT_GE(events, 4);       // lift completed x 2, transport failed (cancel) x 2, progress
   EXPECT_TRUE(rig.world->carCarried(0));
-  EXPECT_EQ(rig.exec[0]->state(), icart::sim::hw::AgentState::kHolding);
-  EXPECT_EQ(rig.exec[1]->state(), icart::sim::hw::AgentState::kHolding);
+  EXPECT_EQ(rig.exec[0]->state(), icart::robot_agent::AgentState::kHolding);
+  EXPECT_EQ(rig.exec[1]->state(), icart::robot_agent::AgentState::kHolding);
 }

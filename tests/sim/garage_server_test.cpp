@@ -5,8 +5,8 @@
 #include "icart/launch/child.hpp"
 #include "icart/launch/garage.hpp"
 #include "icart/sim/garage_world.hpp"
-#include "icart/sim/hw_protocol.hpp"
-#include "icart/sim/net.hpp"
+#include "icart/hw/protocol.hpp"
+#include "icart/hw/net.hpp"
 
 #include <gtest/gtest.h>
 #include <sys/socket.h>
@@ -18,7 +18,7 @@
 #include <nlohmann/json.hpp>
 
 namespace fs = std::filesystem;
-namespace hw = icart::sim::hw;
+namespace hw = icart::hw;
 using icart::launch::Child;
 using nlohmann::json;
 using namespace std::chrono_literals;
@@ -63,19 +63,19 @@ bool next(int fd, hw::FrameReader& r, hw::Frame& f) {
     const auto st = r.next(f);
     if (st == hw::FrameReader::Status::kFrame) return true;
     if (st != hw::FrameReader::Status::kNeedMore) return false;
-    const ssize_t n = ::recv(fd, r.space(), r.spaceSize(), 0);
+    const ssize_t n = ::recv(fd, r.space(), r.space_size(), 0);
     if (n <= 0) return false;
     r.commit(static_cast<std::size_t>(n));
   }
 }
 
-icart::sim::net::Fd hello(int port, const char* id, hw::FrameReader& r, hw::Frame& f) {
-  auto fd = icart::sim::net::connectTcp("127.0.0.1", port, 5000);
-  icart::sim::net::setRecvTimeout(fd.get(), 10000);
+icart::hw::net::Fd hello(int port, const char* id, hw::FrameReader& r, hw::Frame& f) {
+  auto fd = icart::hw::net::connect_tcp("127.0.0.1", port, 5000);
+  icart::hw::net::set_recv_timeout(fd.get(), 10000);
   hw::Hello h;
   std::strncpy(h.robot_id.data(), id, h.robot_id.size() - 1);
   hw::Buffer b;
-  EXPECT_TRUE(icart::sim::net::sendAll(fd.get(), b.data(), hw::encode(h, b)));
+  EXPECT_TRUE(icart::hw::net::send_all(fd.get(), b.data(), hw::encode(h, b)));
   EXPECT_TRUE(next(fd.get(), r, f));
   return fd;
 }
@@ -103,7 +103,7 @@ TEST_F(GarageServer, LockstepClientDrivesIntoTheWallAndTheMonitorRecordsIt) {
     c.steer = cmd.steer;
     c.wheel_rate = cmd.wheel_rate;
     hw::Buffer b;
-    ASSERT_TRUE(icart::sim::net::sendAll(fd.get(), b.data(), hw::encode(c, b)));
+    ASSERT_TRUE(icart::hw::net::send_all(fd.get(), b.data(), hw::encode(c, b)));
     ++ticks;
   }
   EXPECT_EQ(f.type, hw::MsgType::kEnd);
@@ -124,24 +124,24 @@ TEST_F(GarageServer, RefusesAnUnknownRobot) {
   ASSERT_GT(port, 0);
   hw::FrameReader r;
   hw::Frame f;
-  auto fd = icart::sim::net::connectTcp("127.0.0.1", port, 5000);
-  icart::sim::net::setRecvTimeout(fd.get(), 5000);
+  auto fd = icart::hw::net::connect_tcp("127.0.0.1", port, 5000);
+  icart::hw::net::set_recv_timeout(fd.get(), 5000);
   hw::Hello h;
   std::strncpy(h.robot_id.data(), "R99", h.robot_id.size() - 1);
   hw::Buffer b;
-  ASSERT_TRUE(icart::sim::net::sendAll(fd.get(), b.data(), hw::encode(h, b)));
+  ASSERT_TRUE(icart::hw::net::send_all(fd.get(), b.data(), hw::encode(h, b)));
   EXPECT_FALSE(next(fd.get(), r, f));  // closed without a Welcome
 }
 
 TEST_F(GarageServer, ControlChannelPlacesAndRemovesCars) {
   const int control = start({}).control_port;
   ASSERT_GT(control, 0);
-  auto fd = icart::sim::net::connectTcp("127.0.0.1", control, 5000);
-  icart::sim::net::setRecvTimeout(fd.get(), 5000);
+  auto fd = icart::hw::net::connect_tcp("127.0.0.1", control, 5000);
+  icart::hw::net::set_recv_timeout(fd.get(), 5000);
   std::string in;
   auto ask = [&](const std::string& req) {
     const std::string l = req + "\n";
-    EXPECT_TRUE(icart::sim::net::sendAll(fd.get(), l.data(), l.size()));
+    EXPECT_TRUE(icart::hw::net::send_all(fd.get(), l.data(), l.size()));
     char buf[8192];
     while (in.find('\n') == std::string::npos) {
       const ssize_t n = ::recv(fd.get(), buf, sizeof buf, 0);
@@ -180,10 +180,10 @@ TEST_F(GarageServer, ControlChannelAnswersWhileWaitingForASlowAgent) {
   ASSERT_EQ(f.type, hw::MsgType::kWelcome);
   ASSERT_TRUE(next(fd.get(), r, f));  // the first tick's sensor, not answered
   ASSERT_EQ(f.type, hw::MsgType::kSensor);
-  auto cfd = icart::sim::net::connectTcp("127.0.0.1", control, 5000);
-  icart::sim::net::setRecvTimeout(cfd.get(), 3000);  // well under the agent timeout
+  auto cfd = icart::hw::net::connect_tcp("127.0.0.1", control, 5000);
+  icart::hw::net::set_recv_timeout(cfd.get(), 3000);  // well under the agent timeout
   const std::string req = "{\"cmd\":\"status\"}\n";
-  ASSERT_TRUE(icart::sim::net::sendAll(cfd.get(), req.data(), req.size()));
+  ASSERT_TRUE(icart::hw::net::send_all(cfd.get(), req.data(), req.size()));
   std::string in;
   char buf[8192];
   while (in.find('\n') == std::string::npos) {

@@ -27,7 +27,7 @@ GarageWorldOptions demo(std::vector<std::string> cars) {
   return o;
 }
 
-void drive(GarageWorld& w, int robot, const Vec3& body_twist, icart::sim::hw::Lift lift = icart::sim::hw::Lift::kKeep) {
+void drive(GarageWorld& w, int robot, const Vec3& body_twist, icart::hw::Lift lift = icart::hw::Lift::kKeep) {
   icart::control::CasterKinematics kin{icart::control::CasterGeometry{}};
   w.command(robot, kin.inverse(body_twist, w.encoders(robot).steer), lift);
 }
@@ -73,7 +73,7 @@ TEST(GarageWorld, TwoLiftersCarryTheCarAndItRestsWhenLowered) {
   GarageWorld w(o);
   w.setRobotPose(0, docked(w, o, 0, 1));
   w.setRobotPose(1, docked(w, o, 0, -1));
-  for (int r : {0, 1}) drive(w, r, Vec3::Zero(), icart::sim::hw::Lift::kUp);
+  for (int r : {0, 1}) drive(w, r, Vec3::Zero(), icart::hw::Lift::kUp);
   w.step(1e-3);
   ASSERT_TRUE(w.lifted(0));
   ASSERT_TRUE(w.lifted(1));
@@ -91,7 +91,7 @@ TEST(GarageWorld, TwoLiftersCarryTheCarAndItRestsWhenLowered) {
   // The couplings carry the rolling friction between them (86 N by default).
   EXPECT_NEAR(w.sensorWrench(0).x() + w.sensorWrench(1).x(), -86.0, 15.0);
   for (int k = 0; k < 2000; ++k) {  // stop, then lower
-    for (int r : {0, 1}) drive(w, r, Vec3::Zero(), k > 1500 ? icart::sim::hw::Lift::kDown : icart::sim::hw::Lift::kKeep);
+    for (int r : {0, 1}) drive(w, r, Vec3::Zero(), k > 1500 ? icart::hw::Lift::kDown : icart::hw::Lift::kKeep);
     w.step(1e-3);
   }
   EXPECT_FALSE(w.carCarried(0));
@@ -109,7 +109,7 @@ TEST(GarageWorld, OneLifterAloneCannotMoveTheCar) {
   auto o = demo({"C1@20,8.9,0"});
   GarageWorld w(o);
   w.setRobotPose(0, docked(w, o, 0, 1));
-  drive(w, 0, Vec3::Zero(), icart::sim::hw::Lift::kUp);
+  drive(w, 0, Vec3::Zero(), icart::hw::Lift::kUp);
   w.step(1e-3);
   ASSERT_TRUE(w.lifted(0));
   EXPECT_FALSE(w.carCarried(0));
@@ -151,7 +151,7 @@ TEST(GarageWorld, CarsArriveAndLeaveWithTheirOwnSize) {
     const auto p = icart::layout::docked_pose(o.layout.robot, spec, {c.x(), c.y(), c.z()}, 1);
     return Vec3(p.x, p.y, p.theta);
   }());
-  drive(w, 0, Vec3::Zero(), icart::sim::hw::Lift::kUp);
+  drive(w, 0, Vec3::Zero(), icart::hw::Lift::kUp);
   w.step(1e-3);
   EXPECT_TRUE(w.lifted(0));
   EXPECT_THROW(w.removeCar("C1"), std::invalid_argument);  // held by a lifter

@@ -34,8 +34,6 @@
 
 namespace icart::robot_agent {
 
-using sim::hw::AgentState;
-using sim::hw::StopCause;
 
 enum class Role : std::uint8_t { kLeader, kFollower };
 

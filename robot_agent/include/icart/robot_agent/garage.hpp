@@ -76,7 +76,7 @@ struct StepPlan {
   /// The car (a transport): its size [m] and mass [kg]; mass 0: not known,
   /// the controller keeps the gains it was tuned with.
   double car_length = 0, car_width = 0, car_mass_kg = 0;
-  sim::net::UdpPeer partner;          ///< transport: where the partner's link listens
+  hw::net::UdpPeer partner;          ///< transport: where the partner's link listens
   std::optional<AgentCore> core;      ///< transport only
   std::unique_ptr<TrajectoryReference> ref;
 };
@@ -209,7 +209,7 @@ class GarageExecutor {
   double start_t_ = 0.0, next_progress_ = 0.0, end_t_ = 0.0;
   long finishing_ticks_ = -1;
   Vec3 hold_ = Vec3::Zero();
-  sim::hw::Lift lift_ = sim::hw::Lift::kKeep;
+  hw::Lift lift_ = hw::Lift::kKeep;
   AgentState state_ = AgentState::kIdle;
   StopCause cause_ = StopCause::kNone;
   bool cancel_ = false;  ///< latched for the current step

@@ -7,7 +7,8 @@
 /// (makeSimHardware); a driver for a real robot would be another, and the
 /// agent would not change.
 #include "icart/control/caster.hpp"
-#include "icart/sim/hw_protocol.hpp"
+#include "icart/hw/protocol.hpp"
+#include "icart/robot_agent/state.hpp"
 
 #include <cstdint>
 #include <memory>
@@ -51,9 +52,9 @@ struct SensorSample {
 struct CommandSample {
   std::uint64_t tick = 0;
   control::CasterState casters;
-  sim::hw::Lift lift = sim::hw::Lift::kKeep;
-  sim::hw::AgentState state = sim::hw::AgentState::kIdle;
-  sim::hw::StopCause cause = sim::hw::StopCause::kNone;
+  hw::Lift lift = hw::Lift::kKeep;
+  AgentState state = AgentState::kIdle;
+  StopCause cause = StopCause::kNone;
   Vec3 estimate = Vec3::Zero();  ///< diagnostics (see hw::Command)
   Vec3 aux = Vec3::Zero();
   Vec3 dx_fr = Vec3::Zero();

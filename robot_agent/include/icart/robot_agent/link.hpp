@@ -10,8 +10,8 @@
 /// drop older or malformed datagrams. send() and receive() never block,
 /// allocate or throw.
 #include "icart/control/types.hpp"
-#include "icart/sim/hw_protocol.hpp"
-#include "icart/sim/net.hpp"
+#include "icart/robot_agent/state.hpp"
+#include "icart/hw/net.hpp"
 
 #include <cstdint>
 #include <random>
@@ -26,7 +26,7 @@ struct LinkMessage {
   std::uint32_t seq = 0;
   std::uint64_t tick = 0;
   control::Vec3 dx_fr = control::Vec3::Zero();
-  sim::hw::StopCause cause = sim::hw::StopCause::kNone;
+  StopCause cause = StopCause::kNone;
   std::uint8_t flags = 0;  ///< kLinkFlagDone: the leader finished the transport
 };
 inline constexpr std::uint8_t kLinkFlagDone = 1u << 0;
@@ -55,7 +55,7 @@ class PartnerLink {
   /// Where to send. Without one, the link answers whoever wrote to it last.
   void setPeer(const std::string& host, int port);
   /// The same from an already resolved address (real-time safe).
-  void setPeer(const sim::net::UdpPeer& peer) noexcept { peer_ = peer; }
+  void setPeer(const hw::net::UdpPeer& peer) noexcept { peer_ = peer; }
   int port() const;
 
   /// Sends one message (or drops it, see drop). False if the socket refused it.
@@ -67,8 +67,8 @@ class PartnerLink {
   std::uint64_t dropped() const noexcept { return dropped_; }
 
  private:
-  sim::net::Fd fd_;
-  sim::net::UdpPeer peer_;
+  hw::net::Fd fd_;
+  hw::net::UdpPeer peer_;
   double drop_;
   std::mt19937_64 rng_;
   std::uniform_real_distribution<double> uni_{0.0, 1.0};

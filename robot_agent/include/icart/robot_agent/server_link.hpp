@@ -27,7 +27,7 @@
 /// retried at backoff_max_ms (an operator may fix the secret); the first
 /// connect() still throws.
 #include "icart/robot_agent/rt.hpp"
-#include "icart/sim/hw_protocol.hpp"
+#include "icart/robot_agent/state.hpp"
 
 #include <atomic>
 #include <cstdint>
@@ -55,8 +55,8 @@ struct PublishedState {
   std::uint64_t tick = 0;
   double t = 0;                    ///< the robot's clock (sensor time), reported as clock_s
   double x = 0, y = 0, theta = 0;  ///< odometry
-  sim::hw::AgentState state = sim::hw::AgentState::kIdle;
-  sim::hw::StopCause cause = sim::hw::StopCause::kNone;
+  AgentState state = AgentState::kIdle;
+  StopCause cause = StopCause::kNone;
   bool lifted = false;
   bool busy = false;  ///< running a step
 };

@@ -6,7 +6,7 @@
 /// (robot_id = the layout's robot id) and may connect at any time; a robot
 /// whose agent is gone stops its wheels and keeps its lifter as it was.
 #include "icart/sim/garage_world.hpp"
-#include "icart/sim/hw_protocol.hpp"
+#include "icart/hw/protocol.hpp"
 
 #include <cstdint>
 #include <functional>

@@ -14,7 +14,7 @@
 /// a new contact.
 #include "icart/control/caster.hpp"
 #include "icart/layout/layout.hpp"
-#include "icart/sim/hw_protocol.hpp"
+#include "icart/hw/protocol.hpp"
 #include "icart/sim/rig.hpp"
 
 #include <cstdint>

@@ -3,7 +3,7 @@
 /// robot's hardware (casters, encoders, force sensor) to one agent over TCP
 /// with the hardware protocol (hw_protocol.hpp), in lockstep or real time,
 /// records every tick, and watches for contacts.
-#include "icart/sim/hw_protocol.hpp"
+#include "icart/hw/protocol.hpp"
 #include "icart/sim/rig.hpp"
 
 #include <array>
@@ -70,7 +70,7 @@ struct RobotReport {
   std::string id;
   bool connected = false;
   std::int64_t lost_tick = -1;  ///< its agent disconnected or timed out
-  std::uint8_t stop_cause = 0;  ///< first stop cause it reported (hw::StopCause)
+  std::uint8_t stop_cause = 0;  ///< first stop cause it reported (the agent's stop cause code)
   std::int64_t stop_tick = -1;
   std::int64_t still_tick = -1;  ///< first tick at which it reported holding after a stop
 };

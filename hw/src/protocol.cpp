@@ -1,9 +1,9 @@
-#include "icart/sim/hw_protocol.hpp"
+#include "icart/hw/protocol.hpp"
 
 #include <bit>
 #include <cstring>
 
-namespace icart::sim::hw {
+namespace icart::hw {
 
 static_assert(std::endian::native == std::endian::little, "the hardware protocol is little-endian; add byte swaps");
 
@@ -47,7 +47,7 @@ Writer header(MsgType t, Buffer& out) noexcept {
   w.put(kMagic);
   w.put(kVersion);
   w.put(static_cast<std::uint16_t>(t));
-  w.put(static_cast<std::uint32_t>(payloadSize(t)));
+  w.put(static_cast<std::uint32_t>(payload_size(t)));
   return w;
 }
 
@@ -55,7 +55,7 @@ std::size_t done(const Writer& w, const Buffer& out) noexcept { return static_ca
 
 }  // namespace
 
-std::size_t payloadSize(MsgType t) noexcept {
+std::size_t payload_size(MsgType t) noexcept {
   switch (t) {
     case MsgType::kHello: return kHelloSize;
     case MsgType::kWelcome: return kWelcomeSize;
@@ -113,12 +113,12 @@ std::size_t encode(const End& m, Buffer& out) noexcept {
 }
 
 std::size_t FrameReader::feed(const std::uint8_t* data, std::size_t n) noexcept {
-  if (begin_ > 0 && spaceSize() < n) {  // compact
+  if (begin_ > 0 && space_size() < n) {  // compact
     std::memmove(buf_.data(), buf_.data() + begin_, end_ - begin_);
     end_ -= begin_;
     begin_ = 0;
   }
-  const std::size_t k = n < spaceSize() ? n : spaceSize();
+  const std::size_t k = n < space_size() ? n : space_size();
   std::memcpy(space(), data, k);
   end_ += k;
   return k;
@@ -128,7 +128,7 @@ FrameReader::Status FrameReader::next(Frame& out) noexcept {
   if (failed()) return error_;
   if (end_ - begin_ < kHeaderSize) {
     if (begin_ == end_) begin_ = end_ = 0;
-    else if (begin_ > 0 && spaceSize() < kMaxFrame) {
+    else if (begin_ > 0 && space_size() < kMaxFrame) {
       std::memmove(buf_.data(), buf_.data() + begin_, end_ - begin_);
       end_ -= begin_;
       begin_ = 0;
@@ -145,11 +145,11 @@ FrameReader::Status FrameReader::next(Frame& out) noexcept {
   if (magic != kMagic) return error_ = Status::kBadMagic;
   if (version != kVersion) return error_ = Status::kBadVersion;
   const auto t = static_cast<MsgType>(type);
-  const std::size_t want = payloadSize(t);
+  const std::size_t want = payload_size(t);
   if (want == 0) return error_ = Status::kBadType;
   if (len != want) return error_ = Status::kBadLength;
   if (end_ - begin_ < kHeaderSize + len) {
-    if (begin_ > 0 && spaceSize() < kMaxFrame) {
+    if (begin_ > 0 && space_size() < kMaxFrame) {
       std::memmove(buf_.data(), buf_.data() + begin_, end_ - begin_);
       end_ -= begin_;
       begin_ = 0;
@@ -209,7 +209,7 @@ FrameReader::Status FrameReader::next(Frame& out) noexcept {
   return Status::kFrame;
 }
 
-std::string_view toString(FrameReader::Status s) noexcept {
+std::string_view to_string(FrameReader::Status s) noexcept {
   switch (s) {
     case FrameReader::Status::kFrame: return "frame";
     case FrameReader::Status::kNeedMore: return "need more";
@@ -221,29 +221,16 @@ std::string_view toString(FrameReader::Status s) noexcept {
   return "?";
 }
 
-std::string_view toString(AgentState s) noexcept {
-  switch (s) {
-    case AgentState::kIdle: return "idle";
-    case AgentState::kRunning: return "running";
-    case AgentState::kStopping: return "stopping";
-    case AgentState::kHolding: return "holding";
-    case AgentState::kDone: return "done";
-  }
-  return "?";
+std::string_view agent_state_name(std::uint8_t code) noexcept {
+  constexpr std::array<std::string_view, 5> kNames{"idle", "running", "stopping", "holding", "done"};
+  return code < kNames.size() ? kNames[code] : "?";
 }
 
-std::string_view toString(StopCause c) noexcept {
-  switch (c) {
-    case StopCause::kNone: return "none";
-    case StopCause::kForceLimit: return "internal force limit";
-    case StopCause::kTrackingLimit: return "tracking error limit";
-    case StopCause::kLinkLost: return "link lost";
-    case StopCause::kPeerStopped: return "partner stopped";
-    case StopCause::kServerLost: return "server lost";
-    case StopCause::kCancel: return "cancel";
-    case StopCause::kHardwareLost: return "hardware lost";
-  }
-  return "?";
+std::string_view stop_cause_name(std::uint8_t code) noexcept {
+  constexpr std::array<std::string_view, kLastCause + 1> kNames{
+      "none", "internal force limit", "tracking error limit", "link lost", "partner stopped",
+      "server lost", "cancel", "hardware lost"};
+  return code < kNames.size() ? kNames[code] : "?";
 }
 
-}  // namespace icart::sim::hw
+}  // namespace icart::hw

@@ -1,7 +1,8 @@
 #pragma once
-/// @file The simulator <-> agent hardware protocol: what a robot's hardware
-/// sends its agent every control period (a sensor frame) and what the agent
-/// sends back (a command frame), over one TCP connection per robot.
+/// @file The hardware protocol between a robot's hardware (the simulator, or
+/// a real robot's I/O board) and its agent: what the hardware sends every
+/// control period (a sensor frame) and what the agent sends back (a command
+/// frame), over one TCP connection per robot.
 ///
 /// Frame = 12-byte header + payload, all fields little-endian:
 ///   bytes 0-3   magic "ICHW"
@@ -23,7 +24,7 @@
 #include <cstdint>
 #include <string_view>
 
-namespace icart::sim::hw {
+namespace icart::hw {
 
 inline constexpr std::uint32_t kMagic = 0x57484349u;  // "ICHW" read little-endian
 inline constexpr std::uint16_t kVersion = 2;
@@ -68,8 +69,8 @@ struct Command {
   std::array<double, 2> steer{};
   std::array<double, 2> wheel_rate{};
   Lift lift = Lift::kKeep;
-  std::uint8_t state = 0;  ///< the agent's state (robot_agent::AgentState), for the record
-  std::uint8_t cause = 0;  ///< its stop cause (robot_agent::StopCause), 0 if none
+  std::uint8_t state = 0;  ///< the agent's state, as its code (robot_agent::AgentState), for the record
+  std::uint8_t cause = 0;  ///< its stop cause, as its code (robot_agent::StopCause), 0 if none
   /// Diagnostics recorded by the simulator, not used to simulate: the leader
   /// sends its reference r, its shift c and dx_fr; the follower its estimate
   /// x_ef, the dx_fr it holds, and zeros.
@@ -77,21 +78,15 @@ struct Command {
   std::array<double, 3> aux{};
   std::array<double, 3> dx_fr{};
 };
-/// Agent state carried in Command::state (recorded by the simulator).
-enum class AgentState : std::uint8_t { kIdle = 0, kRunning = 1, kStopping = 2, kHolding = 3, kDone = 4 };
-/// Why an agent stopped, carried in Command::cause and on the partner link.
-enum class StopCause : std::uint8_t {
-  kNone = 0,
-  kForceLimit = 1,     ///< its coupling force passed the internal-force limit
-  kTrackingLimit = 2,  ///< its tracking error passed the limit
-  kLinkLost = 3,       ///< the partner link was silent longer than the timeout
-  kPeerStopped = 4,    ///< the partner reported a stop
-  kServerLost = 5,     ///< the server's heartbeats stopped
-  kCancel = 6,         ///< cancelled (server Stop, or a signal)
-  kHardwareLost = 7,   ///< the hardware stopped answering
-};
-std::string_view toString(AgentState s) noexcept;
-std::string_view toString(StopCause c) noexcept;
+/// The codes of Command::state and Command::cause. What they mean is the
+/// agent's (robot_agent/state.hpp names its states and causes with these
+/// values); the hardware only records them, and notes when a stopped agent
+/// reports that it holds still.
+inline constexpr std::uint8_t kStateHolding = 3;
+inline constexpr std::uint8_t kLastCause = 7;
+/// Names of the codes, for records ("?" for an unknown code).
+std::string_view agent_state_name(std::uint8_t code) noexcept;
+std::string_view stop_cause_name(std::uint8_t code) noexcept;
 
 enum class EndReason : std::uint8_t { kFinished = 0, kShutdown = 1 };
 struct End {
@@ -127,7 +122,7 @@ class FrameReader {
 
   /// Room for more bytes (write into space(), then commit(n)).
   std::uint8_t* space() noexcept { return buf_.data() + end_; }
-  std::size_t spaceSize() const noexcept { return buf_.size() - end_; }
+  std::size_t space_size() const noexcept { return buf_.size() - end_; }
   void commit(std::size_t n) noexcept { end_ += n; }
   /// Copies bytes in (as many as fit; returns how many).
   std::size_t feed(const std::uint8_t* data, std::size_t n) noexcept;
@@ -141,9 +136,9 @@ class FrameReader {
   Status error_ = Status::kNeedMore;
 };
 
-std::string_view toString(FrameReader::Status s) noexcept;
+std::string_view to_string(FrameReader::Status s) noexcept;
 
 /// The fixed payload size of a message type (0 for an unknown type).
-std::size_t payloadSize(MsgType t) noexcept;
+std::size_t payload_size(MsgType t) noexcept;
 
-}  // namespace icart::sim::hw
+}  // namespace icart::hw

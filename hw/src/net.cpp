@@ -1,4 +1,4 @@
-#include "icart/sim/net.hpp"
+#include "icart/hw/net.hpp"
 
 #include <arpa/inet.h>
 #include <fcntl.h>
@@ -13,7 +13,7 @@
 #include <stdexcept>
 #include <thread>
 
-namespace icart::sim::net {
+namespace icart::hw::net {
 
 Fd& Fd::operator=(Fd&& o) noexcept {
   if (this != &o) {
@@ -42,7 +42,7 @@ sockaddr_in address(const std::string& host, int port) {
 }
 }  // namespace
 
-Endpoint parseEndpoint(const std::string& text) {
+Endpoint parse_endpoint(const std::string& text) {
   std::string s = text;
   if (const auto p = s.find("://"); p != std::string::npos) s = s.substr(p + 3);
   const auto c = s.rfind(':');
@@ -62,7 +62,7 @@ Endpoint parseEndpoint(const std::string& text) {
   return e;
 }
 
-Fd listenTcp(const std::string& host, int port) {
+Fd listen_tcp(const std::string& host, int port) {
   Fd fd(::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0));
   if (!fd) fail("socket");
   const int one = 1;
@@ -73,14 +73,14 @@ Fd listenTcp(const std::string& host, int port) {
   return fd;
 }
 
-Fd connectTcp(const std::string& host, int port, int timeout_ms) {
+Fd connect_tcp(const std::string& host, int port, int timeout_ms) {
   const sockaddr_in a = address(host, port);
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(timeout_ms);
   for (;;) {
     Fd fd(::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0));
     if (!fd) fail("socket");
     if (::connect(fd.get(), reinterpret_cast<const sockaddr*>(&a), sizeof a) == 0) {
-      setNoDelay(fd.get());
+      set_no_delay(fd.get());
       return fd;
     }
     if (std::chrono::steady_clock::now() >= deadline) fail("connect " + host + ":" + std::to_string(port));
@@ -88,7 +88,7 @@ Fd connectTcp(const std::string& host, int port, int timeout_ms) {
   }
 }
 
-Fd bindUdp(const std::string& host, int port) {
+Fd bind_udp(const std::string& host, int port) {
   Fd fd(::socket(AF_INET, SOCK_DGRAM | SOCK_CLOEXEC, 0));
   if (!fd) fail("socket");
   const sockaddr_in a = address(host, port);
@@ -96,37 +96,37 @@ Fd bindUdp(const std::string& host, int port) {
   return fd;
 }
 
-int localPort(int fd) {
+int local_port(int fd) {
   sockaddr_in a{};
   socklen_t len = sizeof a;
   if (::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len) != 0) fail("getsockname");
   return ntohs(a.sin_port);
 }
 
-void setNoDelay(int fd) {
+void set_no_delay(int fd) {
   const int one = 1;
   ::setsockopt(fd, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
 }
 
-Fd acceptTcp(int listen_fd) {
+Fd accept_tcp(int listen_fd) {
   const int fd = ::accept4(listen_fd, nullptr, nullptr, SOCK_CLOEXEC);
-  if (fd >= 0) setNoDelay(fd);
+  if (fd >= 0) set_no_delay(fd);
   return Fd(fd);
 }
 
-void setRecvTimeout(int fd, int timeout_ms) {
+void set_recv_timeout(int fd, int timeout_ms) {
   timeval tv{};
   tv.tv_sec = timeout_ms / 1000;
   tv.tv_usec = (timeout_ms % 1000) * 1000;
   if (::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv) != 0) fail("SO_RCVTIMEO");
 }
 
-void setNonBlocking(int fd, bool on) {
+void set_non_blocking(int fd, bool on) {
   const int fl = ::fcntl(fd, F_GETFL, 0);
   if (fl < 0 || ::fcntl(fd, F_SETFL, on ? (fl | O_NONBLOCK) : (fl & ~O_NONBLOCK)) != 0) fail("fcntl");
 }
 
-bool sendAll(int fd, const void* data, std::size_t n) noexcept {
+bool send_all(int fd, const void* data, std::size_t n) noexcept {
   const char* p = static_cast<const char*>(data);
   while (n > 0) {
     const ssize_t k = ::send(fd, p, n, MSG_NOSIGNAL);
@@ -140,7 +140,7 @@ bool sendAll(int fd, const void* data, std::size_t n) noexcept {
   return true;
 }
 
-UdpPeer makePeer(const std::string& host, int port) {
+UdpPeer make_peer(const std::string& host, int port) {
   const sockaddr_in a = address(host, port);
   UdpPeer p;
   p.addr = a.sin_addr.s_addr;
@@ -149,4 +149,4 @@ UdpPeer makePeer(const std::string& host, int port) {
   return p;
 }
 
-}  // namespace icart::sim::net
+}  // namespace icart::hw::net

@@ -6,7 +6,7 @@
 #include <cstdint>
 #include <string>
 
-namespace icart::sim::net {
+namespace icart::hw::net {
 
 /// Owns a file descriptor.
 class Fd {
@@ -36,27 +36,27 @@ struct Endpoint {
   std::string host;
   int port = 0;
 };
-Endpoint parseEndpoint(const std::string& text);
+Endpoint parse_endpoint(const std::string& text);
 
-/// A listening TCP socket; port 0 picks a free one (see localPort()).
-Fd listenTcp(const std::string& host, int port);
+/// A listening TCP socket; port 0 picks a free one (see local_port()).
+Fd listen_tcp(const std::string& host, int port);
 /// Connects (blocking, with TCP_NODELAY); retries for up to timeout_ms.
-Fd connectTcp(const std::string& host, int port, int timeout_ms);
+Fd connect_tcp(const std::string& host, int port, int timeout_ms);
 /// A UDP socket bound to host:port (port 0: any free port).
-Fd bindUdp(const std::string& host, int port);
+Fd bind_udp(const std::string& host, int port);
 /// The port a socket is bound to.
-int localPort(int fd);
+int local_port(int fd);
 /// TCP_NODELAY on an accepted socket.
-void setNoDelay(int fd);
+void set_no_delay(int fd);
 /// Accepts one pending connection (close-on-exec, TCP_NODELAY); an invalid
 /// Fd if there was none or accept failed.
-Fd acceptTcp(int listen_fd);
+Fd accept_tcp(int listen_fd);
 /// SO_RCVTIMEO (0: none).
-void setRecvTimeout(int fd, int timeout_ms);
-void setNonBlocking(int fd, bool on);
+void set_recv_timeout(int fd, int timeout_ms);
+void set_non_blocking(int fd, bool on);
 
 /// Writes all bytes (blocking; MSG_NOSIGNAL). False on error.
-bool sendAll(int fd, const void* data, std::size_t n) noexcept;
+bool send_all(int fd, const void* data, std::size_t n) noexcept;
 
 /// Resolves an IPv4 dotted address and port into an opaque sockaddr blob.
 struct UdpPeer {
@@ -64,6 +64,6 @@ struct UdpPeer {
   std::uint16_t port = 0;  ///< network order
   bool valid = false;
 };
-UdpPeer makePeer(const std::string& host, int port);
+UdpPeer make_peer(const std::string& host, int port);
 
-}  // namespace icart::sim::net
+}  // namespace icart::hw::net
