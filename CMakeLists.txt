@@ -47,6 +47,7 @@ list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
 include(IcartDeps)
 include(IcartTargets)
 
+add_subdirectory(settings)
 add_subdirectory(control)
 add_subdirectory(layout)
 add_subdirectory(hw)

@@ -35,7 +35,7 @@
 #include <string>
 #include <vector>
 
-#include "icart/experiment/config.hpp"
+#include "icart/robot_agent/config.hpp"
 
 namespace {
 
@@ -201,7 +201,7 @@ struct Options {
 class Pair {
  public:
   Pair(const Options& o, const icart::layout::Layout& L, const RunSpec& r) : spec_(r), trace_(o.trace == r.index) {
-    const auto cfg = icart::experiment::defaultConfig();
+    const auto cfg = icart::robot_agent::default_agent_config();
     icart::sim::GarageWorldOptions wo;
     wo.layout = L;
     wo.carriage.model = o.real_carriage ? icart::sim::CarriageParams::Model::kCar : icart::sim::CarriageParams::Model::kPaperCart;
@@ -219,16 +219,12 @@ class Pair {
     spec.length = r.length;
     spec.width = r.width;
     const double off = icart::layout::dock_offset(L.robot, spec);
-    params_.controller = cfg.controller;
+    params_ = icart::robot_agent::agent_params(cfg);
     params_.controller.dt = kDt;
     params_.controller.mode = o.mode;
     if (o.estimator_a > 0) params_.controller.estimator.a = o.estimator_a;
     if (o.estimator_b > 0) params_.controller.estimator.b = o.estimator_b;
-    params_.tracker = cfg.tracker;
-    params_.geometry = cfg.rig.geometry;
     params_.coupling_stiffness = wo.coupling.stiffness;
-    params_.tuned_load = {cfg.rig.assembly.mass, cfg.rig.assembly.inertia};
-    params_.lifter_mass_kg = cfg.lifter_mass;
     params_.gains_follow_load = o.gains_by_mass;
     params_.impedance_at_anchor = o.at_anchor;
     params_.count_deflection = o.count_deflection;

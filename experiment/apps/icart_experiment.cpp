@@ -38,7 +38,7 @@ int main(int argc, char** argv) {
       std::cout << icart::experiment::toJson(cfg) << "\n";
       return 0;
     }
-    const auto m = paper_sign ? icart::control::Compensation::kPaperSign : icart::experiment::parseMode(mode);
+    const auto m = paper_sign ? icart::control::Compensation::kPaperSign : icart::control::parse_compensation(mode);
     icart::experiment::Result res;
     if (processes) {
       icart::experiment::processes::Options po;

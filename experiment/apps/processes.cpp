@@ -67,14 +67,16 @@ Result run(const ExperimentConfig& cfg_in, control::Compensation mode, const Opt
     remove_dir = true;
   }
   std::filesystem::create_directories(dir);
-  const std::string config_path = dir + "/config.json";
-  std::ofstream(config_path) << toJson(cfg);
+  const std::string sim_config = dir + "/sim.json", agent_config_path = dir + "/agent.json";
+  std::ofstream(sim_config) << sim::rig_config_json(rig_config(cfg));
+  std::ofstream(agent_config_path) << robot_agent::agent_config_json(agent_config(cfg));
 
   sim::RigLaunch l;
   l.bin_dir = o.bin_dir;
   l.work_dir = dir;
-  l.config_path = config_path;
-  l.compensation = mode == control::Compensation::kPaperSign ? "paper-sign" : modeName(mode);
+  l.sim_config_path = sim_config;
+  l.agent_config_path = agent_config_path;
+  l.compensation = std::string(control::compensation_name(mode));
   l.sim_args = o.sim_args;
   l.leader_args = o.leader_args;
   l.follower_args = o.follower_args;

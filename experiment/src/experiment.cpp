@@ -3,6 +3,7 @@
 #include "icart/control/caster.hpp"
 #include "icart/control/controllers.hpp"
 #include "icart/control/quintic.hpp"
+#include "icart/control/settings.hpp"
 #include "icart/control/robot_frontend.hpp"
 #include "icart/sim/rig.hpp"
 
@@ -17,24 +18,6 @@ namespace icart::experiment {
 
 using control::Vec2;
 using control::Vec3;
-
-control::Compensation parseMode(const std::string& s) {
-  if (s == "off") return control::Compensation::kOff;
-  if (s == "on") return control::Compensation::kOn;
-  if (s == "improved") return control::Compensation::kImproved;
-  if (s == "paper-sign") return control::Compensation::kPaperSign;
-  throw std::invalid_argument("unknown compensation mode '" + s + "' (off, on, improved, paper-sign)");
-}
-
-std::string modeName(control::Compensation m) {
-  switch (m) {
-    case control::Compensation::kOff: return "off";
-    case control::Compensation::kOn: return "on";
-    case control::Compensation::kImproved: return "improved";
-    case control::Compensation::kPaperSign: return "paper-sign";
-  }
-  return "?";
-}
 
 namespace {
 
@@ -129,7 +112,7 @@ SummaryBuilder::SummaryBuilder(const ExperimentConfig& cfg, control::Compensatio
       t_mid1_(cfg.start_time + cfg.middle_end * cfg.move_time) {
   const Vec3 dir3 = cfg.move.norm() > 0 ? Vec3(cfg.move / cfg.move.norm()) : Vec3(0, 1, 0);
   dir_ = dir3.head<2>().norm() > 0 ? Vec2(dir3.head<2>().normalized()) : Vec2(0, 1);
-  s_.mode = modeName(mode);
+  s_.mode = std::string(control::compensation_name(mode));
   s_.friction_N = cfg.rig.assembly.friction_force;
   const Eigen::Matrix2d kxy = cfg.controller.impedance.K.block<2, 2>(0, 0);
   const Vec2 k = kxy.inverse() * (cfg.rig.assembly.friction_force * dir_);

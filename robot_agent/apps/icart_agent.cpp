@@ -3,13 +3,13 @@
 // thread (real-time safe: the loop only reads the hardware and the partner
 // link, steps the controller and writes; events go to the main thread
 // through a lock-free queue, and the main thread prints them as JSON lines).
-#include "icart/experiment/config.hpp"
-#include "icart/experiment/experiment.hpp"
 #include "icart/robot_agent/agent.hpp"
+#include "icart/robot_agent/config.hpp"
 #include "icart/robot_agent/garage.hpp"
 #include "icart/robot_agent/rt.hpp"
 #include "icart/robot_agent/server_link.hpp"
 #include "icart/hw/net.hpp"
+#include "icart/settings/strict_json.hpp"
 
 #include <CLI/CLI.hpp>
 #include <signal.h>
@@ -73,7 +73,7 @@ int main(int argc, char** argv) {
   app.add_option("--reconnect-max-ms", reconnect_max_ms, "Longest back-off between reconnect attempts [ms]")
       ->check(CLI::PositiveNumber);
   app.add_option("--hardware", hardware, "sim://HOST:PORT of the simulated hardware")->required();
-  app.add_option("--config", config_path, "Experiment configuration (controller, robot, link, move)");
+  app.add_option("--config", config_path, "Agent configuration: controller, robot, link, rig (docs/agent.md); defaults if not given");
   std::string gains = "by-mass";
   app.add_option("--gains", gains,
                  "by-mass (a transport's gains scaled to its car's mass and inertia) or tuned (the config's "
@@ -89,7 +89,7 @@ int main(int argc, char** argv) {
   app.add_option("--link-drop", link_drop, "Fault injection: drop each outgoing datagram with this probability");
   app.add_option("--link-seed", link_seed, "Seed of the drop generator");
   app.add_option("--link-silence-after", link_silence_after, "Fault injection: stop sending on the link after this time [s]");
-  app.add_option("--max-force", safety.max_force, "Internal-force limit [N] (default: the config's abort_internal_force)");
+  app.add_option("--max-force", safety.max_force, "Internal-force limit [N] (default: the config's robot.max_internal_force_N)");
   app.add_option("--max-tracking-error", safety.max_tracking_error, "Tracking-error limit [m]");
   app.add_option("--stop-decel", safety.decel, "Deceleration of a stop [m/s^2]");
   app.add_option("--hardware-timeout-ms", lost_ms, "Lockstep: the hardware is lost after this long without a frame");
@@ -102,25 +102,20 @@ int main(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
 
   try {
-    const auto cfg = config_path.empty() ? icart::experiment::defaultConfig() : icart::experiment::loadConfig(config_path);
+    const auto cfg = config_path.empty()
+                         ? ra::default_agent_config()
+                         : ra::read_agent_config(icart::settings::read_text_file(config_path), config_path);
     // Garage mode: a server and no fixed role; the server assigns one per job.
     const bool garage_mode = !server.empty() && app.count("--role") == 0;
     const bool leader = role == "leader";
-    ra::AgentParams p;
+    ra::AgentParams p = ra::agent_params(cfg);
     p.role = leader ? ra::Role::kLeader : ra::Role::kFollower;
-    p.controller = cfg.controller;
-    p.controller.mode = icart::experiment::parseMode(mode);
-    p.controller.dt = 1.0 / cfg.control_rate;
-    p.tuned_load = {cfg.rig.assembly.mass, cfg.rig.assembly.inertia};
-    p.lifter_mass_kg = cfg.lifter_mass;
+    p.controller.mode = icart::control::parse_compensation(mode);
     p.gains_follow_load = gains == "by-mass";
-    p.tracker = cfg.tracker;
-    p.geometry = cfg.rig.geometry;
     const int want = robot >= 0 ? robot : (leader ? 0 : 1);
-    p.coupling_stiffness = cfg.rig.coupling.stiffness;
-    p.link_rate = link_rate > 0 ? link_rate : cfg.link_rate;
+    if (link_rate > 0) p.link_rate = link_rate;
     p.link_latency_ticks = link_latency;
-    if (app.count("--max-force") == 0) safety.max_force = cfg.abort_internal_force;
+    if (app.count("--max-force") == 0) safety.max_force = cfg.max_internal_force;
     p.safety = safety;
 
     ra::PartnerLink link = [&] {
@@ -163,11 +158,11 @@ int main(int argc, char** argv) {
     // Garage: any robot of the layout (index = its place in the garage file);
     // the car-frame anchor then comes per job with the transport's dock offset.
     if (info.robot < 0 || (!garage_mode && info.robot > 1)) throw std::runtime_error("hardware gave an unknown robot index");
-    p.base_in_car = cfg.rig.anchors[static_cast<std::size_t>(std::min(info.robot, 1))];
+    p.base_in_car = cfg.rig_anchors[static_cast<std::size_t>(std::min(info.robot, 1))];
     if (std::abs(info.dt - p.controller.dt) > 1e-12) throw std::runtime_error("hardware period differs from the config's");
     if (info.coupling_stiffness.minCoeff() > 0) p.coupling_stiffness = info.coupling_stiffness;
 
-    const icart::control::QuinticMove move(icart::control::Vec3::Zero(), cfg.move, cfg.move_time, cfg.start_time);
+    const icart::control::QuinticMove move(icart::control::Vec3::Zero(), cfg.rig_move, cfg.rig_move_time, cfg.rig_start_time);
     const ra::QuinticReference reference(move);
     ra::AgentCore core(p, info.base_pose, leader ? &reference : nullptr);
     std::unique_ptr<ra::GarageExecutor> exec;

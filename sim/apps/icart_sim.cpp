@@ -2,7 +2,8 @@
 //  * default: the paper's two-robot rig from an experiment config, served to
 //    a leader and a follower agent (docs/sim.md);
 //  * --garage FILE: every robot and car of a garage layout.
-#include "icart/experiment/config.hpp"
+#include "icart/settings/strict_json.hpp"
+#include "icart/sim/rig_config.hpp"
 #include "icart/sim/garage_server.hpp"
 #include "icart/hw/net.hpp"
 #include "icart/sim/rig_server.hpp"
@@ -35,7 +36,7 @@ int main(int argc, char** argv) {
   std::vector<std::string> cars;
   double odo_bias = 0.0, odo_noise = 0.0, force_noise = 0.0, status_every = 0.0;
   std::uint64_t seed = 1;
-  app.add_option("--config", config_path, "Rig: experiment configuration (rig, sensors, seed); defaults if not given");
+  app.add_option("--config", config_path, "Rig configuration: run, car, assembly, robots, coupling, sensors (docs/experiment-config.md); defaults if not given");
   app.add_option("--garage", garage, "Simulate this garage layout instead of the paper's rig");
   app.add_option("--car", cars, "Garage: a car at start, ID@SLOT, ID@BAY or ID@x,y,heading_deg, optionally :LxW or :LxW:MASS (repeatable)");
   int control_port = 0;
@@ -108,7 +109,9 @@ int main(int argc, char** argv) {
       g_garage.store(nullptr);
       return 0;
     }
-    const auto cfg = config_path.empty() ? icart::experiment::defaultConfig() : icart::experiment::loadConfig(config_path);
+    const auto cfg = config_path.empty()
+                         ? icart::sim::default_rig_config()
+                         : icart::sim::read_rig_config(icart::settings::read_text_file(config_path), config_path);
     icart::sim::RigServerOptions o;
     o.rig = cfg.rig;
     o.dt = 1.0 / cfg.control_rate;

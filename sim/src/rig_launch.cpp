@@ -25,12 +25,13 @@ int waitPort(ChildProcess& p, const std::string& what, const char* event) {
 RigLaunchResult launchRig(const RigLaunch& l) {
   RigLaunchResult res;
   res.log_path = l.work_dir + "/sim.log";
-  std::vector<std::string> common;
-  if (!l.config_path.empty()) common = {"--config", l.config_path};
+  std::vector<std::string> sim_config, agent_config;
+  if (!l.sim_config_path.empty()) sim_config = {"--config", l.sim_config_path};
+  if (!l.agent_config_path.empty()) agent_config = {"--config", l.agent_config_path};
 
   std::vector<std::string> sa = {l.bin_dir + "/icart-sim", "--listen", "127.0.0.1:0", "--log", res.log_path,
                                  "--clock", l.lockstep ? "lockstep" : "realtime"};
-  sa.insert(sa.end(), common.begin(), common.end());
+  sa.insert(sa.end(), sim_config.begin(), sim_config.end());
   sa.insert(sa.end(), l.sim_args.begin(), l.sim_args.end());
   auto sim = std::make_unique<ChildProcess>(sa, l.work_dir + "/sim.err");
   const int port = waitPort(*sim, "icart-sim", "listening");
@@ -38,7 +39,7 @@ RigLaunchResult launchRig(const RigLaunch& l) {
 
   std::vector<std::string> fa = {l.bin_dir + "/icart-agent", "--id", "R2", "--role", "follower", "--hardware", hw,
                                  "--compensation", l.compensation};
-  fa.insert(fa.end(), common.begin(), common.end());
+  fa.insert(fa.end(), agent_config.begin(), agent_config.end());
   fa.insert(fa.end(), l.follower_args.begin(), l.follower_args.end());
   const auto t0 = std::chrono::steady_clock::now();
   auto follower = std::make_unique<ChildProcess>(fa, l.work_dir + "/follower.err");
@@ -47,7 +48,7 @@ RigLaunchResult launchRig(const RigLaunch& l) {
   std::vector<std::string> la = {l.bin_dir + "/icart-agent", "--id", "R1", "--role", "leader", "--hardware", hw,
                                  "--compensation", l.compensation, "--link-peer",
                                  "127.0.0.1:" + std::to_string(link_port)};
-  la.insert(la.end(), common.begin(), common.end());
+  la.insert(la.end(), agent_config.begin(), agent_config.end());
   la.insert(la.end(), l.leader_args.begin(), l.leader_args.end());
   auto leader = std::make_unique<ChildProcess>(la, l.work_dir + "/leader.err");
 

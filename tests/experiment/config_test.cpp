@@ -57,3 +57,24 @@ TEST(ExperimentConfig, RefusalsNameTheKey) {
   EXPECT_NE(refusal(R"({"robots": {"max_steer_rate_radps": 0}})").find("'robots.max_steer_rate_radps'"),
             std::string::npos);
 }
+
+// icart-sim and icart-agent started without --config run the experiment's
+// defaults: their own defaults are the parts of the experiment's.
+TEST(ExperimentConfig, ProcessesDefaultsAreTheExperimentsParts) {
+  const ExperimentConfig c = defaultConfig();
+  EXPECT_EQ(icart::sim::rig_config_json(rig_config(c)), icart::sim::rig_config_json(icart::sim::default_rig_config()));
+  EXPECT_EQ(icart::robot_agent::agent_config_json(agent_config(c)),
+            icart::robot_agent::agent_config_json(icart::robot_agent::default_agent_config()));
+}
+
+TEST(ExperimentConfig, ProcessesReadTheirPartsBackUnchanged) {
+  ExperimentConfig c = parseConfig(R"({"car": {"mass_kg": 1500}, "controller": {"a": 3}, "run": {"move": [0, 2, 0]}})");
+  const auto rig = rig_config(c);
+  EXPECT_EQ(icart::sim::rig_config_json(icart::sim::read_rig_config(icart::sim::rig_config_json(rig), "sim.json")),
+            icart::sim::rig_config_json(rig));
+  const auto agent = agent_config(c);
+  const auto back = icart::robot_agent::read_agent_config(icart::robot_agent::agent_config_json(agent), "agent.json");
+  EXPECT_EQ(icart::robot_agent::agent_config_json(back), icart::robot_agent::agent_config_json(agent));
+  EXPECT_EQ(back.control.controller.estimator.a, 3.0);
+  EXPECT_EQ(back.rig_move.y(), 2.0);
+}

@@ -1,5 +1,5 @@
 icart_add_gtest(test_robot_agent
-  SOURCES agent_core_test.cpp link_test.cpp
+  SOURCES agent_core_test.cpp link_test.cpp config_test.cpp
   DEPS icart::robot_agent LABELS unit)
 # agent_core_test.cpp replaces operator new / delete with malloc / free; in a
 # unity batch GCC 12 sees both and reports -Wmismatched-new-delete.
@@ -21,7 +21,7 @@ add_dependencies(test_garage_job icart-sim icart-agent)
 # The garage executor on the simulated garage, stepped in process (lockstep, deterministic).
 icart_add_gtest(test_garage_executor
   SOURCES garage_executor_test.cpp
-  DEPS icart::robot_agent icart::sim icart::experiment LABELS unit TIMEOUT 120)
+  DEPS icart::robot_agent icart::sim LABELS unit TIMEOUT 120)
 # Reconnection to a restarted server: a whole garage through icart::launch
 # (server, lockstep simulator, agents), the server SIGKILLed mid-job.
 # Needs icart-server (built by the full build; skipped if absent).
@@ -35,5 +35,5 @@ add_dependencies(test_agent_reconnect icart-sim icart-agent)
 if(NOT ICART_SANITIZE)
   icart_add_gtest(test_agent_realtime
     SOURCES realtime_test.cpp
-    DEPS icart::robot_agent icart::sim icart::experiment ${CMAKE_DL_LIBS} LABELS unit realtime)
+    DEPS icart::robot_agent icart::sim ${CMAKE_DL_LIBS} LABELS unit realtime)
 endif()

@@ -3,7 +3,6 @@
 // a cancelled path step slows the robot down along its path at the stop
 // deceleration, then fails with the cause; a step with a start instant waits
 // for it.
-#include "icart/experiment/config.hpp"
 #include "icart/layout/trajectory.hpp"
 #include "icart/robot_agent/garage.hpp"
 #include "icart/robot_agent/link.hpp"

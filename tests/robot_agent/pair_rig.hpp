@@ -3,7 +3,7 @@
 // trajectory on a curve, and a pair of GarageExecutors docked either side of
 // a car in the simulated demo garage, linked over loopback UDP and stepped
 // tick by tick in lockstep (deterministic).
-#include "icart/experiment/config.hpp"
+#include "icart/robot_agent/config.hpp"
 #include "icart/robot_agent/garage.hpp"
 #include "icart/robot_agent/link.hpp"
 #include "icart/sim/garage_world.hpp"
@@ -30,15 +30,8 @@ inline std::string sourceDir() {
 
 /// An agent's parameters as icart-agent sets them from the default config.
 inline AgentParams agentParams(double dt) {
-  const auto cfg = icart::experiment::defaultConfig();
-  AgentParams p;
-  p.controller = cfg.controller;
+  AgentParams p = agent_params(default_agent_config());
   p.controller.dt = dt;
-  p.tuned_load = {cfg.rig.assembly.mass, cfg.rig.assembly.inertia};
-  p.lifter_mass_kg = cfg.lifter_mass;
-  p.tracker = cfg.tracker;
-  p.geometry = cfg.rig.geometry;
-  p.coupling_stiffness = cfg.rig.coupling.stiffness;
   return p;
 }
 

@@ -46,11 +46,13 @@ RigRun launch(const std::string& name, icart::experiment::ExperimentConfig cfg, 
            std::vector<std::string> follower_args = {}, const std::string& mode = "on") {
   RigRun r;
   r.dir = freshDir(name);
-  std::ofstream(r.dir / "config.json") << icart::experiment::toJson(cfg);
+  std::ofstream(r.dir / "sim.json") << icart::sim::rig_config_json(icart::experiment::rig_config(cfg));
+  std::ofstream(r.dir / "agent.json") << icart::robot_agent::agent_config_json(icart::experiment::agent_config(cfg));
   icart::sim::RigLaunch l;
   l.bin_dir = binDir();
   l.work_dir = r.dir.string();
-  l.config_path = (r.dir / "config.json").string();
+  l.sim_config_path = (r.dir / "sim.json").string();
+  l.agent_config_path = (r.dir / "agent.json").string();
   l.compensation = mode;
   l.leader_args = std::move(leader_args);
   l.follower_args = std::move(follower_args);

@@ -3,9 +3,11 @@
 /// rig, the controllers, the link and the run. Defaults are documented in
 /// docs/experiment-config.md; config/experiment.json holds the same values.
 #include "icart/control/controllers.hpp"
-#include "icart/sim/rig.hpp"
+#include "icart/control/load.hpp"
+#include "icart/robot_agent/config.hpp"
+#include "icart/settings/strict_json.hpp"
+#include "icart/sim/rig_config.hpp"
 
-#include <stdexcept>
 #include <string>
 
 namespace icart::experiment {
@@ -28,6 +30,7 @@ struct ExperimentConfig {
   // controller
   control::ControllerParams controller;
   control::BaseTrackerParams tracker;
+  control::Load tuned_for;  ///< the load the controller's gains were tuned for
   // link
   double link_rate = 50.0;  ///< leader -> follower dx_fr messages [Hz]
   int link_latency_ticks = 0;  ///< extra delay of each message [control periods]
@@ -38,18 +41,18 @@ struct ExperimentConfig {
 };
 
 /// A refused configuration; what() names the key.
-class ConfigError : public std::runtime_error {
- public:
-  using std::runtime_error::runtime_error;
-};
+using ConfigError = settings::SettingsError;
 
-/// The documented defaults.
+/// The documented defaults: the controller's (control::default_control_settings)
+/// on the rig's (sim::default_rig_config), and the paper's run.
 ExperimentConfig defaultConfig();
 
 /// Parses a JSON configuration. Keys not given keep their defaults. Throws
 /// ConfigError naming the key for an unknown key, a wrong type, a
 /// non-positive-definite M/D/K, a non-positive a or b, or any other value
-/// out of range. `source` names the file in messages.
+/// out of range. `source` names the file in messages. The "controller"
+/// section is read by control::read_control_settings, the rig's sections
+/// by sim::read_rig_config, the run's own keys and "link" here.
 ExperimentConfig parseConfig(const std::string& json_text, const std::string& source = "config");
 
 /// Loads and parses a file (ConfigError if it cannot be read).
@@ -57,5 +60,10 @@ ExperimentConfig loadConfig(const std::string& path);
 
 /// The configuration as JSON (every key, the format parseConfig reads).
 std::string toJson(const ExperimentConfig& config);
+
+/// What icart-sim is configured with in a run of the experiment as processes.
+sim::RigConfig rig_config(const ExperimentConfig& config);
+/// What each icart-agent is configured with then.
+robot_agent::AgentConfig agent_config(const ExperimentConfig& config);
 
 }  // namespace icart::experiment

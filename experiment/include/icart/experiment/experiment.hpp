@@ -89,10 +89,6 @@ class SummaryBuilder {
 /// Runs the experiment. Throws std::invalid_argument on an inconsistent config.
 Result run(const ExperimentConfig& config, control::Compensation mode, bool keep_log = true);
 
-/// Parses "off" | "on" | "improved" | "paper-sign"; throws std::invalid_argument otherwise.
-control::Compensation parseMode(const std::string& s);
-std::string modeName(control::Compensation mode);
-
 /// The summary as one JSON object (keys documented in docs/experiment.md).
 std::string summaryJson(const Summary& s);
 

@@ -11,7 +11,8 @@ namespace icart::sim {
 struct RigLaunch {
   std::string bin_dir;      ///< holds icart-sim and icart-agent
   std::string work_dir;     ///< sim.log and the processes' stderr go here (must exist)
-  std::string config_path;  ///< experiment config given to all three (empty: defaults)
+  std::string sim_config_path;    ///< icart-sim --config (empty: its defaults)
+  std::string agent_config_path;  ///< both icart-agent --config (empty: their defaults)
   std::string compensation = "on";
   bool lockstep = true;
   std::vector<std::string> sim_args, leader_args, follower_args;  ///< extra options
