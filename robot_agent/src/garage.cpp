@@ -53,22 +53,26 @@ control::Load carried_load(const StepPlan& plan, const AgentParams& params) {
           layout::carried_yaw_inertia(plan.car_mass_kg, plan.car_length, plan.car_width, params.lifter_mass_kg, offset)};
 }
 
+AgentParams transport_params(const StepPlan& plan, const AgentParams& params) {
+  AgentParams p = params;
+  p.role = plan.role;
+  p.stop_along_reference = true;  // a cancel or a lost server slows the car down along its path
+  p.stop_jerk_time = GarageExecutor::kStopJerkTime;
+  p.partner_wait = GarageExecutor::kPartnerWait;  // the partner's step may reach it later (AgentParams::partner_wait)
+  if (params.gains_follow_load && plan.car_mass_kg > 0)
+    p.controller = control::scale_for_load(params.controller, params.tuned_load, carried_load(plan, p));
+  if (params.impedance_at_anchor) p.controller.anchor = params.base_in_car.head<2>();
+  p.controller.count_deflection = params.count_deflection;
+  return p;
+}
+
 void GarageExecutor::prepare(StepPlan& plan, const AgentParams& params) {
   plan.core.reset();
   plan.ref.reset();
   if (plan.kind != StepKind::kTransport) return;
   plan.ref = std::make_unique<TrajectoryReference>(&plan.traj);
-  AgentParams p = params;
-  p.role = plan.role;
-  p.stop_along_reference = true;  // a cancel or a lost server slows the car down along its path
-  p.stop_jerk_time = kStopJerkTime;
-  p.partner_wait = kPartnerWait;  // the partner's step may reach it later (AgentParams::partner_wait)
   if (plan.role == Role::kLeader && plan.traj.empty()) throw std::invalid_argument("a leader's transport needs a trajectory");
-  if (params.gains_follow_load && plan.car_mass_kg > 0)
-    p.controller = control::scale_for_load(params.controller, params.tuned_load, carried_load(plan, p));
-  if (params.impedance_at_anchor) p.controller.anchor = params.base_in_car.head<2>();
-  p.controller.count_deflection = params.count_deflection;
-  plan.core.emplace(p, Vec3::Zero(), plan.role == Role::kLeader ? plan.ref.get() : nullptr);
+  plan.core.emplace(transport_params(plan, params), Vec3::Zero(), plan.role == Role::kLeader ? plan.ref.get() : nullptr);
 }
 
 void GarageExecutor::submit(StepPlan* plan) noexcept { (void)ready_.push(plan); }

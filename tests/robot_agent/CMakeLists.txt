@@ -37,3 +37,6 @@ if(NOT ICART_SANITIZE)
     SOURCES realtime_test.cpp
     DEPS icart::robot_agent icart::sim ${CMAKE_DL_LIBS} LABELS unit realtime)
 endif()
+# The agent's gains against the pair's linearised loop (docs/control.md).
+icart_add_gtest(test_loop_margins SOURCES loop_margins_test.cpp
+  DEPS icart::robot_agent icart::layout icart::sim LABELS unit)

@@ -227,4 +227,9 @@ class GarageExecutor {
   double lifted_t_ = -1.0;  ///< a lift: when its lifter took hold (kLiftRelaxForce)
 };
 
+/// The parameters a transport's controller runs with (GarageExecutor::prepare):
+/// the agent's, with its gains scaled to the carried load when they follow
+/// it, its impedance at its anchor, and the stops a transport makes.
+AgentParams transport_params(const StepPlan& plan, const AgentParams& params);
+
 }  // namespace icart::robot_agent
