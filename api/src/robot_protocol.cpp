@@ -206,8 +206,8 @@ Parsed<Message> decode(std::string_view payload) {
     h.robot_id = r.str("robot_id").value_or("");
     h.protocol_version = static_cast<int>(r.integer("protocol_version").value_or(0));
     h.link_address = r.str("link_address", false).value_or("");
-    if (!r.bad() && (h.robot_id.empty() || h.robot_id.size() > 64)) {
-      r.fail(400, "invalid_value", "robot_id", "must be 1-64 characters");
+    if (!r.bad() && !valid_robot_id(h.robot_id)) {
+      r.fail(400, "invalid_value", "robot_id", "must be 1-64 of the characters A-Z a-z 0-9 . _ -");
     }
     out = h;
   } else if (type == "challenge") {
@@ -400,6 +400,16 @@ Parsed<Message> decode(std::string_view payload) {
   }
   if (r.bad()) return failed<Message>(r.error());
   return success(std::move(out));
+}
+
+bool valid_robot_id(std::string_view id) noexcept {
+  if (id.empty() || id.size() > 64) return false;
+  for (const char c : id) {
+    const bool ok = (c >= 'A' && c <= 'Z') || (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') || c == '.' ||
+                    c == '_' || c == '-';
+    if (!ok) return false;
+  }
+  return true;
 }
 
 std::string challenge_mac(std::string_view secret, std::string_view robot_id,

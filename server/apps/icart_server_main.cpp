@@ -5,13 +5,33 @@
 #include <CLI/CLI.hpp>
 #include <spdlog/spdlog.h>
 
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <cerrno>
 #include <cstdio>
+#include <cstring>
 #include <fstream>
 #include <iostream>
 #include <sstream>
 
 #include "icart/api/crypto.hpp"
+#include "icart/api/robot_protocol.hpp"
 #include "icart/server/server.hpp"
+
+namespace {
+
+/// A new secret file, readable by its owner only (created with mode 0600,
+/// never an existing file rewritten).
+void write_secret_file(const std::string& path, const std::string& secret) {
+  const int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0600);
+  if (fd < 0) throw std::runtime_error("cannot create " + path + ": " + std::strerror(errno));
+  const std::string line = secret + "\n";
+  const bool ok = ::write(fd, line.data(), line.size()) == static_cast<ssize_t>(line.size());
+  if (::close(fd) != 0 || !ok) throw std::runtime_error("cannot write " + path);
+}
+
+}  // namespace
 
 int main(int argc, char** argv) {
   using namespace icart;
@@ -97,15 +117,15 @@ int main(int argc, char** argv) {
       return 0;
     }
     if (add->parsed()) {
+      if (!api::robot::valid_robot_id(rid))
+        throw std::runtime_error("robot id must be 1-64 of the characters A-Z a-z 0-9 . _ -");
       std::string secret;
       std::ifstream in(secret_file);
       if (in) {
         std::getline(in, secret);
       } else {
         secret = api::random_hex(32);
-        std::ofstream outf(secret_file);
-        outf << secret << '\n';
-        if (!outf) throw std::runtime_error("cannot write " + secret_file);
+        write_secret_file(secret_file, secret);
       }
       server::set_robot_secret(rdb, rid, secret);
       std::cout << "robot " << rid << " secret stored (file " << secret_file << ")" << std::endl;

@@ -728,6 +728,7 @@ void Engine::dispatch_step(JobRt& j) {
   if (!kind || !j.plan) return;
   j.step_id = std::to_string(j.view.id) + ":" + std::string(rp::to_string(*kind));
   j.waiting = {j.view.leader, j.view.follower};
+  j.sent_to.clear();
   j.fraction.clear();
   j.retimes = 0;
   j.held_tries = 0;
@@ -861,6 +862,7 @@ void Engine::send_step(std::int64_t id, const std::string& step_id) {
     for (auto& smp : a.trajectory) smp.t -= shift;
     if (opt_.robot_clock && opt_.dispatch_at_plan_time) a.start_s = j.step_start;
     r.link->send(a);
+    j.sent_to.insert(rid);
   }
 }
 
@@ -1144,7 +1146,9 @@ void Engine::requeue(JobRt& j, const std::string& reason) {
 
 void Engine::free_robot(const std::string& id, bool stopped) {
   std::lock_guard lk(rmu_);
-  auto& r = robots_.at(id);
+  const auto it = robots_.find(id);
+  if (it == robots_.end()) return;  // a job without its pair (queued)
+  auto& r = it->second;
   r.view.job_id = 0;
   r.view.role.clear();
   if (r.link) r.view.status = stopped ? api::RobotStatus::stopped : api::RobotStatus::idle;
@@ -1192,8 +1196,8 @@ void Engine::robot_online(const std::string& id, const std::string& link_address
       r.view.status = r.view.job_id ? api::RobotStatus::busy : api::RobotStatus::stopped;
       publish_robot(r);
     }
-    if (old) old->close("replaced by a new session");
-    ++metrics_.robots_connected;
+    if (old) old->close("replaced by a new session");  // its end is stale: robot_offline ignores it
+    else ++metrics_.robots_connected;
   });
 }
 
@@ -1227,43 +1231,98 @@ void Engine::robot_offline(const std::string& id, const std::string& reason, boo
   });
 }
 
-void Engine::robot_message(const std::string& id, rp::Message m) {
-  asio::post(strand_, [this, id, m = std::move(m)] {
+void Engine::robot_message(const std::string& id, rp::Message m, const RobotLink* link) {
+  asio::post(strand_, [this, id, link, m = std::move(m)] {
     {
       std::lock_guard lk(rmu_);
       auto it = robots_.find(id);
       if (it == robots_.end()) return;
+      if (it->second.link.get() != link) return refuse(id, RobotRefusal::stale_session, m);
       it->second.view.last_seen_ms = db::now_ms();
     }
-    if (auto* hb = std::get_if<rp::Heartbeat>(&m)) advance_robot_clock(hb->clock_s);
-    if (auto* s = std::get_if<rp::StateReport>(&m)) {
-      advance_robot_clock(s->clock_s);
-      on_state(id, *s);
-    }
-    else if (auto* c = std::get_if<rp::StepCompleted>(&m)) on_step_completed(id, *c);
-    else if (auto* p = std::get_if<rp::StepProgress>(&m)) on_step_progress(id, *p);
-    else if (auto* f = std::get_if<rp::StepFailed>(&m)) {
-      auto it = active_.find(f->job_id);
-      if (it != active_.end() && it->second.step_id == f->step_id) {
-        end_job(it->second, JobState::failed,
-                "robot " + id + " failed step " + f->step_id + ": " + f->reason, "partner_failed");
-        schedule();
-      }
-    } else if (auto* st = std::get_if<rp::Stopped>(&m)) {
-      auto it = active_.find(st->job_id);
-      if (it != active_.end() && st->job_id != 0) {
-        end_job(it->second, JobState::failed, "robot " + id + " stopped: " + st->cause,
-                "partner_stopped");
-        schedule();
-      }
-      std::lock_guard lk(rmu_);
-      auto& r = robots_.at(id);
-      if (r.view.job_id == 0) {
-        r.view.status = api::RobotStatus::stopped;
-        publish_robot(r);
-      }
+    if (const auto why = job_message_refusal(id, m)) return refuse(id, *why, m);
+    try {
+      take_robot_message(id, m);
+    } catch (const std::exception& e) {
+      // A bug, not the robot's fault: say so, and keep serving.
+      spdlog::error("robot {}: {} not handled: {}", id, rp::type_name(m), e.what());
     }
   });
+}
+
+namespace {
+
+/// The job (and the step, if any) a robot's message is about; 0 if none.
+struct About {
+  std::int64_t job_id = 0;
+  const std::string* step_id = nullptr;
+  bool needs_waiting = false;  ///< only while the robot has not completed the step
+};
+
+About about(const rp::Message& m) {
+  if (const auto* c = std::get_if<rp::StepCompleted>(&m)) return {c->job_id, &c->step_id, true};
+  if (const auto* p = std::get_if<rp::StepProgress>(&m)) return {p->job_id, &p->step_id, true};
+  if (const auto* f = std::get_if<rp::StepFailed>(&m)) return {f->job_id, &f->step_id, false};
+  if (const auto* s = std::get_if<rp::Stopped>(&m)) return {s->job_id, nullptr, false};
+  return {};
+}
+
+}  // namespace
+
+std::optional<RobotRefusal> Engine::job_message_refusal(const std::string& robot, const rp::Message& m) const {
+  const About a = about(m);
+  const bool stopped = std::holds_alternative<rp::Stopped>(m);
+  if (!a.step_id && !stopped) return std::nullopt;  // not about a job (state, heartbeat)
+  const auto it = a.job_id == 0 ? active_.end() : active_.find(a.job_id);
+  // A stop outside a job under way is the robot's own state.
+  if (it == active_.end()) return stopped ? std::nullopt : std::optional(RobotRefusal::job_not_active);
+  const JobRt& j = it->second;
+  if (robot != j.view.leader && robot != j.view.follower) return RobotRefusal::not_assigned;
+  if (!a.step_id) return std::nullopt;
+  if (a.step_id->empty() || *a.step_id != j.step_id || !j.sent_to.count(robot)) return RobotRefusal::wrong_step;
+  if (a.needs_waiting && !j.waiting.count(robot)) return RobotRefusal::wrong_step;
+  return std::nullopt;
+}
+
+void Engine::refuse(const std::string& robot, RobotRefusal why, const rp::Message& m) {
+  ++metrics_.robot_messages_refused[static_cast<std::size_t>(why)];
+  const About a = about(m);
+  const std::string step = a.step_id ? *a.step_id : std::string();
+  // A step message that crossed the job's end is the usual race, not an attack.
+  const auto level = why == RobotRefusal::job_not_active ? spdlog::level::info : spdlog::level::warn;
+  spdlog::log(level, "robot {}: {} refused ({}): job {} step '{}'", robot, rp::type_name(m), to_string(why),
+              a.job_id, step);
+}
+
+void Engine::take_robot_message(const std::string& id, const rp::Message& m) {
+  if (auto* hb = std::get_if<rp::Heartbeat>(&m)) advance_robot_clock(hb->clock_s);
+  if (auto* s = std::get_if<rp::StateReport>(&m)) {
+    advance_robot_clock(s->clock_s);
+    on_state(id, *s);
+  } else if (auto* c = std::get_if<rp::StepCompleted>(&m)) {
+    on_step_completed(id, *c);
+  } else if (auto* p = std::get_if<rp::StepProgress>(&m)) {
+    on_step_progress(id, *p);
+  } else if (auto* f = std::get_if<rp::StepFailed>(&m)) {
+    end_job(active_.at(f->job_id), JobState::failed,
+            "robot " + id + " failed step " + f->step_id + ": " + f->reason, "partner_failed");
+    schedule();
+  } else if (auto* st = std::get_if<rp::Stopped>(&m)) {
+    on_stopped(id, *st);
+  }
+}
+
+void Engine::on_stopped(const std::string& robot, const rp::Stopped& m) {
+  if (auto it = active_.find(m.job_id); m.job_id != 0 && it != active_.end()) {
+    end_job(it->second, JobState::failed, "robot " + robot + " stopped: " + m.cause, "partner_stopped");
+    schedule();
+  }
+  std::lock_guard lk(rmu_);
+  auto& r = robots_.at(robot);
+  if (r.view.job_id == 0) {
+    r.view.status = api::RobotStatus::stopped;
+    publish_robot(r);
+  }
 }
 
 void Engine::on_state(const std::string& id, const rp::StateReport& s) {
@@ -1323,9 +1382,7 @@ void Engine::on_state(const std::string& id, const rp::StateReport& s) {
 }
 
 void Engine::on_step_progress(const std::string& robot, const rp::StepProgress& m) {
-  auto it = active_.find(m.job_id);
-  if (it == active_.end() || it->second.step_id != m.step_id) return;
-  JobRt& j = it->second;
+  JobRt& j = active_.at(m.job_id);  // job_message_refusal found it, with this step
   j.fraction[robot] = m.fraction;
   double f = 0;
   for (const auto& [r, v] : j.fraction) f += v;
@@ -1346,8 +1403,7 @@ void Engine::on_step_progress(const std::string& robot, const rp::StepProgress& 
 
 void Engine::on_step_completed(const std::string& robot, const rp::StepCompleted& m) {
   advance_robot_clock(m.clock_s);
-  auto it = active_.find(m.job_id);
-  if (it == active_.end() || it->second.step_id != m.step_id) return;
+  const auto it = active_.find(m.job_id);  // job_message_refusal found it, with this step
   JobRt& j = it->second;
   j.waiting.erase(robot);
   j.fraction[robot] = 1.0;

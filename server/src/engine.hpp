@@ -22,6 +22,7 @@
 #include <map>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <set>
 #include <string>
 #include <thread>
@@ -102,7 +103,11 @@ class Engine {
   // Robot gateway (any thread).
   void robot_online(const std::string& id, const std::string& link_address,
                     std::shared_ptr<RobotLink> link);
-  void robot_message(const std::string& id, api::robot::Message m);
+  /// A message from `link`, robot `id`'s session. Taken only from the
+  /// robot's current session, and a message about a job only from its
+  /// leader or follower, about the step it was sent (job_message_refusal);
+  /// anything else is refused, counted and logged, and changes nothing.
+  void robot_message(const std::string& id, api::robot::Message m, const RobotLink* link);
   /// `link` is the session that ended: a stale session (replaced by a newer
   /// one for the same robot) changes nothing.
   void robot_offline(const std::string& id, const std::string& reason, bool dead,
@@ -134,6 +139,7 @@ class Engine {
     api::JobView view;
     std::optional<PlanOutput> plan;
     std::string step_id;
+    std::set<std::string> sent_to;          ///< robots the step went to
     std::set<std::string> waiting;          ///< robots yet to complete the step
     std::map<std::string, double> fraction; ///< per-robot progress of the step
     double saved_progress = 0;
@@ -169,6 +175,11 @@ class Engine {
   /// Another unfinished retrieve (past queued) delivers to this retrieve's exit bay.
   bool exit_bay_busy(const JobRt& j) const;
   void dispatch_step(JobRt& j);
+  /// Why a message about a job is not taken from `robot` (nothing: it is).
+  std::optional<RobotRefusal> job_message_refusal(const std::string& robot, const api::robot::Message& m) const;
+  void refuse(const std::string& robot, RobotRefusal why, const api::robot::Message& m);
+  void take_robot_message(const std::string& id, const api::robot::Message& m);
+  void on_stopped(const std::string& robot, const api::robot::Stopped& m);
   void on_step_completed(const std::string& robot, const api::robot::StepCompleted& m);
   void on_step_progress(const std::string& robot, const api::robot::StepProgress& m);
   void on_state(const std::string& robot, const api::robot::StateReport& m);

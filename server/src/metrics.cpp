@@ -6,6 +6,16 @@
 
 namespace icart::server {
 
+const char* to_string(RobotRefusal r) noexcept {
+  switch (r) {
+    case RobotRefusal::stale_session: return "stale_session";
+    case RobotRefusal::not_assigned: return "not_assigned";
+    case RobotRefusal::wrong_step: return "wrong_step";
+    case RobotRefusal::job_not_active: return "job_not_active";
+  }
+  return "unknown";
+}
+
 std::string Metrics::render(db::Store& store) const {
   std::ostringstream o;
   auto counter = [&](const char* name, const char* help, std::uint64_t v) {
@@ -33,6 +43,12 @@ std::string Metrics::render(db::Store& store) const {
   gauge("icart_robots_connected", "Authenticated robot sessions.", robots_connected);
   counter("icart_robots_dead_total", "Robots declared dead (missed heartbeats).", robots_dead_total);
   counter("icart_robot_auth_failures_total", "Failed robot authentications.", robot_auth_failures);
+  o << "# HELP icart_robot_messages_refused_total Robot messages refused (and not acted on), by reason.\n"
+       "# TYPE icart_robot_messages_refused_total counter\n";
+  for (std::size_t i = 0; i < kRobotRefusals; ++i) {
+    o << "icart_robot_messages_refused_total{reason=\"" << to_string(static_cast<RobotRefusal>(i)) << "\"} "
+      << robot_messages_refused[i] << '\n';
+  }
   gauge("icart_sse_clients", "Open event streams.", sse_clients);
   counter("icart_plans_ok_total", "Jobs planned.", plans_ok);
   counter("icart_plans_failed_total", "Jobs whose planning failed.", plans_failed);

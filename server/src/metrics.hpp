@@ -2,6 +2,7 @@
 // Counters exported at GET /metrics (Prometheus text format 0.0.4).
 #include <array>
 #include <atomic>
+#include <cstddef>
 #include <cstdint>
 #include <string>
 
@@ -10,6 +11,16 @@ class Store;
 }
 
 namespace icart::server {
+
+/// Why a robot's message was refused (Engine::robot_message).
+enum class RobotRefusal : std::size_t {
+  stale_session,   ///< from a session another one has replaced
+  not_assigned,    ///< about a job the robot is neither leader nor follower of
+  wrong_step,      ///< about a step it was not sent, or no longer waits for
+  job_not_active,  ///< about a job that is not under way (ended, or never started)
+};
+inline constexpr std::size_t kRobotRefusals = 4;
+const char* to_string(RobotRefusal r) noexcept;
 
 struct Metrics {
   static constexpr std::array<double, 10> kBucketsMs = {0.5, 1, 2, 5, 10, 20, 50, 100, 500, 2000};
@@ -26,6 +37,7 @@ struct Metrics {
   std::atomic<std::uint64_t> robots_connected{0};
   std::atomic<std::uint64_t> robots_dead_total{0};
   std::atomic<std::uint64_t> robot_auth_failures{0};
+  std::array<std::atomic<std::uint64_t>, kRobotRefusals> robot_messages_refused{};  ///< by RobotRefusal
   std::atomic<std::uint64_t> sse_clients{0};
   std::atomic<std::uint64_t> plans_ok{0}, plans_failed{0};
   std::atomic<std::uint64_t> plans_blocked{0};  ///< plans blocked by other jobs (the job waits)

@@ -454,7 +454,7 @@ class RobotSession : public RobotLink, public std::enable_shared_from_this<Robot
           if (ctx_->telemetry) ctx_->telemetry->push(id_, std::move(*t));
           return true;
         }
-        ctx_->engine.robot_message(id_, std::move(m));
+        ctx_->engine.robot_message(id_, std::move(m), this);
         return true;
       }
       case Phase::closed: return false;

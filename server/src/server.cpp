@@ -156,7 +156,8 @@ std::string create_token(const std::string& db_path, const std::string& role, co
 }
 
 void set_robot_secret(const std::string& db_path, const std::string& robot_id, const std::string& secret) {
-  if (robot_id.empty()) throw std::runtime_error("robot id is empty");
+  if (!api::robot::valid_robot_id(robot_id))
+    throw std::runtime_error("robot id must be 1-64 of the characters A-Z a-z 0-9 . _ -");
   if (secret.size() < 16) throw std::runtime_error("a robot secret must have at least 16 characters");
   db::Store store(db_path);
   store.write([&](db::Tx& tx) { tx.put_robot_secret(robot_id, secret); });

@@ -155,5 +155,7 @@ TEST_F(Gateway, ANewSessionReplacesTheOldOneForTheSameRobot) {
   second.send(rp::Heartbeat{1});
   ASSERT_TRUE(second.expect<rp::HeartbeatAck>());
   EXPECT_EQ(robot("R1")["status"], "idle");  // the old session's end changed nothing
+  const std::string metrics = http(srv->http(), "GET", "/metrics").body;
+  EXPECT_NE(metrics.find("\nicart_robots_connected 1\n"), std::string::npos) << "one robot, one session";
 }
 }  // namespace

@@ -179,6 +179,10 @@ std::string encode(const Message& m);
 /// Parses and validates one frame payload; never throws.
 Parsed<Message> decode(std::string_view payload);
 
+/// A robot id: 1-64 of A-Z a-z 0-9 . _ - (it appears in logs, labels and
+/// file names, so nothing that could break a line or a path).
+bool valid_robot_id(std::string_view id) noexcept;
+
 /// The challenge-response MAC (hex) an agent sends for a nonce.
 std::string challenge_mac(std::string_view secret, std::string_view robot_id,
                           std::string_view nonce_hex);
