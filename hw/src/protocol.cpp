@@ -37,7 +37,7 @@ struct Reader {
 
 constexpr std::size_t kHelloSize = kIdSize + 4;
 constexpr std::size_t kWelcomeSize = 4 + 1 + 8 + 24 + 8 + 24;
-constexpr std::size_t kSensorSize = 8 + 8 + 16 + 16 + 24 + 4;
+constexpr std::size_t kSensorSize = 8 + 8 + 16 + 16 + 24 + 4 + 24 + 8;
 constexpr std::size_t kCommandSize = 8 + 16 + 16 + 3 + 72;
 constexpr std::size_t kEndSize = 8 + 1;
 static_assert(kCommandSize <= kMaxPayload && kSensorSize <= kMaxPayload);
@@ -90,6 +90,8 @@ std::size_t encode(const Sensor& m, Buffer& out) noexcept {
   w.put(m.wheel_rate);
   w.put(m.wrench);
   w.put(m.flags);
+  w.put(m.fix_pose);
+  w.put(m.fix_t);
   return done(w, out);
 }
 std::size_t encode(const Command& m, Buffer& out) noexcept {
@@ -181,6 +183,8 @@ FrameReader::Status FrameReader::next(Frame& out) noexcept {
       r.get(out.sensor.wheel_rate);
       r.get(out.sensor.wrench);
       r.get(out.sensor.flags);
+      r.get(out.sensor.fix_pose);
+      r.get(out.sensor.fix_t);
       break;
     case MsgType::kCommand: {
       std::uint8_t lift = 0;

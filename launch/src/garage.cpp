@@ -18,6 +18,8 @@
 
 namespace icart::launch {
 
+SimSensors exact_sensors() { return {0.0, 0.0, 0.0, 0.0, 0.0, 0.0}; }
+
 namespace fs = std::filesystem;
 using nlohmann::json;
 using namespace std::chrono_literals;
@@ -154,6 +156,12 @@ struct Garage::Impl {
   void start_sim() {
     std::vector<std::string> a = {exe("icart-sim"), "--garage", opt.garage_file, "--clock",
                                   opt.lockstep ? "lockstep" : "realtime", "--listen", "127.0.0.1:0", "--control-port", "0"};
+    const SimSensors& s = opt.sensors;
+    a.insert(a.end(), {"--odometry-bias", std::to_string(s.odometry_bias), "--odometry-noise",
+                       std::to_string(s.odometry_noise), "--pose-fix-rate", std::to_string(s.pose_fix_rate_hz),
+                       "--pose-fix-noise", std::to_string(s.pose_fix_noise_m), "--pose-fix-noise-deg",
+                       std::to_string(s.pose_fix_noise_deg), "--pose-fix-latency",
+                       std::to_string(s.pose_fix_latency_s)});
     a.insert(a.end(), opt.sim_args.begin(), opt.sim_args.end());
     sim = spawn("sim", a);
     const auto ports = wait_sim_listening(sim, opt.start_timeout);

@@ -48,7 +48,7 @@ void emit(const nlohmann::ordered_json& j) { std::cout << j.dump() << std::endl;
 
 int main(int argc, char** argv) {
   CLI::App app{"iCART robot agent: drives one robot's hardware with the paper's leader or follower controller."};
-  std::string id = "R1", role = "leader", hardware, config_path, mode = "on";
+  std::string id = "R1", role = "leader", hardware, config_path, mode;
   std::string link_bind = "127.0.0.1:0", link_peer;
   int robot = -1;
   double link_rate = -1, link_drop = 0.0, link_silence_after = -1.0;
@@ -79,7 +79,9 @@ int main(int argc, char** argv) {
                  "by-mass (a transport's gains scaled to its car's mass and inertia) or tuned (the config's "
                  "gains for every car: for icart-sim --carriage cart)")
       ->check(CLI::IsMember({"tuned", "by-mass"}));
-  app.add_option("--compensation", mode, "off | on | improved | paper-sign")
+  app.add_option("--compensation", mode,
+                 "off | on | improved | paper-sign (default: improved in garage mode, which removes the "
+                 "shortfall a parked car would keep; on for the paper's rig)")
       ->check(CLI::IsMember({"off", "on", "improved", "paper-sign"}));
   app.add_option("--link-bind", link_bind, "HOST:PORT of this end of the partner link (port printed)");
   app.add_option("--link-peer", link_peer, "HOST:PORT of the partner (leader; the follower answers the sender)");
@@ -110,6 +112,9 @@ int main(int argc, char** argv) {
     const bool leader = role == "leader";
     ra::AgentParams p = ra::agent_params(cfg);
     p.role = leader ? ra::Role::kLeader : ra::Role::kFollower;
+    // The garage sets cars down where their slot is: the mode without the
+    // F / 2K shortfall (docs/control.md, "Beyond the paper").
+    if (mode.empty()) mode = garage_mode ? "improved" : "on";
     p.controller.mode = icart::control::parse_compensation(mode);
     p.gains_follow_load = gains == "by-mass";
     const int want = robot >= 0 ? robot : (leader ? 0 : 1);
@@ -209,8 +214,11 @@ int main(int argc, char** argv) {
         if (st == ra::HwStatus::kOk) have_sample = true;
         if (!have_sample) continue;
         if (!info.lockstep) {  // the agent's own clock sets the period
+          const double hw_t = in.sensor.t;
           in.sensor.tick = own_tick;
           in.sensor.t = static_cast<double>(own_tick) * info.dt;
+          // A fix keeps its age, on the agent's clock.
+          if (in.sensor.pose_fix) in.sensor.fix_t = in.sensor.t - (hw_t - in.sensor.fix_t);
         }
         if (die_tick >= 0 && static_cast<long>(in.sensor.tick) >= die_tick) ::kill(::getpid(), SIGKILL);
         in.n_link = 0;
@@ -220,7 +228,7 @@ int main(int argc, char** argv) {
           in.server_lost = server_link->serverLost();
           in.server_session = server_link->session();
           if (in.sensor.tick % 10 == 0) {
-            const auto& o = exec ? exec->odometry() : core.frontEnd().odometry();
+            const icart::control::Vec3 o = exec ? exec->pose() : core.frontEnd().odometry();
             ra::PublishedState ps;
             ps.tick = in.sensor.tick;
             ps.t = in.sensor.t;

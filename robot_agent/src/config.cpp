@@ -27,6 +27,19 @@ json config_value(const AgentConfig& c) {
         {"coupling_stiffness", vec(c.coupling_stiffness)},
         {"max_internal_force_N", c.max_internal_force}}},
       {"link", {{"rate_hz", c.link_rate}}},
+      {"localisation",
+       {{"use_pose_fix", c.use_pose_fix},
+        {"drift_per_m", c.localisation.drift_per_m},
+        {"heading_drift_per_m", c.localisation.heading_drift_per_m},
+        {"heading_drift_per_rad", c.localisation.heading_drift_per_rad},
+        {"floor_m_per_sqrt_s", c.localisation.floor_m_per_sqrt_s},
+        {"floor_rad_per_sqrt_s", c.localisation.floor_rad_per_sqrt_s},
+        {"fix_noise_m", c.localisation.fix_noise_m},
+        {"fix_noise_rad", c.localisation.fix_noise_rad},
+        {"initial_sigma_m", c.localisation.initial_sigma_m},
+        {"initial_sigma_rad", c.localisation.initial_sigma_rad},
+        {"gate_sigmas", c.localisation.gate_sigmas},
+        {"blend_s", c.localisation_blend_s}}},
       {"rig",
        {{"leader_anchor", vec(c.rig_anchors[0])},
         {"follower_anchor", vec(c.rig_anchors[1])},
@@ -70,6 +83,23 @@ struct Reader {
     if (c.link_rate > c.control_rate) fail("link", "rate_hz", "must not exceed robot.control_rate_hz");
   }
 
+  void localisation(AgentConfig& c) const {
+    const char* s = "localisation";
+    c.use_pose_fix = j[s]["use_pose_fix"].get<bool>();
+    control::PoseFilterParams& p = c.localisation;
+    p.drift_per_m = non_negative(s, "drift_per_m");
+    p.heading_drift_per_m = non_negative(s, "heading_drift_per_m");
+    p.heading_drift_per_rad = non_negative(s, "heading_drift_per_rad");
+    p.floor_m_per_sqrt_s = non_negative(s, "floor_m_per_sqrt_s");
+    p.floor_rad_per_sqrt_s = non_negative(s, "floor_rad_per_sqrt_s");
+    p.fix_noise_m = positive(s, "fix_noise_m");
+    p.fix_noise_rad = positive(s, "fix_noise_rad");
+    p.initial_sigma_m = non_negative(s, "initial_sigma_m");
+    p.initial_sigma_rad = non_negative(s, "initial_sigma_rad");
+    p.gate_sigmas = positive(s, "gate_sigmas");
+    c.localisation_blend_s = non_negative(s, "blend_s");
+  }
+
   void rig(AgentConfig& c) const {
     c.rig_anchors = {to_vec(j["rig"]["leader_anchor"]), to_vec(j["rig"]["follower_anchor"])};
     if ((c.rig_anchors[0] - c.rig_anchors[1]).head<2>().norm() < 0.1)
@@ -98,6 +128,7 @@ AgentConfig read_agent_config(std::string_view text, std::string_view source) {
   r.robot(c);
   c.control = control::read_control_settings(j["controller"].dump(), source, 1.0 / c.control_rate);
   r.link(c);
+  r.localisation(c);
   r.rig(c);
   return c;
 }
@@ -112,6 +143,9 @@ AgentParams agent_params(const AgentConfig& c) {
   p.coupling_stiffness = c.coupling_stiffness;
   p.link_rate = c.link_rate;
   p.safety.max_force = c.max_internal_force;
+  p.use_pose_fix = c.use_pose_fix;
+  p.localisation = c.localisation;
+  p.localisation_blend_s = c.localisation_blend_s;
   return p;
 }
 

@@ -36,8 +36,13 @@ void TrajectoryReference::at(double t, Vec3& pos, Vec3& vel) const noexcept {
 }
 
 GarageExecutor::GarageExecutor(const AgentParams& params, const Vec3& base_pose)
-    : params_(params), kin_(params.geometry), tracker_(params.tracker), solo_(kin_, tracker_, Vec3::Zero(), params.coupling_stiffness) {
+    : params_(params),
+      kin_(params.geometry),
+      tracker_(params.tracker),
+      solo_(kin_, tracker_, Vec3::Zero(), params.coupling_stiffness),
+      filter_(params.localisation) {
   solo_.reset(base_pose);
+  filter_.reset(0.0, base_pose);
   hold_ = base_pose;
   for (auto& p : pool_) (void)free_.push(&p);
 }
@@ -81,6 +86,30 @@ const Vec3& GarageExecutor::odometry() const noexcept {
   if (active_ && active_->core) return active_->core->frontEnd().odometry();
   return solo_.odometry();
 }
+Vec3 GarageExecutor::pose() const noexcept { return filter_.pending().apply(odometry()); }
+
+void GarageExecutor::localise(const SensorSample& s) noexcept {
+  if (!params_.use_pose_fix) return;
+  const bool transport = active_ && started_ && active_->kind == StepKind::kTransport;
+  const Vec3 odom = odometry();
+  filter_.record(s.t, odom);
+  if (s.pose_fix) (void)filter_.fuse(s.fix_t, s.fix_pose);
+  const bool may_move = !s.lifted || (transport && active_->role == Role::kLeader);
+  if (!may_move || filter_.pending().identity()) return;
+  const double dt = params_.controller.dt;
+  const control::PoseCorrection q = filter_.take(dt / std::max(params_.localisation_blend_s, dt), odom);
+  if (transport) {
+    active_->core->correctPose(q);
+    return;
+  }
+  solo_.correct(q);
+  // A robot holding still stays where it is: its hold pose was taken in the
+  // frame the correction moves (a follower's, after a transport it could not
+  // correct, is off by the transport's drift). A path is the plan's, in the
+  // world: a robot on one goes where the correction says the path is.
+  hold_ = q.apply(hold_);
+}
+
 AgentState GarageExecutor::state() const noexcept {
   if (active_ && active_->core) return active_->core->state();
   return state_;
@@ -280,6 +309,7 @@ CommandSample GarageExecutor::step(const TickInput& in, PartnerLink& link) noexc
       next_progress_ += 1.0;
       if (p.role == Role::kLeader && end_t_ > 0) progress(ref_rel / end_t_);
     }
+    localise(in.sensor);
     return c;
   }
   // Driving alone (or holding still).
@@ -313,6 +343,7 @@ CommandSample GarageExecutor::step(const TickInput& in, PartnerLink& link) noexc
       c.lift = lift_;
       c.state = state();
       c.cause = cause_;
+      localise(in.sensor);
       return c;
     }
   }
@@ -389,6 +420,7 @@ CommandSample GarageExecutor::step(const TickInput& in, PartnerLink& link) noexc
   c.lift = lift_;
   c.state = path_stopping_ ? AgentState::kStopping : state();
   c.cause = path_stopping_ ? stop_why_ : cause_;
+  localise(in.sensor);
   return c;
 }
 

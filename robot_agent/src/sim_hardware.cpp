@@ -75,6 +75,9 @@ class SimHardware final : public HardwareInterface {
       out.encoders.wheel_rate = s.wheel_rate;
       out.wrench = Vec3(s.wrench[0], s.wrench[1], s.wrench[2]);
       out.lifted = (s.flags & hw::kFlagLifted) != 0;
+      out.pose_fix = (s.flags & hw::kFlagPoseFix) != 0;
+      out.fix_pose = Vec3(s.fix_pose[0], s.fix_pose[1], s.fix_pose[2]);
+      out.fix_t = s.fix_t;
       fresh = true;
       if (lockstep_) break;  // one tick at a time
     }

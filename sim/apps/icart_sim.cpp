@@ -44,6 +44,16 @@ int main(int argc, char** argv) {
   app.add_option("--odometry-bias", odo_bias, "Garage: relative wheel-encoder bias (drift) of every robot");
   app.add_option("--odometry-noise", odo_noise, "Garage: relative wheel-encoder noise of every robot");
   app.add_option("--force-noise", force_noise, "Garage: force sensor noise [N]");
+  icart::sim::PoseFixParams fix;
+  double fix_noise_deg = fix.noise_rad * 180.0 / 3.14159265358979323846;
+  app.add_option("--pose-fix-rate", fix.rate_hz, "Garage: absolute pose fixes per second for each robot (0: none)")
+      ->check(CLI::NonNegativeNumber);
+  app.add_option("--pose-fix-noise", fix.noise_m, "Garage: a fix's position noise, 1 sigma per axis [m]")
+      ->check(CLI::NonNegativeNumber)->capture_default_str();
+  app.add_option("--pose-fix-noise-deg", fix_noise_deg, "Garage: a fix's heading noise, 1 sigma [deg]")
+      ->check(CLI::NonNegativeNumber)->capture_default_str();
+  app.add_option("--pose-fix-latency", fix.latency_s, "Garage: from a fix's measurement to its delivery [s]")
+      ->check(CLI::NonNegativeNumber)->capture_default_str();
   double rolling = icart::sim::CarriageParams{}.rolling_coefficient;
   app.add_option("--rolling-coefficient", rolling,
                  "Garage: rolling resistance of the lifters' load wheels, of the weight they carry")
@@ -83,6 +93,8 @@ int main(int argc, char** argv) {
       o.world.layout = icart::layout::load_layout(garage);
       for (const auto& c : cars) o.world.cars.push_back(icart::sim::parseCarPlacement(c, o.world.layout));
       o.world.force_noise = force_noise;
+      o.world.pose_fix = fix;
+      o.world.pose_fix.noise_rad = fix_noise_deg * 3.14159265358979323846 / 180.0;
       o.world.carriage.rolling_coefficient = rolling;
       o.world.carriage.model = carriage == "car" ? icart::sim::CarriageParams::Model::kCar
                                                  : icart::sim::CarriageParams::Model::kPaperCart;

@@ -331,6 +331,11 @@ struct GarageServer::Impl {
         const Vec3& w = world.sensorWrench(a->robot);
         s.wrench = {w.x(), w.y(), w.z()};
         s.flags = world.lifted(a->robot) ? hw::kFlagLifted : 0u;
+        if (PoseFix fix; world.poseFix(a->robot, fix)) {
+          s.flags |= hw::kFlagPoseFix;
+          s.fix_pose = {fix.pose.x(), fix.pose.y(), fix.pose.z()};
+          s.fix_t = fix.measured_t;
+        }
         if (!hw::net::send_all(a->fd.get(), b.data(), hw::encode(s, b))) drop(*a, "write failed");
       }
       for (Agent* a : by_robot) {

@@ -120,6 +120,38 @@ struct GarageWorld::Impl {
   std::vector<layout::CarSpec> spec;
   std::vector<int> car_object;  // index in objects
   RobotClearance clearance, carried_clearance;
+  // Localisers: each robot's fixes measured and not yet delivered (oldest
+  // first), the next measurement instant, and the fix delivered this step.
+  static constexpr std::size_t kFixesInFlight = 64;
+  std::mt19937_64 fix_rng;
+  std::vector<std::array<PoseFix, kFixesInFlight>> fix_queue;  // rings
+  std::vector<std::size_t> fix_head, fix_count;
+  std::vector<double> next_fix_t;
+  std::vector<char> fix_ready;
+  std::vector<PoseFix> fix_out;
+
+  void localise(std::size_t i) {
+    const PoseFixParams& p = opt.pose_fix;
+    fix_ready[i] = 0;
+    if (p.rate_hz <= 0.0) return;
+    if (t + 1e-12 >= next_fix_t[i]) {
+      next_fix_t[i] += 1.0 / p.rate_hz;
+      const Vec3& truth = bases[i].pose();
+      PoseFix f;
+      f.pose = Vec3(truth.x() + p.noise_m * normal(fix_rng), truth.y() + p.noise_m * normal(fix_rng),
+                    control::wrapAngle(truth.z() + p.noise_rad * normal(fix_rng)));
+      f.measured_t = t;
+      fix_queue[i][(fix_head[i] + fix_count[i]) % kFixesInFlight] = f;
+      ++fix_count[i];  // the options keep it below kFixesInFlight
+    }
+    const PoseFix& oldest = fix_queue[i][fix_head[i]];
+    if (fix_count[i] > 0 && oldest.measured_t + p.latency_s <= t + 1e-12) {
+      fix_out[i] = oldest;
+      fix_head[i] = (fix_head[i] + 1) % kFixesInFlight;
+      --fix_count[i];
+      fix_ready[i] = 1;
+    }
+  }
 
   void addObject(std::string name, int kind, int index, double len, double wid, const Vec3& pose) {
     Object ob;
@@ -255,6 +287,21 @@ GarageWorld::GarageWorld(const GarageWorldOptions& o) : impl_(std::make_unique<I
   m.sensed.assign(n, Vec3::Zero());
   m.enc.resize(n);
   for (std::size_t i = 0; i < n; ++i) m.enc[i] = m.bases[i].casters();
+  if (o.pose_fix.rate_hz < 0 || o.pose_fix.noise_m < 0 || o.pose_fix.noise_rad < 0 || o.pose_fix.latency_s < 0)
+    throw std::invalid_argument("pose fix rate, noise and latency must be >= 0");
+  if (o.pose_fix.latency_s * o.pose_fix.rate_hz + 2.0 > static_cast<double>(Impl::kFixesInFlight))
+    throw std::invalid_argument("pose fix latency too long for its rate (at most " +
+                                std::to_string(Impl::kFixesInFlight - 2) + " fixes in flight)");
+  // A stream of its own: fixes on or off leave every other noise as it was.
+  m.fix_rng.seed(o.seed ^ 0x6c6f63616c697365ull);
+  m.fix_queue.resize(n);
+  m.fix_head.assign(n, 0);
+  m.fix_count.assign(n, 0);
+  m.fix_ready.assign(n, 0);
+  m.fix_out.resize(n);
+  m.next_fix_t.resize(n);
+  for (std::size_t i = 0; i < n; ++i)
+    m.next_fix_t[i] = o.pose_fix.rate_hz > 0 ? (static_cast<double>(i) + 1.0) / (static_cast<double>(n) * o.pose_fix.rate_hz) : 0.0;
   // The collision world: outer walls, interior walls, pillars, robots, cars.
   auto add = [&](std::string name, int kind, int index, double len, double wid, const Vec3& pose) {
     m.addObject(std::move(name), kind, index, len, wid, pose);
@@ -378,6 +425,7 @@ void GarageWorld::step(double dt) {
       }
     }
     m.enc[i] = e;
+    m.localise(i);
   }
   if (m.steps % static_cast<std::uint64_t>(m.opt.monitor_every) == 0) m.monitor();
 }
@@ -386,6 +434,12 @@ double GarageWorld::time() const noexcept { return impl_->t; }
 const Vec3& GarageWorld::basePose(int r) const noexcept { return impl_->bases[static_cast<std::size_t>(r)].pose(); }
 const control::CasterState& GarageWorld::encoders(int r) const noexcept { return impl_->enc[static_cast<std::size_t>(r)]; }
 const Vec3& GarageWorld::sensorWrench(int r) const noexcept { return impl_->sensed[static_cast<std::size_t>(r)]; }
+bool GarageWorld::poseFix(int r, PoseFix& out) const noexcept {
+  const auto i = static_cast<std::size_t>(r);
+  if (!impl_->fix_ready[i]) return false;
+  out = impl_->fix_out[i];
+  return true;
+}
 bool GarageWorld::lifted(int r) const noexcept { return impl_->engaged[static_cast<std::size_t>(r)] >= 0; }
 int GarageWorld::liftedCar(int r) const noexcept { return impl_->engaged[static_cast<std::size_t>(r)]; }
 Vec3 GarageWorld::carPose(int c) const noexcept { return impl_->carPose(c); }

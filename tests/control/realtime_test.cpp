@@ -1,12 +1,14 @@
 // Proves the control step is real-time safe: across thousands of steps of
-// the leader, the follower, the base tracker and the caster kinematics there
-// is no heap allocation and no mutex lock, and every step is noexcept.
+// the leader, the follower, the base tracker, the caster kinematics and the
+// localisation filter there is no heap allocation and no mutex lock, and
+// every step is noexcept.
 //
 // malloc/calloc/realloc and pthread_mutex_lock are replaced in this binary
 // (tests/common/rt_counters.hpp); they count while a guard is armed.
 #include "../common/rt_counters.hpp"
 #include "icart/control/caster.hpp"
 #include "icart/control/controllers.hpp"
+#include "icart/control/pose_filter.hpp"
 #include "icart/control/quintic.hpp"
 #include "icart/control/robot_frontend.hpp"
 
@@ -66,6 +68,10 @@ TEST_F(RealTime, ControlStepsNeverAllocateLockOrThrow) {
   ff.reset(Vec3(0, -0.8, 0));
   static_assert(noexcept(fl.update(cs, v, 1e-3)));
   static_assert(noexcept(fl.command(ct, cs)));
+  PoseFilter filter;
+  static_assert(noexcept(filter.record(0.0, v)));
+  static_assert(noexcept(filter.fuse(0.0, v)));
+  static_assert(noexcept(filter.applied()));
   CasterState cl, cf;
   double sink = 0.0;
   auto tick = [&](int k) {
@@ -77,6 +83,8 @@ TEST_F(RealTime, ControlStepsNeverAllocateLockOrThrow) {
     const ControlTarget tf = follower.step(fs, ls.dx_fr, mf.wrench, false, mf.deflection);
     cl = fl.command(tl, cl);
     cf = ff.command(tf, cf);
+    filter.record(k * 1e-3, ml.base_pose);  // the localisation, a fix every 100 ms
+    if (k % 100 == 0 && filter.fuse(k * 1e-3 - 0.05, ml.base_pose + Vec3(0.002, -0.001, 0.0005))) filter.applied();
     sink += tl.pose.y() + tf.pose.y() + kin.forward(cl).x() + integrateTwist(ml.base_pose, Vec3(0, 1, 0), 1e-3).y();
   };
   tick(0);  // warm up outside the guard

@@ -155,6 +155,8 @@ TEST(E2E, ThreePairsThirtyJobsNoCollisionEveryCarWhereTheDbSays) {
   EXPECT_EQ(vehicles.size(), static_cast<std::size_t>(kJobs));
   std::set<std::string> slots;
   double worst_cm = 0, worst_deg = 0;  // the recorded set-down pose against the truth
+  std::vector<double> placement_mm;    // each car's centre against its slot's (the truth)
+  double placement_worst_deg = 0;
   for (const auto& v : vehicles) {
     EXPECT_EQ(col(v, "state"), "parked") << col(v, "plate");
     const auto* sl = L.find_slot(col(v, "slot"));
@@ -166,6 +168,8 @@ TEST(E2E, ThreePairsThirtyJobsNoCollisionEveryCarWhereTheDbSays) {
     const layout::Pose2 at{std::stod(col(v, "x")), std::stod(col(v, "y")), std::stod(col(v, "theta"))};
     EXPECT_TRUE(car_at(s, col(v, "plate"), at, "its recorded position", 0.02, 1.0));
     if (const auto* c = s.car(col(v, "plate"))) {
+      placement_mm.push_back(1e3 * std::hypot(c->x - sl->pose.x, c->y - sl->pose.y));
+      placement_worst_deg = std::max(placement_worst_deg, std::abs(angle_diff(c->theta, sl->pose.theta)) * 180 / M_PI);
       worst_cm = std::max(worst_cm, 100 * std::hypot(c->x - at.x, c->y - at.y));
       worst_deg = std::max(worst_deg, std::abs(angle_diff(c->theta, at.theta)) * 180 / M_PI);
     }
@@ -177,6 +181,10 @@ TEST(E2E, ThreePairsThirtyJobsNoCollisionEveryCarWhereTheDbSays) {
   EXPECT_EQ(col(db.one("select count(*) as n from slots where state!='free'"), "n"), std::to_string(kJobs));
   std::cout << "simulated " << s.t << " s for " << kJobs << " parks; recorded positions at most " << worst_cm
             << " cm and " << worst_deg << " deg from the truth\n";
+  std::sort(placement_mm.begin(), placement_mm.end());
+  if (!placement_mm.empty())
+    std::cout << "placement against the slots' centres: median " << placement_mm[placement_mm.size() / 2]
+              << " mm, max " << placement_mm.back() << " mm, heading max " << placement_worst_deg << " deg\n";
   const auto rep = g.stop();
   ASSERT_TRUE(g.final_report().has_value());
   EXPECT_EQ(rep.contacts.size(), 0u) << contacts_text(rep);

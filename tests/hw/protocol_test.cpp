@@ -16,7 +16,9 @@ TEST(HwProtocol, FramesRoundTripThroughPartialReads) {
   s.steer = {0.1, -0.2};
   s.wheel_rate = {1.5, 2.5};
   s.wrench = {3.0, 4.0, 5.0};
-  s.flags = hw::kFlagLifted;
+  s.flags = hw::kFlagLifted | hw::kFlagPoseFix;
+  s.fix_pose = {10.5, -2.25, 0.75};
+  s.fix_t = 0.041;
   hw::Command c;
   c.tick = 42;
   c.steer = {1.0, 2.0};
@@ -39,7 +41,9 @@ TEST(HwProtocol, FramesRoundTripThroughPartialReads) {
         EXPECT_EQ(f.type, hw::MsgType::kSensor);
         EXPECT_EQ(f.sensor.tick, 42u);
         EXPECT_EQ(f.sensor.wrench[2], 5.0);
-        EXPECT_EQ(f.sensor.flags, hw::kFlagLifted);
+        EXPECT_EQ(f.sensor.flags, hw::kFlagLifted | hw::kFlagPoseFix);
+        EXPECT_EQ(f.sensor.fix_pose[1], -2.25);
+        EXPECT_EQ(f.sensor.fix_t, 0.041);
       } else {
         EXPECT_EQ(f.type, hw::MsgType::kCommand);
         EXPECT_EQ(f.command.lift, hw::Lift::kUp);

@@ -7,6 +7,7 @@
 /// allocate nothing).
 #include "icart/control/caster.hpp"
 #include "icart/control/controllers.hpp"
+#include "icart/control/pose_filter.hpp"
 
 namespace icart::control {
 
@@ -82,6 +83,8 @@ class RobotFrontEnd {
   }
 
   const Vec3& odometry() const noexcept { return odom_; }
+  /// Moves the odometry by a localisation's correction (PoseFilter::take).
+  void correct(const PoseCorrection& c) noexcept { odom_ = c.apply(odom_); }
   const Vec3& baseInCar() const noexcept { return anchor_; }
 
  private:

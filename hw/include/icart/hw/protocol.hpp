@@ -27,7 +27,7 @@
 namespace icart::hw {
 
 inline constexpr std::uint32_t kMagic = 0x57484349u;  // "ICHW" read little-endian
-inline constexpr std::uint16_t kVersion = 2;
+inline constexpr std::uint16_t kVersion = 3;
 inline constexpr std::size_t kHeaderSize = 12;
 inline constexpr std::size_t kMaxPayload = 256;
 inline constexpr std::size_t kMaxFrame = kHeaderSize + kMaxPayload;
@@ -56,6 +56,8 @@ struct Welcome {
 };
 /// Sensor flags.
 inline constexpr std::uint32_t kFlagLifted = 1u << 0;
+/// This frame carries a new absolute pose fix (Sensor::fix_pose).
+inline constexpr std::uint32_t kFlagPoseFix = 1u << 1;
 struct Sensor {
   std::uint64_t tick = 0;
   double t = 0.0;
@@ -63,6 +65,12 @@ struct Sensor {
   std::array<double, 2> wheel_rate{};  ///< wheel encoders [rad/s]
   std::array<double, 3> wrench{};      ///< force sensor, base frame (fx, fy, mz)
   std::uint32_t flags = 0;
+  /// With kFlagPoseFix: an absolute fix of the base pose (a lidar or
+  /// floor-marker localiser; world frame, x, y [m], theta [rad]) and the
+  /// instant it was measured (on this clock; earlier than t by the
+  /// localiser's latency).
+  std::array<double, 3> fix_pose{};
+  double fix_t = 0.0;
 };
 struct Command {
   std::uint64_t tick = 0;

@@ -34,6 +34,22 @@ class LaunchError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+/// The simulated robots' sensor errors, as a real garage's would have them:
+/// wheel encoders reading 1 % long (a worn or mis-measured wheel) with 1 %
+/// noise per reading, and a localiser's fixes at 10 Hz of 1 cm and
+/// 0.2 degrees, 50 ms late (a lidar matched to the map). Passed to
+/// icart-sim (--odometry-bias, --odometry-noise, --pose-fix-*).
+struct SimSensors {
+  double odometry_bias = 0.01;
+  double odometry_noise = 0.01;
+  double pose_fix_rate_hz = 10.0;
+  double pose_fix_noise_m = 0.01;
+  double pose_fix_noise_deg = 0.2;
+  double pose_fix_latency_s = 0.05;
+};
+/// Exact sensors: no drift, no noise, no fixes (dead reckoning is exact).
+SimSensors exact_sensors();
+
 struct GarageOptions {
   std::string garage_file;              ///< icart-garage/1 JSON
   std::vector<std::string> pairs;       ///< pair ids to run agents for; empty: every pair
@@ -43,6 +59,7 @@ struct GarageOptions {
   bool lockstep = true;                 ///< icart-sim --clock lockstep (false: realtime)
   std::vector<std::string> server_args; ///< extra icart-server options
   std::vector<std::string> sim_args;    ///< extra icart-sim options (e.g. --car C1@IN1)
+  SimSensors sensors;
   std::vector<std::string> agent_args;  ///< extra options for every agent
   std::map<std::string, std::vector<std::string>> robot_args;  ///< extra options per robot id
   std::string server_log_level = "info";

@@ -84,6 +84,12 @@ struct AgentParams {
   /// robots on one tick and needs none.
   double partner_wait = 0.0;
   SafetyLimits safety;
+  /// Garage: the hardware's absolute pose fixes fused with odometry
+  /// (docs/agent.md, "Localisation"); a correction is spread over
+  /// localisation_blend_s.
+  bool use_pose_fix = true;
+  control::PoseFilterParams localisation;
+  double localisation_blend_s = 0.3;
 };
 
 /// The leader's reference x_d(t) and its rate.
@@ -183,6 +189,8 @@ class AgentCore {
   const control::LeaderController::State& leaderState() const noexcept { return ls_; }
   const control::FollowerController::State& followerState() const noexcept { return fs_; }
   const control::RobotFrontEnd& frontEnd() const noexcept { return io_; }
+  /// Moves its odometry by a localisation's correction. Real-time safe.
+  void correctPose(const control::PoseCorrection& c) noexcept { io_.correct(c); }
   const AgentParams& params() const noexcept { return p_; }
   /// How long the leader's reference has waited for the partner's first
   /// datagram (AgentParams::partner_wait): the reference runs that much late.

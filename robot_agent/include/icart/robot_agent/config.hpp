@@ -23,6 +23,10 @@ struct AgentConfig {
   double max_internal_force = 2000.0;  ///< SafetyLimits::max_force [N]
   // section "link"
   double link_rate = 50.0;  ///< [Hz]
+  // section "localisation" (AgentParams::use_pose_fix, localisation, localisation_blend_s)
+  bool use_pose_fix = true;
+  control::PoseFilterParams localisation;
+  double localisation_blend_s = 0.3;
   // section "rig": the paper's rig, where the leader is given a fixed move
   std::array<Vec3, 2> rig_anchors{Vec3(0.0, 0.8, 0.0), Vec3(0.0, -0.8, 0.0)};  ///< robot 0's and 1's, car frame
   Vec3 rig_move{0.0, 1.0, 0.0};  ///< displacement of the car centre [m, m, rad]

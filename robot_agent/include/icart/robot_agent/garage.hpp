@@ -137,6 +137,10 @@ class GarageExecutor {
   /// link if the transport asks for it.
   CommandSample step(const TickInput& in, PartnerLink& link) noexcept;
   const Vec3& odometry() const noexcept;
+  /// Where the robot is, as it reports itself: its odometry with the
+  /// localisation's correction that it has not applied yet (held while it
+  /// carries a car as the follower, or holds one between steps).
+  Vec3 pose() const noexcept;
   AgentState state() const noexcept;
   StopCause cause() const noexcept;
   bool busy() const noexcept { return active_ != nullptr; }
@@ -194,11 +198,16 @@ class GarageExecutor {
   void pathStop(double dt, control::ControlTarget& target) noexcept;
   /// Begins the caster alignment of a path step starting now if it needs one.
   void beginAlign(const control::CasterState& encoders) noexcept;
+  /// Fuses this period's odometry and fix, and applies the correction where
+  /// the robot may move for it: not while it holds a car, except as the
+  /// leader of a transport (its tracking of the car's path).
+  void localise(const SensorSample& s) noexcept;
 
   AgentParams params_;
   control::CasterKinematics kin_;
   control::BaseTracker tracker_;
   control::RobotFrontEnd solo_;
+  control::PoseFilter filter_;
   std::array<StepPlan, kPool> pool_;
   SpscQueue<StepPlan*, 8> free_, ready_;
   SpscQueue<StepEvent, 64> events_;

@@ -46,6 +46,11 @@ struct SensorSample {
   control::CasterState encoders;
   Vec3 wrench = Vec3::Zero();  ///< force sensor, base frame (fx, fy, mz)
   bool lifted = false;
+  /// An absolute pose fix came with this sample (hw::kFlagPoseFix): the
+  /// base pose, world frame, as measured at fix_t on this clock.
+  bool pose_fix = false;
+  Vec3 fix_pose = Vec3::Zero();
+  double fix_t = 0.0;
 };
 
 /// One period's commands, with the status the agent reports alongside.

@@ -71,6 +71,22 @@ struct OdometryNoise {
   double steer = 0.0;       ///< [rad]
 };
 
+/// Each robot's absolute localiser (a lidar matched to the garage's map, or
+/// floor markers): a fix of its base pose every 1 / rate_hz, with Gaussian
+/// noise, delivered latency_s after it was measured. The robots' fixes are
+/// spread evenly over the period, as unsynchronised localisers would be.
+struct PoseFixParams {
+  double rate_hz = 0.0;                 ///< 0: no fixes (dead reckoning only)
+  double noise_m = 0.01;                ///< per axis, 1 sigma
+  double noise_rad = 0.2 * 3.14159265358979323846 / 180.0;
+  double latency_s = 0.0;               ///< measurement to delivery
+};
+/// A fix as delivered.
+struct PoseFix {
+  Vec3 pose = Vec3::Zero();
+  double measured_t = 0.0;
+};
+
 struct GarageWorldOptions {
   layout::Layout layout;
   std::vector<CarPlacement> cars;
@@ -86,6 +102,7 @@ struct GarageWorldOptions {
   double force_noise = 0.0;  ///< [N] per axis
   double moment_noise = 0.0;
   std::vector<OdometryNoise> odometry;  ///< per robot (missing: exact)
+  PoseFixParams pose_fix;
   double dock_tolerance_m = 0.05;
   double dock_tolerance_rad = 0.05;
   int substeps = 2;
@@ -148,6 +165,8 @@ class GarageWorld {
   const Vec3& basePose(int robot) const noexcept;
   const control::CasterState& encoders(int robot) const noexcept;
   const Vec3& sensorWrench(int robot) const noexcept;
+  /// The fix delivered in the last step(), if one was.
+  bool poseFix(int robot, PoseFix& out) const noexcept;
   bool lifted(int robot) const noexcept;      ///< its lifter holds a car
   int liftedCar(int robot) const noexcept;    ///< that car, or -1
   Vec3 carPose(int car) const noexcept;
