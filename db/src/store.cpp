@@ -2,6 +2,7 @@
 
 #include <sqlite3.h>
 
+#include <algorithm>
 #include <chrono>
 #include <condition_variable>
 #include <mutex>
@@ -188,10 +189,11 @@ struct Conn {
     }
     return Stmt(db, it->second);
   }
-  int user_version() {
-    Stmt s = prepare("PRAGMA user_version");
-    return s.step() ? static_cast<int>(s.i64(0)) : 0;
+  std::int64_t pragma_int(const std::string& pragma) {
+    Stmt s = prepare(pragma);
+    return s.step() ? s.i64(0) : 0;
   }
+  int user_version() { return static_cast<int>(pragma_int("PRAGMA user_version")); }
 };
 
 void open_conn(Conn& c, const std::string& path, int busy_ms, bool create) {
@@ -304,6 +306,15 @@ class FairMutex {
   std::uint64_t next_ = 0, serving_ = 0;
 };
 
+/// How long a TRUNCATE checkpoint waits for readers still on the WAL to end
+/// (busy handler of the checkpointer's connection) while it holds the write
+/// turn. This store's reads are single statements of milliseconds; a reader
+/// that keeps its snapshot longer (another process) makes the checkpoint stop
+/// there, as PASSIVE, rather than hold every writer up for the busy timeout.
+constexpr int kTruncateBusyMs = 200;
+/// Bytes per WAL frame beyond the page: its header.
+constexpr std::int64_t kWalFrameHeaderBytes = 24;
+
 struct Store::Impl {
   Conn writer;
   FairMutex write_turn;  ///< taken by every write transaction (Store::write), in order
@@ -315,6 +326,13 @@ struct Store::Impl {
   std::mutex ckpt_mu;
   std::condition_variable ckpt_cv;
   bool ckpt_stop = false;
+  bool turn_handed = false;  ///< the write turn is the checkpointer's (under ckpt_mu)
+  // The WAL's length in pages, as the writer's last commit left it, and the
+  // length at which the next write turn goes to the checkpointer. Both are
+  // only touched by the holder of the write turn.
+  int wal_pages = 0;
+  int wal_limit_pages = 0;
+  int truncate_at_pages = 0;
 
   ~Impl() {
     {
@@ -323,6 +341,73 @@ struct Store::Impl {
     }
     ckpt_cv.notify_all();
     if (ckpt_thread.joinable()) ckpt_thread.join();
+  }
+
+  /// Called with the write turn held, after a commit: true if the turn went
+  /// to the checkpointer, which gives it back once the WAL is emptied.
+  bool hand_turn_if_wal_full() {
+    if (!ckpt_thread.joinable() || wal_pages < truncate_at_pages) return false;
+    {
+      std::lock_guard lk(ckpt_mu);
+      turn_handed = true;
+    }
+    ckpt_cv.notify_all();
+    return true;
+  }
+
+  /// With the write turn held: no write can come between, so the WAL is
+  /// copied whole and starts over empty.
+  void truncate_wal() {
+    const int rc = sqlite3_wal_checkpoint_v2(checkpointer.db, nullptr, SQLITE_CHECKPOINT_TRUNCATE, nullptr, nullptr);
+    if (rc == SQLITE_OK) {
+      wal_pages = 0;
+      truncate_at_pages = wal_limit_pages;
+    } else {  // a reader kept an old snapshot: again after as many pages more
+      truncate_at_pages = wal_pages + wal_limit_pages;
+    }
+  }
+
+  void checkpointer_loop(std::chrono::milliseconds period) {
+    std::unique_lock lk(ckpt_mu);
+    for (;;) {
+      ckpt_cv.wait_for(lk, period, [this] { return ckpt_stop || turn_handed; });
+      if (turn_handed) {
+        lk.unlock();
+        truncate_wal();
+        lk.lock();
+        turn_handed = false;
+        write_turn.unlock();
+        continue;
+      }
+      if (ckpt_stop) return;
+      lk.unlock();
+      // PASSIVE: copies what it can without blocking writers or readers.
+      sqlite3_wal_checkpoint_v2(checkpointer.db, nullptr, SQLITE_CHECKPOINT_PASSIVE, nullptr, nullptr);
+      lk.lock();
+    }
+  }
+
+  /// The background checkpointer; SQLite's automatic one is off.
+  void start_checkpointer(const std::string& path, const Options& o) {
+    writer.exec("PRAGMA wal_autocheckpoint=0");
+    const std::int64_t page = writer.pragma_int("PRAGMA page_size");
+    wal_limit_pages = static_cast<int>(std::max<std::int64_t>(1, o.wal_limit_bytes / (page + kWalFrameHeaderBytes)));
+    truncate_at_pages = wal_limit_pages;
+    writer.exec(("PRAGMA journal_size_limit=" + std::to_string(o.wal_limit_bytes)).c_str());
+    sqlite3_wal_hook(
+        writer.db,
+        [](void* self, sqlite3*, const char*, int pages) {
+          static_cast<Impl*>(self)->wal_pages = pages;
+          return SQLITE_OK;
+        },
+        this);
+    open_conn(checkpointer, path, kTruncateBusyMs, false);
+    // A connection opens the WAL only when it first reads: until then a
+    // checkpoint through it does nothing at all.
+    checkpointer.exec("SELECT 1 FROM sqlite_schema LIMIT 1");
+    ckpt_thread = std::thread([this, period = std::chrono::milliseconds(o.checkpoint_interval_ms)] {
+      checkpointer_loop(period);
+    });
   }
 };
 
@@ -354,28 +439,30 @@ Store::Store(const std::string& path, Options o) : impl_(std::make_unique<Impl>(
   }
   impl_->version = w.user_version();
   open_conn(impl_->reader, path, o.busy_timeout_ms, false);
-  if (o.checkpoint_interval_ms > 0) {
-    w.exec("PRAGMA wal_autocheckpoint=0");
-    open_conn(impl_->checkpointer, path, o.busy_timeout_ms, false);
-    Impl* m = impl_.get();
-    const auto period = std::chrono::milliseconds(o.checkpoint_interval_ms);
-    m->ckpt_thread = std::thread([m, period] {
-      std::unique_lock lk(m->ckpt_mu);
-      while (!m->ckpt_cv.wait_for(lk, period, [m] { return m->ckpt_stop; })) {
-        // PASSIVE: copies what it can without blocking writers or readers.
-        sqlite3_wal_checkpoint_v2(m->checkpointer.db, nullptr, SQLITE_CHECKPOINT_PASSIVE, nullptr, nullptr);
-      }
-    });
-  }
+  if (o.checkpoint_interval_ms > 0) impl_->start_checkpointer(path, o);
 }
 
 Store::~Store() = default;
 
 int Store::schema_version() const { return impl_->version; }
 
+namespace {
+/// Holds the write turn; gives it back at the end unless it was handed on.
+struct WriteTurn {
+  FairMutex& turn;
+  bool handed_on = false;
+  explicit WriteTurn(FairMutex& t) : turn(t) { turn.lock(); }
+  ~WriteTurn() {
+    if (!handed_on) turn.unlock();
+  }
+  WriteTurn(const WriteTurn&) = delete;
+  WriteTurn& operator=(const WriteTurn&) = delete;
+};
+}  // namespace
+
 void Store::write(const std::function<void(Tx&)>& fn) {
   Conn& w = impl_->writer;
-  std::lock_guard lk(impl_->write_turn);
+  WriteTurn turn(impl_->write_turn);
   w.exec("BEGIN IMMEDIATE");
   try {
     Tx tx(&w);
@@ -385,6 +472,8 @@ void Store::write(const std::function<void(Tx&)>& fn) {
     sqlite3_exec(w.db, "ROLLBACK", nullptr, nullptr, nullptr);
     throw;
   }
+  // Committed: from here nothing may throw (the caller would take the write for failed).
+  turn.handed_on = impl_->hand_turn_if_wal_full();
 }
 
 void Store::sync_garage(const std::string& name, const std::vector<SlotRow>& slots,

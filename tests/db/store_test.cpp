@@ -4,8 +4,11 @@
 #include <sqlite3.h>
 #include <unistd.h>
 
+#include <algorithm>
+#include <chrono>
 #include <filesystem>
 #include <string>
+#include <thread>
 
 namespace fs = std::filesystem;
 using namespace icart;
@@ -402,4 +405,56 @@ TEST(Store, TelemetryIsBoundedPerJobAndRobotAndIgnoresRepeats) {
   EXPECT_EQ(back[5].robot, "R2");
   EXPECT_EQ(count(t.path(), "SELECT COUNT(*) FROM job_telemetry"), 8);
   EXPECT_TRUE(s.telemetry(id + 1).empty());
+}
+
+namespace {
+std::int64_t file_size(const std::string& path) {
+  std::error_code ec;
+  const auto n = fs::file_size(path, ec);
+  return ec ? 0 : static_cast<std::int64_t>(n);
+}
+/// A WAL frame: a page of SQLite's default size (the store keeps it) and its header.
+constexpr std::int64_t kFrameBytes = 4096 + 24;
+/// One job inserted alone: the job, its event, their indexes and sequence,
+/// about 8 pages; 32 leave room for b-tree splits.
+constexpr std::int64_t kOneJobCommitBytes = 32 * kFrameBytes;
+}  // namespace
+
+// The WAL is emptied once it reaches its limit, before the next write, even
+// when writes never pause (a PASSIVE checkpoint alone never lets it start over).
+TEST(Store, WalStaysUnderItsLimitPlusOneCommitWhileWritesNeverPause) {
+  TempDb t;
+  db::Store::Options o;
+  o.wal_limit_bytes = 64 * 1024;  // small, so that a few hundred writes cross it often
+  db::Store s(t.path(), o);
+  seed_garage(s);
+  constexpr int kWrites = 400;    // ~3,200 pages of WAL without checkpoints: 50 limits
+  const std::int64_t bound = o.wal_limit_bytes + kOneJobCommitBytes;
+  std::int64_t most = 0;
+  for (int i = 0; i < kWrites; ++i) {
+    s.write([&](db::Tx& tx) { tx.insert_job(park("W-" + std::to_string(i))); });
+    most = std::max(most, file_size(t.path() + "-wal"));
+  }
+  EXPECT_LE(most, bound);
+  EXPECT_GT(most, 0);
+  EXPECT_EQ(s.unfinished_jobs().size(), static_cast<std::size_t>(kWrites));
+}
+
+// The background checkpoint copies the WAL into the database (its
+// connection has to have read the database first, or it does nothing).
+TEST(Store, TheBackgroundCheckpointCopiesTheWalIntoTheDatabase) {
+  TempDb t;
+  db::Store::Options o;
+  o.checkpoint_interval_ms = 20;
+  db::Store s(t.path(), o);
+  seed_garage(s);
+  const std::int64_t before = file_size(t.path());
+  s.write([&](db::Tx& tx) {
+    for (int i = 0; i < 200; ++i) tx.insert_job(park("C-" + std::to_string(i)));
+  });
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+  while (file_size(t.path()) <= before && std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  EXPECT_GT(file_size(t.path()), before) << "no checkpoint copied the WAL into the database";
 }

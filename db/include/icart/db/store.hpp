@@ -9,7 +9,8 @@
 //   its job_events row are written together (Tx::set_job_state).
 // - Thread-safe: one write connection and one read connection, each behind
 //   its own mutex; WAL lets reads proceed while a write commits. WAL
-//   checkpoints run on a background thread so no commit pays for them.
+//   checkpoints run on a background thread so no commit pays for them, and
+//   the WAL stays bounded under any load (Options::wal_limit_bytes).
 // SQLite types never appear here.
 #include <cstdint>
 #include <functional>
@@ -25,6 +26,10 @@ namespace icart::db {
 
 /// Latest schema version this build knows.
 inline constexpr int kSchemaVersion = 7;
+
+/// The WAL size (bytes) at which the store empties it (Store::Options::wal_limit_bytes):
+/// 4 MiB, about a thousand 4 KiB pages, a hundred or so commits of a job submission.
+inline constexpr std::int64_t kWalLimitBytes = std::int64_t{4} << 20;
 
 /// An SQLite failure or a misuse of the store (e.g. an invalid transition).
 class StoreError : public std::runtime_error {
@@ -145,6 +150,16 @@ class Store {
     /// own connection), not inside commits; 0 leaves SQLite's automatic
     /// checkpoint in the committing transaction.
     int checkpoint_interval_ms = 1000;
+    /// With the background thread: once a commit leaves at least this much in
+    /// the WAL, the write turn after it goes to that thread, which copies the
+    /// WAL into the database and truncates it (TRUNCATE) before any other
+    /// write. A PASSIVE checkpoint alone never lets the WAL start over while
+    /// writes keep coming. So the WAL holds less than this plus one
+    /// transaction; more only while a reader outside this store keeps an old
+    /// snapshot past the checkpoint's short wait: it is then tried again once
+    /// the WAL has grown by this much more. The writer also keeps a WAL that
+    /// starts over after a PASSIVE checkpoint to this size (journal_size_limit).
+    std::int64_t wal_limit_bytes = kWalLimitBytes;
   };
 
   /// Opens (creating if needed) and migrates. Throws StoreError.
