@@ -130,6 +130,10 @@ class Reader {
 
 /// Parses text; a syntax error becomes an ApiError (field "").
 inline std::optional<json> parse_text(std::string_view text, ApiError& err) {
+  if (!valid_utf8(text)) {
+    err = ApiError{400, "malformed_json", "", "not valid UTF-8"};
+    return std::nullopt;
+  }
   json j = json::parse(text.begin(), text.end(), nullptr, /*allow_exceptions=*/false);
   if (j.is_discarded()) {
     err = ApiError{400, "malformed_json", "", "body is not valid JSON"};
@@ -137,6 +141,11 @@ inline std::optional<json> parse_text(std::string_view text, ApiError& err) {
   }
   return j;
 }
+
+/// The JSON text of a value. Text that is not UTF-8 (no decoder lets any in,
+/// but a message may quote what a client sent) comes out with U+FFFD in its
+/// place: dump() would throw, and the caller would send no answer at all.
+inline std::string to_text(const json& j) { return j.dump(-1, ' ', false, json::error_handler_t::replace); }
 
 template <class T>
 Parsed<T> failed(const ApiError& e) {

@@ -12,6 +12,7 @@ using detail::failed;
 using detail::json;
 using detail::Reader;
 using detail::success;
+using detail::to_text;
 
 namespace {
 constexpr std::array<std::string_view, 11> kStateNames = {
@@ -135,6 +136,46 @@ Parsed<T> parse_with(std::string_view text, F&& f) {
 }
 }  // namespace
 
+namespace {
+/// What a UTF-8 lead byte starts: the sequence's length (0: not a lead
+/// byte) and the range its second byte must lie in.
+struct Utf8Lead {
+  std::size_t length;
+  unsigned char lo, hi;
+};
+Utf8Lead utf8_lead(unsigned char c) {
+  if (c < 0x80) return {1, 0, 0};
+  if (c >= 0xC2 && c <= 0xDF) return {2, 0x80, 0xBF};
+  if (c == 0xE0) return {3, 0xA0, 0xBF};  // no overlong form
+  if (c == 0xED) return {3, 0x80, 0x9F};  // no surrogate
+  if (c >= 0xE1 && c <= 0xEF) return {3, 0x80, 0xBF};
+  if (c == 0xF0) return {4, 0x90, 0xBF};  // no overlong form
+  if (c >= 0xF1 && c <= 0xF3) return {4, 0x80, 0xBF};
+  if (c == 0xF4) return {4, 0x80, 0x8F};  // up to U+10FFFF
+  return {0, 0, 0};
+}
+/// Length of the UTF-8 sequence at s[i] (1-4), 0 if it is not well formed.
+std::size_t utf8_sequence_length(std::string_view s, std::size_t i) {
+  const Utf8Lead lead = utf8_lead(static_cast<unsigned char>(s[i]));
+  if (lead.length <= 1) return lead.length;  // ASCII, or not a lead byte
+  if (s.size() - i < lead.length) return 0;
+  for (std::size_t k = 1; k < lead.length; ++k) {
+    const auto b = static_cast<unsigned char>(s[i + k]);
+    if (b < (k == 1 ? lead.lo : 0x80) || b > (k == 1 ? lead.hi : 0xBF)) return 0;
+  }
+  return lead.length;
+}
+}  // namespace
+
+bool valid_utf8(std::string_view s) {
+  for (std::size_t i = 0; i < s.size();) {
+    const std::size_t n = utf8_sequence_length(s, i);
+    if (n == 0) return false;
+    i += n;
+  }
+  return true;
+}
+
 std::string_view to_string(JobKind k) { return k == JobKind::park ? "park" : "retrieve"; }
 std::string_view to_string(JobState s) { return kStateNames[static_cast<std::size_t>(s)]; }
 std::optional<JobKind> job_kind_from(std::string_view s) {
@@ -248,10 +289,10 @@ std::string encode(const JobRequest& q) {
   } else {
     o["exit_bay"] = q.bay;
   }
-  return o.dump();
+  return to_text(o);
 }
 
-std::string encode(const JobView& j) { return job_json(j).dump(); }
+std::string encode(const JobView& j) { return to_text(job_json(j)); }
 Parsed<JobView> decode_job_view(std::string_view text) {
   return parse_with<JobView>(text, [](Reader& r) { return read_job(r); });
 }
@@ -267,7 +308,7 @@ std::string encode(const JobDetail& d) {
                       {"at_ms", e.at_ms}});
   }
   o["events"] = std::move(ev);
-  return o.dump();
+  return to_text(o);
 }
 Parsed<JobDetail> decode_job_detail(std::string_view text) {
   return parse_with<JobDetail>(text, [](Reader& r) {
@@ -294,9 +335,8 @@ Parsed<JobDetail> decode_job_detail(std::string_view text) {
 std::string encode(const JobPage& p) {
   json arr = json::array();
   for (const auto& j : p.jobs) arr.push_back(job_json(j));
-  return json{{"jobs", std::move(arr)},
-              {"next_cursor", p.next_cursor ? json(*p.next_cursor) : json(nullptr)}}
-      .dump();
+  return to_text(json{{"jobs", std::move(arr)},
+                      {"next_cursor", p.next_cursor ? json(*p.next_cursor) : json(nullptr)}});
 }
 Parsed<JobPage> decode_job_page(std::string_view text) {
   return parse_with<JobPage>(text, [](Reader& r) {
@@ -332,7 +372,7 @@ std::string encode_slots(const std::vector<SlotView>& slots) {
                        {"state", to_string(s.state)},
                        {"plate", s.plate}});
   }
-  return json{{"slots", std::move(arr)}}.dump();
+  return to_text(json{{"slots", std::move(arr)}});
 }
 Parsed<std::vector<SlotView>> decode_slots(std::string_view text) {
   return parse_with<std::vector<SlotView>>(text, [](Reader& r) {
@@ -380,7 +420,7 @@ std::string encode(const VehicleView& v) {
   json j{{"plate", v.plate},   {"state", to_string(v.state)}, {"slot", v.slot},
          {"car", car_json(v.car)}, {"job_id", v.job_id},    {"updated_ms", v.updated_ms}};
   if (v.position) j["position"] = pose_json(*v.position);
-  return j.dump();
+  return to_text(j);
 }
 Parsed<VehicleView> decode_vehicle(std::string_view text) {
   return parse_with<VehicleView>(text, [](Reader& r) {
@@ -410,7 +450,7 @@ std::string_view to_string(RobotStatus s) {
 std::string encode_robots(const std::vector<RobotView>& robots) {
   json arr = json::array();
   for (const auto& r : robots) arr.push_back(robot_json(r));
-  return json{{"robots", std::move(arr)}}.dump();
+  return to_text(json{{"robots", std::move(arr)}});
 }
 Parsed<std::vector<RobotView>> decode_robots(std::string_view text) {
   return parse_with<std::vector<RobotView>>(text, [](Reader& r) {
@@ -463,7 +503,7 @@ std::string encode(const GarageView& g) {
   };
   json homes = json::array();
   for (const auto& h : g.homes) homes.push_back(json{{"id", h.id}, {"pose", pose_json(h.pose)}});
-  return json{{"name", g.name},
+  return to_text(json{{"name", g.name},
               {"width_m", g.width_m},
               {"length_m", g.length_m},
               {"bays", std::move(bays)},
@@ -479,8 +519,7 @@ std::string encode(const GarageView& g) {
               {"pillars", boxes(g.pillars)},
               {"no_go", boxes(g.no_go)},
               {"homes", std::move(homes)},
-              {"robot_size", {{"length_m", g.robot_length_m}, {"width_m", g.robot_width_m}}}}
-      .dump();
+              {"robot_size", {{"length_m", g.robot_length_m}, {"width_m", g.robot_width_m}}}});
 }
 Parsed<GarageView> decode_garage(std::string_view text) {
   return parse_with<GarageView>(text, [](Reader& r) {
@@ -547,7 +586,7 @@ Parsed<GarageView> decode_garage(std::string_view text) {
 }
 
 std::string encode(const ApiError& e) {
-  return json{{"error", {{"code", e.code}, {"field", e.field}, {"message", e.message}}}}.dump();
+  return to_text(json{{"error", {{"code", e.code}, {"field", e.field}, {"message", e.message}}}});
 }
 Parsed<ApiError> decode_error(std::string_view text) {
   return parse_with<ApiError>(text, [](Reader& r) {
@@ -567,7 +606,7 @@ std::string encode(const ChangeEvent& e) {
   json o{{"type", e.type}};
   if (e.job) o["job"] = job_json(*e.job);
   if (e.robot) o["robot"] = robot_json(*e.robot);
-  return o.dump();
+  return to_text(o);
 }
 Parsed<ChangeEvent> decode_change_event(std::string_view text) {
   return parse_with<ChangeEvent>(text, [](Reader& r) {
@@ -594,7 +633,7 @@ Parsed<LineRequest> decode_line_request(std::string_view line) {
   Reader r(*j, "");
   if (!r.object({"id", "token", "method", "path", "body"})) return failed<LineRequest>(r.error());
   LineRequest q;
-  if (auto it = j->find("id"); it != j->end()) q.id_json = it->dump();
+  if (auto it = j->find("id"); it != j->end()) q.id_json = to_text(*it);
   q.token = r.str("token", false).value_or("");
   q.method = r.str("method").value_or("");
   q.path = r.str("path").value_or("");
@@ -602,7 +641,7 @@ Parsed<LineRequest> decode_line_request(std::string_view line) {
     r.fail(400, "invalid_value", "method", "must be GET or POST");
   }
   if (auto it = j->find("body"); !r.bad() && it != j->end() && !it->is_null()) {
-    q.body = it->dump();
+    q.body = to_text(*it);
   }
   if (r.bad()) return failed<LineRequest>(r.error());
   return success(std::move(q));
@@ -612,7 +651,7 @@ std::string encode_line_request(const LineRequest& q) {
   json o{{"token", q.token}, {"method", q.method}, {"path", q.path}};
   o["id"] = json::parse(q.id_json, nullptr, false);
   if (!q.body.empty()) o["body"] = json::parse(q.body, nullptr, false);
-  return o.dump();
+  return to_text(o);
 }
 
 std::string encode_line_response(const LineResponse& r) {
@@ -621,14 +660,14 @@ std::string encode_line_response(const LineResponse& r) {
   o["id"] = id.is_discarded() ? json(nullptr) : id;
   json body = r.body.empty() ? json::object() : json::parse(r.body, nullptr, false);
   o["body"] = body.is_discarded() ? json(r.body) : body;
-  return o.dump();
+  return to_text(o);
 }
 Parsed<LineResponse> decode_line_response(std::string_view line) {
   return parse_with<LineResponse>(line, [](Reader& r) {
     LineResponse p;
     p.status = static_cast<int>(r.integer("status").value_or(0));
-    if (auto it = r.value().find("id"); it != r.value().end()) p.id_json = it->dump();
-    if (auto it = r.value().find("body"); it != r.value().end()) p.body = it->dump();
+    if (auto it = r.value().find("id"); it != r.value().end()) p.id_json = to_text(*it);
+    if (auto it = r.value().find("body"); it != r.value().end()) p.body = to_text(*it);
     return p;
   });
 }

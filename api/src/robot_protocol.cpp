@@ -184,7 +184,7 @@ std::string encode(const Message& m) {
           }},
       m);
   o["type"] = type_name(m);
-  return o.dump();
+  return detail::to_text(o);
 }
 
 Parsed<Message> decode(std::string_view payload) {

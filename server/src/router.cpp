@@ -76,6 +76,9 @@ std::optional<std::pair<int, std::string>> Router::check(const std::string& toke
 }
 
 void Router::handle(const ApiRequest& r, Reply done) {
+  if (!api::valid_utf8(r.target)) {
+    return done(400, err(400, "invalid_value", "path", "the request's path is not valid UTF-8"));
+  }
   std::string_view target = r.target;
   std::string_view query;
   if (auto q = target.find('?'); q != std::string_view::npos) {
@@ -122,7 +125,8 @@ void Router::handle(const ApiRequest& r, Reply done) {
         const std::size_t eq = kv.find('=');
         auto k = percent_decode(kv.substr(0, eq), true);
         auto v = percent_decode(eq == std::string_view::npos ? "" : kv.substr(eq + 1), true);
-        if (!k || !v) return done(400, err(400, "invalid_value", "query", "malformed query string"));
+        if (!k) return done(400, err(400, "invalid_value", "query", "a parameter's name is not percent-encoded UTF-8"));
+        if (!v) return done(400, err(400, "invalid_value", *k, "not percent-encoded UTF-8"));
         params[*k] = *v;
       }
       i = j + 1;
@@ -213,7 +217,7 @@ void Router::handle(const ApiRequest& r, Reply done) {
     if (!get) return method_not_allowed();
     if (!need(Role::viewer) || !only_params({})) return;
     auto plate = percent_decode(seg[3], false);
-    if (!plate) return done(400, err(400, "invalid_value", "plate", "malformed plate"));
+    if (!plate) return done(400, err(400, "invalid_value", "plate", "malformed plate: not percent-encoded UTF-8"));
     auto v = store_.vehicle(*plate);
     if (!v) return done(404, err(404, "vehicle_not_found", "plate", "no car " + *plate));
     if (v->state == api::VehicleState::stranded) {
@@ -226,7 +230,7 @@ void Router::handle(const ApiRequest& r, Reply done) {
     if (!post) return method_not_allowed();
     if (!need(Role::admin) || !only_params({})) return;
     auto plate = percent_decode(seg[3], false);
-    if (!plate) return done(400, err(400, "invalid_value", "plate", "malformed plate"));
+    if (!plate) return done(400, err(400, "invalid_value", "plate", "malformed plate: not percent-encoded UTF-8"));
     std::optional<std::string> slot;
     if (!r.body.empty()) {
       json b = json::parse(r.body, nullptr, false);

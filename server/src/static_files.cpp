@@ -19,11 +19,11 @@ namespace fs = std::filesystem;
 
 namespace {
 
-StaticReply error_reply(int status, const char* code, const std::string& msg) {
+StaticReply error_reply(int status, const char* code, const std::string& msg, const char* field = "") {
   StaticReply r;
   r.status = status;
   r.content_type = "application/json";
-  r.body = api::encode(api::ApiError{status, code, "", msg});
+  r.body = api::encode(api::ApiError{status, code, field, msg});
   return r;
 }
 
@@ -67,10 +67,10 @@ StaticReply StaticFiles::get(std::string_view target, std::string_view if_none_m
   const std::string_view raw = target.substr(0, target.find('?'));
   auto path = percent_decode(raw, false);
   if (!path || path->empty() || (*path)[0] != '/') {
-    return error_reply(400, "invalid_value", "malformed path");
+    return error_reply(400, "invalid_value", "malformed path (percent-encoded UTF-8 expected)", "path");
   }
   if (path->find('\0') != std::string::npos || path->find('\\') != std::string::npos) {
-    return error_reply(400, "invalid_value", "malformed path");
+    return error_reply(400, "invalid_value", "malformed path", "path");
   }
   // Segments: none may be "", "." or "..", nor a hidden name.
   std::vector<std::string_view> seg;

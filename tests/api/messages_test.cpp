@@ -190,3 +190,37 @@ TEST(LineProtocol, RequestAndResponse) {
   EXPECT_EQ(r.value->id_json, "\"a\"");
   EXPECT_EQ(line.find('\n'), std::string::npos);
 }
+
+TEST(Text, Utf8IsTakenOnlyWhenWellFormed) {
+  EXPECT_TRUE(valid_utf8(""));
+  EXPECT_TRUE(valid_utf8("AB-123"));
+  EXPECT_TRUE(valid_utf8("Stra\xC3\x9F" "e \xE2\x82\xAC \xF0\x9F\x9A\x97"));  // 2, 3 and 4 bytes
+  EXPECT_TRUE(valid_utf8("\xF4\x8F\xBF\xBF"));                                // U+10FFFF
+  EXPECT_FALSE(valid_utf8("\xFF"));
+  EXPECT_FALSE(valid_utf8("\x80"));               // a continuation byte alone
+  EXPECT_FALSE(valid_utf8("\xC3"));               // cut short
+  EXPECT_FALSE(valid_utf8("\xC3\x28"));           // a lead byte without its continuation
+  EXPECT_FALSE(valid_utf8("\xC0\xAF"));           // overlong '/'
+  EXPECT_FALSE(valid_utf8("\xE0\x80\xAF"));       // overlong '/'
+  EXPECT_FALSE(valid_utf8("\xED\xA0\x80"));       // a surrogate
+  EXPECT_FALSE(valid_utf8("\xF4\x90\x80\x80"));   // beyond U+10FFFF
+}
+
+// An error quoting what a client sent is always sent: bytes that are not
+// UTF-8 come out as U+FFFD instead of making the encoder throw.
+TEST(Text, AnErrorQuotingBytesThatAreNotUtf8IsStillEncoded) {
+  std::string body;
+  ASSERT_NO_THROW(body = encode(ApiError{404, "vehicle_not_found", "plate", "no car \xFF\xFE"}));
+  auto e = decode_error(body);
+  ASSERT_TRUE(e.ok()) << body;
+  EXPECT_EQ(e.value->message, "no car \xEF\xBF\xBD\xEF\xBF\xBD");
+}
+
+TEST(Text, ARequestThatIsNotUtf8IsMalformedJson) {
+  const auto q = decode_line_request("{\"id\":1,\"method\":\"GET\",\"path\":\"/\xFF\"}");
+  ASSERT_FALSE(q.ok());
+  EXPECT_EQ(q.error.status, 400);
+  EXPECT_EQ(q.error.code, "malformed_json");
+  EXPECT_EQ(q.error.message, "not valid UTF-8");
+  EXPECT_EQ(decode_job_request("{\"kind\":\"park\",\"plate\":\"\xFF\"}").error.code, "malformed_json");
+}

@@ -285,6 +285,73 @@ TEST_F(Rest, Tcp_SameSchemaAndAuthAsRest) {
   EXPECT_EQ(get("/api/v1/vehicles/TCP-2").status, 404);
 }
 
+// Text that is not UTF-8, percent-encoded or raw, names nothing and cannot be
+// quoted back in JSON: a 400 naming the field (none of them needs a token to
+// be refused), and nothing changes.
+TEST_F(Rest, TextThatIsNotUtf8_Is400NamingTheFieldAndChangesNothing) {
+  const std::size_t before = job_count();
+  struct NotUtf8 {
+    std::string method, target, token, field;
+  };
+  const std::vector<NotUtf8> cases = {
+      {"GET", "/api/v1/vehicles/%FF", viewer_, "plate"},
+      {"GET", "/api/v1/vehicles/%-1", viewer_, "plate"},       // not two hex digits (read as 0xFF)
+      {"GET", "/api/v1/vehicles/%C3%28", viewer_, "plate"},    // a lead byte without its continuation
+      {"GET", "/api/v1/vehicles/%ED%A0%80", viewer_, "plate"}, // a surrogate
+      {"POST", "/api/v1/vehicles/%FF/clear", admin_, "plate"},
+      {"GET", "/api/v1/jobs?%FF=1", viewer_, "query"},
+      {"GET", "/api/v1/jobs?plate=%FF", viewer_, "plate"},
+      {"GET", "/api/v1/jobs?%FF=1", "", "query"},
+      {"GET", "/api/v1/\xFF", "", "path"},
+      {"GET", "/api/v1/vehicles/\xFF", viewer_, "path"},
+      {"POST", "/api/v1/jobs/\xFF/cancel", op_, "path"},
+      {"GET", "/\xFF", "", "path"},  // the dashboard's files
+      {"GET", "/%FF", "", "path"},
+  };
+  for (const auto& c : cases) {
+    const auto r = http(srv_->http(), c.method, c.target, c.token);
+    EXPECT_EQ(r.status, 400) << c.method << " " << c.target << " -> " << r.body;
+    const auto e = json::parse(r.body, nullptr, false);
+    ASSERT_FALSE(e.is_discarded()) << c.target << " -> " << r.body;
+    EXPECT_EQ(e["error"]["code"], "invalid_value") << c.target;
+    EXPECT_EQ(e["error"]["field"], c.field) << c.target;
+    EXPECT_FALSE(e["error"]["message"].get<std::string>().empty());
+  }
+  const auto body = post("/api/v1/jobs", park("NOT-\xFF"));
+  EXPECT_EQ(body.status, 400) << body.body;
+  EXPECT_EQ(json::parse(body.body)["error"]["code"], "malformed_json");
+  EXPECT_EQ(job_count(), before);
+  EXPECT_EQ(get("/healthz").status, 200);
+}
+
+// On the TCP port such a line is answered with an error line, and the
+// connection goes on answering the lines after it.
+TEST_F(Rest, Tcp_ALineThatIsNotUtf8IsAnsweredAndTheConnectionStaysOpen) {
+  Conn c(srv_->tcp());
+  auto call = [&](const std::string& line) {
+    c.send_all(line + "\n");
+    EXPECT_TRUE(c.read_until([](const std::string& b) { return b.find('\n') != std::string::npos; }, 5s)) << line;
+    const std::size_t nl = c.buffer().find('\n');
+    const json r = json::parse(c.buffer().substr(0, nl), nullptr, false);
+    c.buffer().erase(0, nl == std::string::npos ? nl : nl + 1);
+    return r;
+  };
+  const auto raw = call("{\"id\":1,\"method\":\"GET\",\"path\":\"/api/v1/\xFF\"}");
+  EXPECT_EQ(raw["status"], 400) << raw.dump();
+  EXPECT_EQ(raw["body"]["error"]["code"], "malformed_json");
+  const auto plate = call(json{{"id", 2}, {"token", viewer_}, {"method", "GET"}, {"path", "/api/v1/vehicles/%FF"}}.dump());
+  EXPECT_EQ(plate["id"], 2);
+  EXPECT_EQ(plate["status"], 400) << plate.dump();
+  EXPECT_EQ(plate["body"]["error"]["field"], "plate");
+  const auto key = call(json{{"id", 3}, {"token", viewer_}, {"method", "GET"}, {"path", "/api/v1/jobs?%FF=1"}}.dump());
+  EXPECT_EQ(key["status"], 400) << key.dump();
+  EXPECT_EQ(key["body"]["error"]["field"], "query");
+  const auto next = call(json{{"id", 4}, {"method", "GET"}, {"path", "/healthz"}}.dump());
+  EXPECT_EQ(next["id"], 4);
+  EXPECT_EQ(next["status"], 200) << next.dump();
+  EXPECT_FALSE(c.closed());
+}
+
 TEST_F(Rest, Hardening_BodyLimitIs413) {
   const std::string big(70 * 1024, 'x');
   auto r = post("/api/v1/jobs", "{\"plate\":\"" + big + "\"}");

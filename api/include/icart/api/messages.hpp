@@ -27,6 +27,11 @@ struct ApiError {
   std::string message;     ///< human-readable explanation.
 };
 
+/// True if `s` is well-formed UTF-8, as every text of the API must be (JSON
+/// is UTF-8): no stray continuation byte, overlong form, surrogate or code
+/// point beyond U+10FFFF.
+bool valid_utf8(std::string_view s);
+
 /// Result of decoding: a value or an ApiError.
 template <class T>
 struct Parsed {
