@@ -647,6 +647,14 @@ Parsed<LineRequest> decode_line_request(std::string_view line) {
   return success(std::move(q));
 }
 
+std::string line_request_id(std::string_view line) {
+  ApiError ignored;
+  const auto j = detail::parse_text(line, ignored);
+  if (!j || !j->is_object()) return "null";
+  const auto it = j->find("id");
+  return it == j->end() ? "null" : to_text(*it);
+}
+
 std::string encode_line_request(const LineRequest& q) {
   json o{{"token", q.token}, {"method", q.method}, {"path", q.path}};
   o["id"] = json::parse(q.id_json, nullptr, false);

@@ -283,7 +283,7 @@ class LineSession : public std::enable_shared_from_this<LineSession> {
     if (line.empty()) return do_read();
     ++ctx_->metrics.tcp_requests;
     auto q = api::decode_line_request(line);
-    if (!q.ok()) return reply("null", q.error.status, api::encode(q.error), false);
+    if (!q.ok()) return reply(api::line_request_id(line), q.error.status, api::encode(q.error), false);
     ApiRequest r{q.value->method, q.value->path, q.value->token, q.value->body};
     std::string path = r.target.substr(0, r.target.find('?'));
     ctx_->router.handle(r, [self = shared_from_this(), id = q.value->id_json](int status, std::string body) {

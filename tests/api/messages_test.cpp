@@ -224,3 +224,12 @@ TEST(Text, ARequestThatIsNotUtf8IsMalformedJson) {
   EXPECT_EQ(q.error.message, "not valid UTF-8");
   EXPECT_EQ(decode_job_request("{\"kind\":\"park\",\"plate\":\"\xFF\"}").error.code, "malformed_json");
 }
+
+TEST(LineProtocol, ARefusedLineKeepsItsId) {
+  EXPECT_EQ(line_request_id(R"({"id":7,"method":"DELETE","path":"/"})"), "7");
+  EXPECT_EQ(line_request_id(R"({"id":"a-1","verb":"GET"})"), "\"a-1\"");
+  EXPECT_EQ(line_request_id(R"({"id":{"n":1},"method":"GET"})"), R"({"n":1})");
+  EXPECT_EQ(line_request_id(R"({"method":"DELETE","path":"/"})"), "null");
+  EXPECT_EQ(line_request_id("[7]"), "null");
+  EXPECT_EQ(line_request_id("not json"), "null");
+}

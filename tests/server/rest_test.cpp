@@ -352,6 +352,34 @@ TEST_F(Rest, Tcp_ALineThatIsNotUtf8IsAnsweredAndTheConnectionStaysOpen) {
   EXPECT_FALSE(c.closed());
 }
 
+// A line that is refused keeps the id it carried, so the caller can tell
+// which request the error answers; a line that is no JSON object has none.
+TEST_F(Rest, Tcp_ARefusedLineEchoesItsId) {
+  Conn c(srv_->tcp());
+  auto call = [&](const std::string& line) {
+    c.send_all(line + "\n");
+    EXPECT_TRUE(c.read_until([](const std::string& b) { return b.find('\n') != std::string::npos; }, 5s)) << line;
+    const std::size_t nl = c.buffer().find('\n');
+    const json r = json::parse(c.buffer().substr(0, nl), nullptr, false);
+    c.buffer().erase(0, nl == std::string::npos ? nl : nl + 1);
+    return r;
+  };
+  const auto method = call(R"({"id":"m-1","method":"DELETE","path":"/healthz"})");
+  EXPECT_EQ(method["status"], 400) << method.dump();
+  EXPECT_EQ(method["id"], "m-1");
+  EXPECT_EQ(method["body"]["error"]["field"], "method");
+  const auto field = call(R"({"id":5,"verb":"GET"})");
+  EXPECT_EQ(field["status"], 400) << field.dump();
+  EXPECT_EQ(field["id"], 5);
+  EXPECT_EQ(field["body"]["error"]["field"], "verb");
+  const auto missing = call(R"({"id":6,"method":"GET"})");
+  EXPECT_EQ(missing["id"], 6);
+  EXPECT_EQ(missing["body"]["error"]["field"], "path");
+  const auto none = call("[6]");
+  EXPECT_EQ(none["status"], 400);
+  EXPECT_TRUE(none["id"].is_null()) << none.dump();
+}
+
 TEST_F(Rest, Hardening_BodyLimitIs413) {
   const std::string big(70 * 1024, 'x');
   auto r = post("/api/v1/jobs", "{\"plate\":\"" + big + "\"}");

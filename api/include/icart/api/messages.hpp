@@ -255,6 +255,9 @@ struct LineRequest {
   std::string body;                 ///< JSON text, "" when absent
 };
 Parsed<LineRequest> decode_line_request(std::string_view line);
+/// The id of a request line, as JSON text, whenever the line is a JSON object
+/// with an "id", even one that decode_line_request refuses; "null" otherwise.
+std::string line_request_id(std::string_view line);
 std::string encode_line_request(const LineRequest& r);
 struct LineResponse {
   std::string id_json = "null";
