@@ -1157,24 +1157,34 @@ void Engine::free_robot(const std::string& id, bool stopped) {
 
 void Engine::cancel(std::int64_t id, Reply reply) {
   asio::post(strand_, [this, id, reply = std::move(reply)] {
-    auto it = active_.find(id);
-    if (it == active_.end()) {
-      auto j = store_.job(id);
-      if (!j) return reply(404, error_body(404, "job_not_found", "id", "no job " + std::to_string(id)));
-      return reply(409, error_body(409, "job_finished", "id",
-                                   "job " + std::to_string(id) + " is already " +
-                                       std::string(api::to_string(j->state))));
-    }
-    JobRt& j = it->second;
-    api::JobView before = j.view;
-    end_job(j, JobState::cancelled, "cancelled by operator", "cancel");
-    auto after = store_.job(id);
-    if (!after || after->state != JobState::cancelled) {
-      return reply(500, error_body(500, "store_error", "", "the cancel was not recorded"));
-    }
+    const auto it = active_.find(id);
+    if (it == active_.end() || api::is_terminal(it->second.view.state)) return refuse_cancel(id, reply);
+    end_job(it->second, JobState::cancelled, "cancelled by operator", "cancel");
+    if (active_.count(id)) return cancel_not_recorded(id, reply);  // end_job forgets the jobs it ended
+    const auto after = store_.job(id);
+    if (!after) return cancel_not_recorded(id, reply);
     reply(200, api::encode(*after));
     schedule();
   });
+}
+
+void Engine::refuse_cancel(std::int64_t id, const Reply& reply) {
+  const auto j = store_.job(id);
+  if (!j) return reply(404, error_body(404, "job_not_found", "id", "no job " + std::to_string(id)));
+  reply(409, error_body(409, "job_finished", "id",
+                        "job " + std::to_string(id) + " is already " + std::string(api::to_string(j->state))));
+}
+
+void Engine::cancel_not_recorded(std::int64_t id, const Reply& reply) {
+  const auto j = store_.job(id);
+  if (j && api::is_terminal(j->state)) {
+    // Its record has moved on from the state the engine holds: the job has
+    // ended, and a cancel changes nothing.
+    spdlog::warn("job {}: the engine holds it {}, its record says {}", id,
+                 api::to_string(active_.count(id) ? active_.at(id).view.state : j->state), api::to_string(j->state));
+    return refuse_cancel(id, reply);
+  }
+  reply(500, error_body(500, "store_error", "", "the cancel was not recorded"));
 }
 
 // ------------------------------------------------------------ robots

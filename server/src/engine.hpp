@@ -94,6 +94,9 @@ class Engine {
 
   /// Admits a syntactically valid request: garage checks, then group commit.
   void submit(api::JobRequest req, Reply reply);
+  /// 200 with the job once its cancel is recorded; 404 for no such job; 409
+  /// job_finished for a job that has ended, as its stored record says (also
+  /// when the engine still held it under way); 500 if the write failed.
   void cancel(std::int64_t job_id, Reply reply);
   /// POST /api/v1/vehicles/{plate}/clear: an operator moved a stranded car by
   /// hand, out of the garage (no slot) or into `slot`. It stops being an
@@ -187,6 +190,10 @@ class Engine {
                   const std::function<void(db::Tx&)>& extra = {});
   void end_job(JobRt& j, api::JobState to, const std::string& reason, const std::string& stop_cause);
   void requeue(JobRt& j, const std::string& reason);
+  /// The answer to a cancel of a job that is not under way: 404 or 409, from its record.
+  void refuse_cancel(std::int64_t id, const Reply& reply);
+  /// The answer to a cancel whose transition was not written.
+  void cancel_not_recorded(std::int64_t id, const Reply& reply);
   void apply_release(db::Tx& tx, const JobRt& j);
   void apply_done(db::Tx& tx, const JobRt& j);
   void free_robot(const std::string& id, bool stopped);

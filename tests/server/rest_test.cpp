@@ -4,6 +4,7 @@
 #include <nlohmann/json.hpp>
 
 #include "harness.hpp"
+#include "icart/db/store.hpp"
 
 using namespace icart::test;
 using nlohmann::json;
@@ -182,6 +183,35 @@ TEST_F(Rest, Cancel_QueuedJobEndsCancelledWithReason) {
   ASSERT_EQ(d["events"].size(), 2u);
   EXPECT_EQ(d["events"][1]["from"], "queued");
   EXPECT_EQ(d["events"][1]["to"], "cancelled");
+}
+
+// A cancel of a job whose record says it is done is refused as for any
+// ended job (409 job_finished) and changes nothing, even while the engine
+// still holds the job under way: here its record moved on outside the engine,
+// through another connection to the database.
+TEST_F(Rest, Cancel_AJobWhoseRecordIsDoneIs409EvenWhileTheEngineHoldsItUnderWay) {
+  auto r = post("/api/v1/jobs", park("MOVED-1"));
+  ASSERT_EQ(r.status, 201) << r.body;
+  const auto id = json::parse(r.body)["id"].get<int64_t>();
+  {
+    icart::db::Store outside((dir_->path / "garage.db").string());
+    outside.write([&](icart::db::Tx& tx) {
+      for (auto s = icart::api::JobState::queued; s != icart::api::JobState::done;) {
+        const auto next = icart::api::next_normal_state(s);
+        tx.set_job_state(id, s, next, "");
+        s = next;
+      }
+    });
+  }
+  const auto c = post("/api/v1/jobs/" + std::to_string(id) + "/cancel", "");
+  EXPECT_EQ(c.status, 409) << c.body;
+  const auto e = json::parse(c.body, nullptr, false);
+  EXPECT_EQ(e["error"]["code"], "job_finished") << c.body;
+  EXPECT_EQ(e["error"]["field"], "id");
+  EXPECT_NE(e["error"]["message"].get<std::string>().find("done"), std::string::npos) << c.body;
+  const auto d = json::parse(get("/api/v1/jobs/" + std::to_string(id)).body);
+  EXPECT_EQ(d["state"], "done");
+  EXPECT_EQ(d["events"].size(), 9u);  // created, then the eight steps to done: no cancel
 }
 
 TEST_F(Rest, SlotsRobotsGarageVehicles) {
