@@ -95,6 +95,11 @@ ALTER TABLE jobs ADD COLUMN car_mass_kg REAL NOT NULL DEFAULT 0;
 ALTER TABLE vehicles ADD COLUMN mass_kg REAL NOT NULL DEFAULT 0;
 ALTER TABLE stranded_cars ADD COLUMN mass_kg REAL NOT NULL DEFAULT 0;
 )sql",
+    // 8: token expiry, ms since the epoch; NULL: the token never expires (every token
+    // issued before this version).
+    R"sql(
+ALTER TABLE api_tokens ADD COLUMN expires_ms INTEGER;
+)sql",
 };
 constexpr int kMigrationCount = static_cast<int>(sizeof(kMigrations) / sizeof(kMigrations[0]));
 static_assert(kMigrationCount == kSchemaVersion);
@@ -684,14 +689,27 @@ void Tx::put_robot_secret(const std::string& id, const std::string& secret) {
   s.bind(1, id).bind(2, secret).run();
 }
 
-void Tx::add_token(const std::string& token_hash, const std::string& role,
-                   const std::string& label) {
+std::int64_t Tx::add_token(const std::string& token_hash, const std::string& role,
+                          const std::string& label, std::optional<std::int64_t> lifetime_ms) {
   if (role != "viewer" && role != "operator" && role != "admin") {
     throw StoreError("unknown role '" + role + "' (viewer, operator or admin)");
   }
-  Stmt s = C(conn_).prepare(
-      "INSERT INTO api_tokens(token_hash, role, label, created_ms) VALUES(?,?,?,?)");
-  s.bind(1, token_hash).bind(2, role).bind(3, label).bind(4, now_ms()).run();
+  if (lifetime_ms && *lifetime_ms <= 0) throw StoreError("a token's lifetime must be positive");
+  Conn& c = C(conn_);
+  Stmt s = c.prepare(
+      "INSERT INTO api_tokens(token_hash, role, label, created_ms, expires_ms) VALUES(?,?,?,?,?)");
+  const std::int64_t created = now_ms();
+  s.bind(1, token_hash).bind(2, role).bind(3, label).bind(4, created);
+  if (lifetime_ms) s.bind(5, created + *lifetime_ms);
+  else s.bind_null(5);
+  s.run();
+  return sqlite3_last_insert_rowid(c.db);
+}
+
+bool Tx::delete_token(std::int64_t id) {
+  Conn& c = C(conn_);
+  c.prepare("DELETE FROM api_tokens WHERE id=?").bind(1, id).run();
+  return sqlite3_changes(c.db) > 0;
 }
 
 // ---------------------------------------------------------------- reads
@@ -793,13 +811,40 @@ std::vector<std::optional<api::VehicleView>> Store::vehicles(const std::vector<s
   return out;
 }
 
+namespace {
+constexpr const char* kTokenCols = "SELECT id, role, label, created_ms, expires_ms FROM api_tokens";
+TokenRow read_token_row(const Stmt& s) {
+  TokenRow t{s.i64(0), s.str(1), s.str(2), s.i64(3), std::nullopt};
+  if (!s.null(4)) t.expires_ms = s.i64(4);
+  return t;
+}
+}  // namespace
+
 std::optional<TokenRow> Store::find_token(const std::string& token_hash) {
   Conn& r = impl_->reader;
   std::lock_guard lk(r.mu);
-  Stmt s = r.prepare("SELECT id, role, label, created_ms FROM api_tokens WHERE token_hash=?");
+  Stmt s = r.prepare(cat(kTokenCols, " WHERE token_hash=?"));
   s.bind(1, token_hash);
   if (!s.step()) return std::nullopt;
-  return TokenRow{s.i64(0), s.str(1), s.str(2), s.i64(3)};
+  return read_token_row(s);
+}
+
+std::optional<TokenRow> Store::token(std::int64_t id) {
+  Conn& r = impl_->reader;
+  std::lock_guard lk(r.mu);
+  Stmt s = r.prepare(cat(kTokenCols, " WHERE id=?"));
+  s.bind(1, id);
+  if (!s.step()) return std::nullopt;
+  return read_token_row(s);
+}
+
+std::vector<TokenRow> Store::tokens() {
+  Conn& r = impl_->reader;
+  std::lock_guard lk(r.mu);
+  Stmt s = r.prepare(cat(kTokenCols, " ORDER BY id"));
+  std::vector<TokenRow> out;
+  while (s.step()) out.push_back(read_token_row(s));
+  return out;
 }
 
 std::optional<std::string> Store::robot_secret(const std::string& id) {

@@ -212,6 +212,57 @@ TEST(Store, MigratesFromVersionSixAndRecordsEachCarsMass) {
   EXPECT_DOUBLE_EQ(s.stranded_cars()[0].car.mass_kg, 2300.0);
 }
 
+// Version 8 gives tokens an optional expiry; a token issued before it keeps
+// none (it never expires) and keeps its id, role and label.
+TEST(Store, MigratesFromVersionSevenAndTokensIssuedBeforeNeverExpire) {
+  TempDb t;
+  ASSERT_NO_FATAL_FAILURE(old_db(t, 7, R"sql(
+    INSERT INTO api_tokens(token_hash,role,label,created_ms) VALUES('old-hash','operator','kiosk-1',5);
+  )sql"));
+  db::Store s(t.path());
+  EXPECT_EQ(s.schema_version(), db::kSchemaVersion);
+  const auto old = s.find_token("old-hash");
+  ASSERT_TRUE(old);
+  EXPECT_EQ(old->id, 1);
+  EXPECT_EQ(old->role, "operator");
+  EXPECT_EQ(old->label, "kiosk-1");
+  EXPECT_EQ(old->created_ms, 5);
+  EXPECT_FALSE(old->expires_ms);
+}
+
+TEST(Store, TokensAreListedWithTheirExpiryAndDeletedById) {
+  TempDb t;
+  db::Store s(t.path());
+  constexpr int64_t kLifetimeMs = 3'600'000;  // any; counted from the token's creation
+  int64_t forever = 0, expiring = 0;
+  s.write([&](db::Tx& tx) {
+    forever = tx.add_token("h1", "admin", "ops");
+    expiring = tx.add_token("h2", "viewer", "", kLifetimeMs);
+  });
+  EXPECT_GT(expiring, forever);
+  auto all = s.tokens();
+  ASSERT_EQ(all.size(), 2u);
+  EXPECT_EQ(all[0].id, forever);
+  EXPECT_FALSE(all[0].expires_ms);
+  EXPECT_EQ(all[1].id, expiring);
+  EXPECT_EQ(all[1].expires_ms, all[1].created_ms + kLifetimeMs);
+  EXPECT_EQ(s.token(expiring)->role, "viewer");
+  EXPECT_EQ(s.find_token("h2")->expires_ms, all[1].expires_ms);
+  EXPECT_THROW(s.write([&](db::Tx& tx) { tx.add_token("h3", "root", ""); }), db::StoreError);
+  EXPECT_THROW(s.write([&](db::Tx& tx) { tx.add_token("h3", "viewer", "", 0); }), db::StoreError);
+  EXPECT_EQ(s.tokens().size(), 2u);
+  bool gone = false, again = true;
+  s.write([&](db::Tx& tx) {
+    gone = tx.delete_token(forever);
+    again = tx.delete_token(forever);
+  });
+  EXPECT_TRUE(gone);
+  EXPECT_FALSE(again);
+  EXPECT_FALSE(s.find_token("h1"));
+  EXPECT_FALSE(s.token(forever));
+  ASSERT_EQ(s.tokens().size(), 1u);
+}
+
 TEST(Store, ReadsSeveralVehiclesInOneGo) {
   TempDb t;
   db::Store s(t.path());

@@ -25,7 +25,7 @@
 namespace icart::db {
 
 /// Latest schema version this build knows.
-inline constexpr int kSchemaVersion = 7;
+inline constexpr int kSchemaVersion = 8;
 
 /// The WAL size (bytes) at which the store empties it (Store::Options::wal_limit_bytes):
 /// 4 MiB, about a thousand 4 KiB pages, a hundred or so commits of a job submission.
@@ -52,11 +52,13 @@ struct BayRow {
   api::Pose2 pose;
 };
 
+/// An API token as stored: never its secret, only (elsewhere) its SHA-256.
 struct TokenRow {
   std::int64_t id = 0;
   std::string role;
   std::string label;
   std::int64_t created_ms = 0;
+  std::optional<std::int64_t> expires_ms;  ///< ms since the epoch; nothing: never expires
 };
 
 struct RobotRow {
@@ -133,7 +135,12 @@ class Tx {
   void set_slot(const std::string& id, api::SlotState state, const std::string& plate,
                 std::int64_t job_id);
   void put_robot_secret(const std::string& id, const std::string& secret);
-  void add_token(const std::string& token_hash, const std::string& role, const std::string& label);
+  /// Stores a token's hash, created now and expiring lifetime_ms later (nothing: never);
+  /// returns its id. Throws StoreError for an unknown role or a lifetime <= 0.
+  std::int64_t add_token(const std::string& token_hash, const std::string& role, const std::string& label,
+                         std::optional<std::int64_t> lifetime_ms = std::nullopt);
+  /// Forgets a token (revocation); false if there is none with this id.
+  bool delete_token(std::int64_t id);
 
  private:
   friend class Store;
@@ -193,6 +200,9 @@ class Store {
   /// the read connection is taken once, not once per car.
   std::vector<std::optional<api::VehicleView>> vehicles(const std::vector<std::string>& plates);
   std::optional<TokenRow> find_token(const std::string& token_hash);
+  std::optional<TokenRow> token(std::int64_t id);
+  /// Every token, by id.
+  std::vector<TokenRow> tokens();
   std::optional<std::string> robot_secret(const std::string& id);
   std::vector<RobotRow> robots();
   /// Every stranded car, oldest first.
