@@ -1,6 +1,8 @@
 // icart-server: the garage server.
 //   icart-server --garage FILE --db PATH [--http P] [--tcp P] [--robots P]
-//   icart-server token create --role ROLE --db PATH [--label L]
+//   icart-server token create --role ROLE --db PATH [--label L] [--expires-in SECONDS]
+//   icart-server token list --db PATH
+//   icart-server token revoke ID --db PATH
 //   icart-server robot add --id R1 --db PATH --secret-file F
 #include <CLI/CLI.hpp>
 #include <spdlog/spdlog.h>
@@ -9,8 +11,10 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <chrono>
 #include <cstdio>
 #include <cstring>
+#include <ctime>
 #include <fstream>
 #include <iostream>
 #include <sstream>
@@ -29,6 +33,41 @@ void write_secret_file(const std::string& path, const std::string& secret) {
   const std::string line = secret + "\n";
   const bool ok = ::write(fd, line.data(), line.size()) == static_cast<ssize_t>(line.size());
   if (::close(fd) != 0 || !ok) throw std::runtime_error("cannot write " + path);
+}
+
+/// ms since the epoch as UTC, ISO 8601 to the second.
+std::string utc_time(std::int64_t ms) {
+  const std::time_t t = static_cast<std::time_t>(ms / 1000);
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  char b[32];
+  std::strftime(b, sizeof b, "%Y-%m-%dT%H:%M:%SZ", &tm);
+  return b;
+}
+
+/// A label as typed, but no control character reaches the terminal.
+std::string printable(std::string s) {
+  for (char& c : s) {
+    if (static_cast<unsigned char>(c) < 0x20 || c == 0x7f) c = '?';
+  }
+  return s;
+}
+
+std::string expiry_text(const std::optional<std::int64_t>& expires_ms) {
+  if (!expires_ms) return "never";
+  const auto now_ms = std::chrono::duration_cast<std::chrono::milliseconds>(
+                          std::chrono::system_clock::now().time_since_epoch())
+                          .count();
+  return utc_time(*expires_ms) + (*expires_ms <= now_ms ? " (expired)" : "");
+}
+
+/// `token list`: one line per token, never its secret or hash.
+void print_tokens(const std::vector<icart::server::TokenInfo>& tokens) {
+  std::printf("%-6s %-8s %-20s %-30s %s\n", "id", "role", "created", "expires", "label");
+  for (const auto& t : tokens) {
+    std::printf("%-6lld %-8s %-20s %-30s %s\n", static_cast<long long>(t.id), t.role.c_str(),
+                utc_time(t.created_ms).c_str(), expiry_text(t.expires_ms).c_str(), printable(t.label).c_str());
+  }
 }
 
 }  // namespace
@@ -99,6 +138,16 @@ int main(int argc, char** argv) {
   create->add_option("--role", role, "viewer, operator or admin")->required();
   create->add_option("--db", tdb, "database")->required();
   create->add_option("--label", label, "who the token is for");
+  std::int64_t expires_in = 0;
+  auto* expires_opt = create->add_option("--expires-in", expires_in,
+                                         "seconds from now until the token is refused (1 to 315360000, "
+                                         "10 years; default: it never expires)");
+  auto* list = token->add_subcommand("list", "list tokens: id, role, created, expires, label (never the secret)");
+  list->add_option("--db", tdb, "database")->required();
+  auto* revoke = token->add_subcommand("revoke", "revoke a token: a running server refuses it within 1 s");
+  std::int64_t revoke_id = 0;
+  revoke->add_option("id", revoke_id, "the token's id (token list)")->required();
+  revoke->add_option("--db", tdb, "database")->required();
   token->require_subcommand(1);
 
   auto* robot = app.add_subcommand("robot", "manage robot credentials");
@@ -113,7 +162,18 @@ int main(int argc, char** argv) {
   spdlog::set_level(spdlog::level::from_str(log_level));
   try {
     if (create->parsed()) {
-      std::cout << server::create_token(tdb, role, label) << std::endl;
+      std::optional<std::int64_t> lifetime;
+      if (expires_opt->count() > 0) lifetime = expires_in;
+      std::cout << server::create_token(tdb, role, label, lifetime) << std::endl;
+      return 0;
+    }
+    if (list->parsed()) {
+      print_tokens(server::list_tokens(tdb));
+      return 0;
+    }
+    if (revoke->parsed()) {
+      if (!server::revoke_token(tdb, revoke_id)) throw std::runtime_error("no token with id " + std::to_string(revoke_id));
+      std::cout << "token " << revoke_id << " revoked" << std::endl;
       return 0;
     }
     if (add->parsed()) {

@@ -33,6 +33,28 @@ std::vector<std::string_view> split_path(std::string_view p) {
   return out;
 }
 
+/// A token as the API shows it: never its secret nor its hash.
+json token_json(const db::TokenRow& t) {
+  return json{{"id", t.id},
+              {"role", t.role},
+              {"label", t.label},
+              {"created_ms", t.created_ms},
+              {"expires_ms", t.expires_ms ? json(*t.expires_ms) : json(nullptr)},
+              {"expired", expired(t.expires_ms, db::now_ms())}};
+}
+
+/// POST /tokens' expires_in_s: sets the lifetime, or is the error to answer.
+std::optional<std::string> read_lifetime(const json& e, std::optional<std::int64_t>& lifetime_s) {
+  if (!e.is_number_integer()) return err(400, "wrong_type", "expires_in_s", "must be an integer (s)");
+  const bool too_big = e.is_number_unsigned() && e.get<std::uint64_t>() > kMaxTokenLifetimeS;
+  if (too_big || !valid_lifetime(e.get<std::int64_t>())) {
+    return err(400, "invalid_value", "expires_in_s",
+               "must be 1 to " + std::to_string(kMaxTokenLifetimeS) + " s (10 years)");
+  }
+  lifetime_s = e.get<std::int64_t>();
+  return std::nullopt;
+}
+
 std::optional<std::int64_t> parse_int(std::string_view s) {
   std::int64_t v = 0;
   auto [ptr, ec] = std::from_chars(s.data(), s.data() + s.size(), v);
@@ -55,7 +77,9 @@ const std::vector<RouteInfo>& routes() {
       {"GET", "/api/v1/robots", "viewer"},
       {"GET", "/api/v1/garage", "viewer"},
       {"GET", "/api/v1/events", "viewer"},
+      {"GET", "/api/v1/tokens", "admin"},
       {"POST", "/api/v1/tokens", "admin"},
+      {"DELETE", "/api/v1/tokens/{id}", "admin"},
       {"GET", "/healthz", ""},
       {"GET", "/metrics", ""},
   };
@@ -67,7 +91,9 @@ std::optional<std::pair<int, std::string>> Router::check(const std::string& toke
     return std::pair{401, err(401, "unauthenticated", "Authorization", "a bearer token is required")};
   }
   auto role = auth_.lookup(token);
-  if (!role) return std::pair{401, err(401, "unauthenticated", "Authorization", "unknown token")};
+  if (!role) {
+    return std::pair{401, err(401, "unauthenticated", "Authorization", "unknown, revoked or expired token")};
+  }
   if (static_cast<int>(*role) < static_cast<int>(need)) {
     return std::pair{403, err(403, "forbidden", "Authorization",
                               std::string("this call needs the ") + to_string(need) + " role")};
@@ -287,35 +313,73 @@ void Router::handle(const ApiRequest& r, Reply done) {
     g.robots = garage_.robots.size();
     return done(200, api::encode(g));
   }
-  if (res == "tokens" && seg.size() == 3) {
-    if (!post) return method_not_allowed();
+  if (res == "tokens" && (seg.size() == 3 || seg.size() == 4)) {
+    const bool one = seg.size() == 4;
+    if (one ? r.method != "DELETE" : !get && !post) return method_not_allowed();
     if (!need(Role::admin) || !only_params({})) return;
-    json b = json::parse(r.body, nullptr, false);
-    if (b.is_discarded()) return done(400, err(400, "malformed_json", "", "body is not valid JSON"));
-    if (!b.is_object()) return done(400, err(400, "wrong_type", "", "must be a JSON object"));
-    for (auto it = b.begin(); it != b.end(); ++it) {
-      if (it.key() != "role" && it.key() != "label") {
-        return done(400, err(400, "unknown_field", it.key(), "unknown field"));
-      }
-    }
-    if (!b.contains("role") || !b["role"].is_string()) {
-      return done(400, err(400, b.contains("role") ? "wrong_type" : "missing_field", "role",
-                           "role must be viewer, operator or admin"));
-    }
-    auto role = role_from(b["role"].get<std::string>());
-    if (!role) return done(400, err(400, "invalid_value", "role", "role must be viewer, operator or admin"));
-    std::string label;
-    if (b.contains("label")) {
-      if (!b["label"].is_string()) return done(400, err(400, "wrong_type", "label", "must be a string"));
-      label = b["label"].get<std::string>();
-    }
-    const std::string token = TokenAuth::create(store_, *role, label);
-    return done(201, json{{"token", token}, {"role", to_string(*role)}, {"label", label}}.dump());
+    if (one) return revoke_token(seg[3], done);
+    return get ? list_tokens(done) : create_token(r.body, done);
   }
   if (res == "events" && seg.size() == 3) {
     return done(400, err(400, "unsupported", "", "the event stream is served over HTTP (SSE) only"));
   }
   done(404, err(404, "not_found", "", "no such route: " + std::string(target)));
+}
+
+void Router::list_tokens(const Reply& done) {
+  json list = json::array();
+  for (const auto& t : store_.tokens()) list.push_back(token_json(t));
+  done(200, json{{"tokens", list}}.dump());
+}
+
+void Router::revoke_token(std::string_view id_text, const Reply& done) {
+  const auto id = parse_int(id_text);
+  if (!id || *id <= 0) return done(400, err(400, "invalid_value", "id", "token id must be a positive integer"));
+  const auto row = store_.token(*id);
+  if (!row || !auth_.revoke(*id)) {
+    return done(404, err(404, "token_not_found", "id", "no token " + std::to_string(*id)));
+  }
+  done(200, token_json(*row).dump());
+}
+
+/// The body's fields or the error to answer (and nothing is created).
+struct Router::TokenRequest {
+  Role role = Role::viewer;
+  std::string label;
+  std::optional<std::int64_t> expires_in_s;
+};
+
+std::optional<std::string> Router::parse_token_request(const std::string& body, TokenRequest& q) {
+  json b = json::parse(body, nullptr, false);
+  if (b.is_discarded()) return err(400, "malformed_json", "", "body is not valid JSON");
+  if (!b.is_object()) return err(400, "wrong_type", "", "must be a JSON object");
+  for (auto it = b.begin(); it != b.end(); ++it) {
+    if (it.key() != "role" && it.key() != "label" && it.key() != "expires_in_s") {
+      return err(400, "unknown_field", it.key(), "unknown field");
+    }
+  }
+  if (!b.contains("role") || !b["role"].is_string()) {
+    return err(400, b.contains("role") ? "wrong_type" : "missing_field", "role",
+               "role must be viewer, operator or admin");
+  }
+  auto role = role_from(b["role"].get<std::string>());
+  if (!role) return err(400, "invalid_value", "role", "role must be viewer, operator or admin");
+  q.role = *role;
+  if (b.contains("label")) {
+    if (!b["label"].is_string()) return err(400, "wrong_type", "label", "must be a string");
+    q.label = b["label"].get<std::string>();
+  }
+  if (b.contains("expires_in_s")) return read_lifetime(b["expires_in_s"], q.expires_in_s);
+  return std::nullopt;
+}
+
+void Router::create_token(const std::string& body, const Reply& done) {
+  TokenRequest q;
+  if (auto bad = parse_token_request(body, q)) return done(400, std::move(*bad));
+  const auto t = TokenAuth::create(store_, q.role, q.label, q.expires_in_s);
+  json out = token_json(t.row);
+  out["token"] = t.token;
+  done(201, out.dump());
 }
 
 }  // namespace icart::server

@@ -4,6 +4,7 @@
 // two share one schema and one auth.
 #include <optional>
 #include <string>
+#include <string_view>
 
 #include "auth.hpp"
 #include "engine.hpp"
@@ -30,6 +31,12 @@ class Router {
   std::optional<std::pair<int, std::string>> check(const std::string& token, Role need);
 
  private:
+  struct TokenRequest;
+  void list_tokens(const Reply& done);
+  void revoke_token(std::string_view id, const Reply& done);
+  void create_token(const std::string& body, const Reply& done);
+  static std::optional<std::string> parse_token_request(const std::string& body, TokenRequest& q);
+
   db::Store& store_;
   const GarageModel& garage_;
   Engine& engine_;

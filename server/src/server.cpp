@@ -5,6 +5,7 @@
 #include <spdlog/spdlog.h>
 
 #include <condition_variable>
+#include <filesystem>
 #include <thread>
 
 #include "auth.hpp"
@@ -148,11 +149,38 @@ void Server::stop() {
   impl_->cv.notify_all();
 }
 
-std::string create_token(const std::string& db_path, const std::string& role, const std::string& label) {
+std::string create_token(const std::string& db_path, const std::string& role, const std::string& label,
+                         std::optional<std::int64_t> expires_in_s) {
   auto r = role_from(role);
   if (!r) throw std::runtime_error("unknown role '" + role + "' (viewer, operator or admin)");
+  if (expires_in_s && !valid_lifetime(*expires_in_s)) {
+    throw std::runtime_error("--expires-in must be 1 to " + std::to_string(kMaxTokenLifetimeS) + " s (10 years)");
+  }
   db::Store store(db_path);
-  return TokenAuth::create(store, *r, label);
+  return TokenAuth::create(store, *r, label, expires_in_s).token;
+}
+
+namespace {
+/// An existing database (listing or revoking must not create one at a mistyped path).
+std::unique_ptr<db::Store> open_existing(const std::string& db_path) {
+  if (!std::filesystem::is_regular_file(db_path)) throw std::runtime_error("no database at " + db_path);
+  return std::make_unique<db::Store>(db_path);
+}
+}  // namespace
+
+std::vector<TokenInfo> list_tokens(const std::string& db_path) {
+  std::vector<TokenInfo> out;
+  for (const auto& t : open_existing(db_path)->tokens()) {
+    out.push_back(TokenInfo{t.id, t.role, t.label, t.created_ms, t.expires_ms});
+  }
+  return out;
+}
+
+bool revoke_token(const std::string& db_path, std::int64_t id) {
+  auto store = open_existing(db_path);
+  bool gone = false;
+  store->write([&](db::Tx& tx) { gone = tx.delete_token(id); });
+  return gone;
 }
 
 void set_robot_secret(const std::string& db_path, const std::string& robot_id, const std::string& secret) {

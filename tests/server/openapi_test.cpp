@@ -47,6 +47,9 @@ TEST(OpenApi, DocumentsExactlyTheServersRoutesWithTheirRoles) {
 TEST(OpenApi, EveryDocumentedRouteAnswersWithADocumentedStatus) {
   const json doc = load_doc();
   TempDir dir;
+  // Token 1 is a spare: every {id} below is 1, and DELETE /api/v1/tokens/1
+  // must not revoke the admin token the rest of the routes are called with.
+  make_token(dir.path / "garage.db", "viewer");
   const std::string admin = make_token(dir.path / "garage.db", "admin");
   ServerProc srv(dir.path);
   for (auto& [path, ops] : doc["paths"].items()) {

@@ -6,7 +6,7 @@
 namespace icart::server {
 
 struct RouteInfo {
-  std::string method;  ///< GET or POST
+  std::string method;  ///< GET, POST or DELETE
   std::string path;    ///< OpenAPI template, e.g. /api/v1/jobs/{id}
   std::string role;    ///< least role needed: "", viewer, operator or admin
 };

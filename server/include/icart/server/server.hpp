@@ -2,9 +2,12 @@
 // icart-server as a library: the HTTP API, the plain TCP job interface and
 // the robot gateway over one SQLite store, with the job engine between them.
 #include <chrono>
+#include <cstdint>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
+#include <vector>
 
 #include "icart/layout/layout.hpp"
 #include "icart/server/job_planner.hpp"
@@ -83,7 +86,24 @@ class Server {
 std::string default_web_root();
 
 /// `icart-server token create`: prints nothing, returns the new token.
-std::string create_token(const std::string& db_path, const std::string& role, const std::string& label);
+/// expires_in_s: its lifetime (1 s to 10 years); nothing: it never expires.
+std::string create_token(const std::string& db_path, const std::string& role, const std::string& label,
+                         std::optional<std::int64_t> expires_in_s = std::nullopt);
+
+/// A stored token as `icart-server token list` shows it: never its secret nor its hash.
+struct TokenInfo {
+  std::int64_t id = 0;
+  std::string role;
+  std::string label;
+  std::int64_t created_ms = 0;             ///< ms since the epoch
+  std::optional<std::int64_t> expires_ms;  ///< nothing: never expires
+};
+/// `icart-server token list`: every token, by id. Throws if there is no database at db_path.
+std::vector<TokenInfo> list_tokens(const std::string& db_path);
+/// `icart-server token revoke`: deletes the token; false (nothing changed) if
+/// there is none with this id. A server running on the same file refuses it
+/// within a second. Throws if there is no database at db_path.
+bool revoke_token(const std::string& db_path, std::int64_t id);
 /// `icart-server robot add`: stores a robot's secret (the agent's secret file).
 void set_robot_secret(const std::string& db_path, const std::string& robot_id, const std::string& secret);
 
