@@ -76,7 +76,8 @@ int main(int argc, char** argv) {
   using namespace icart;
   CLI::App app{"iCART garage server: REST and TCP job API, robot gateway, SQLite state"};
   server::ServerOptions o;
-  int read_timeout_ms = 30000, hb_interval = 500, hb_timeout = 2000, park_wait_s = 120;
+  int read_timeout_ms = 30000, header_timeout_ms = 10000, handshake_timeout_ms = 5000;
+  int hb_interval = 500, hb_timeout = 2000, park_wait_s = 120;
   std::string log_level = "info";
   app.add_option("--garage", o.garage_file, "garage file (icart-garage/1 JSON)");
   app.add_option("--db", o.db_path, "SQLite database (created and migrated if needed)");
@@ -87,7 +88,18 @@ int main(int argc, char** argv) {
   app.add_option("--threads", o.threads, "network I/O threads")->capture_default_str();
   app.add_option("--max-connections", o.max_connections, "per listener")->capture_default_str();
   app.add_option("--body-limit", o.body_limit, "max request body / line bytes")->capture_default_str();
-  app.add_option("--read-timeout-ms", read_timeout_ms, "idle read timeout")->capture_default_str();
+  app.add_option("--header-timeout-ms", header_timeout_ms,
+                 "an HTTP request's headers must arrive within this of the connection's start or the previous "
+                 "response")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_option("--handshake-timeout-ms", handshake_timeout_ms,
+                 "a robot must authenticate within this of connecting")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_option("--read-timeout-ms", read_timeout_ms, "an HTTP body after its headers, a TCP line")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
   app.add_option("--heartbeat-interval-ms", hb_interval, "robot heartbeat period")->capture_default_str();
   app.add_option("--heartbeat-timeout-ms", hb_timeout, "silence after which a robot is dead")
       ->capture_default_str();
@@ -196,6 +208,8 @@ int main(int argc, char** argv) {
       return 2;
     }
     o.read_timeout = std::chrono::milliseconds(read_timeout_ms);
+    o.header_timeout = std::chrono::milliseconds(header_timeout_ms);
+    o.handshake_timeout = std::chrono::milliseconds(handshake_timeout_ms);
     o.heartbeat_interval = std::chrono::milliseconds(hb_interval);
     o.heartbeat_timeout = std::chrono::milliseconds(hb_timeout);
     o.park_max_wait = std::chrono::milliseconds(park_wait_s * 1000);

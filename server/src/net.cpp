@@ -25,8 +25,8 @@ using Clock = std::chrono::steady_clock;
 
 namespace {
 
-std::string err_body(int status, const char* code, const std::string& msg) {
-  return api::encode(api::ApiError{status, code, "", msg});
+std::string err_body(int status, const char* code, const std::string& msg, const std::string& field = "") {
+  return api::encode(api::ApiError{status, code, field, msg});
 }
 
 /// Counts a session against its listener's limit for its lifetime.
@@ -39,6 +39,33 @@ struct ConnSlot {
   ConnSlot(const ConnSlot&) = delete;
   ConnSlot& operator=(const ConnSlot&) = delete;
 };
+
+/// Request smuggling: a proxy in front may frame a body differently from us.
+/// Only one framing is taken: no Transfer-Encoding, or exactly `chunked`
+/// without Content-Length.
+std::optional<std::string> framing_refusal(const http::request_header<>& h) {
+  const std::size_t encodings = h.count(http::field::transfer_encoding);
+  if (encodings == 0) return std::nullopt;
+  if (encodings > 1 || !beast::iequals(h[http::field::transfer_encoding], "chunked")) {
+    return err_body(400, "bad_transfer_encoding", "Transfer-Encoding other than exactly chunked",
+                    "Transfer-Encoding");
+  }
+  if (h.count(http::field::content_length) > 0) {
+    return err_body(400, "bad_transfer_encoding", "Content-Length together with Transfer-Encoding",
+                    "Content-Length");
+  }
+  return std::nullopt;
+}
+
+std::string bearer_token(const http::request_header<>& h) {
+  const auto auth = h[http::field::authorization];
+  if (auth.size() > 7 && (auth.substr(0, 7) == "Bearer " || auth.substr(0, 7) == "bearer ")) {
+    return std::string(auth.substr(7));
+  }
+  return {};
+}
+
+std::string_view path_of(std::string_view target) { return target.substr(0, target.find('?')); }
 
 // ================================================================ HTTP
 
@@ -59,17 +86,36 @@ class HttpSession : public std::enable_shared_from_this<HttpSession> {
   }
 
  private:
+  // A request's headers must arrive within the header timeout of the
+  // connection's start or of the previous response, however they trickle in;
+  // its body, if any, within the read timeout after them.
   void do_read() {
     if (ctx_->stopping) return close();
     parser_.emplace();
     parser_->body_limit(ctx_->limits.body_limit);
     parser_->header_limit(static_cast<std::uint32_t>(ctx_->limits.header_limit));
-    stream_.expires_after(ctx_->limits.read_timeout);
-    http::async_read(stream_, buffer_, *parser_,
-                     [self = shared_from_this()](beast::error_code ec, std::size_t) { self->on_read(ec); });
+    stream_.expires_after(ctx_->limits.header_timeout);
+    http::async_read_header(stream_, buffer_, *parser_, [self = shared_from_this()](beast::error_code ec, std::size_t) {
+      self->on_header(ec);
+    });
   }
 
-  void on_read(beast::error_code ec) {
+  void on_header(beast::error_code ec) {
+    if (ec) return on_read_error(ec);
+    const auto& h = parser_->get().base();
+    started_ = Clock::now();
+    version_ = h.version();
+    if (auto refusal = framing_refusal(h)) return write_simple(400, std::move(*refusal), false);
+    if (parser_->is_done()) return on_request();
+    stream_.expires_after(ctx_->limits.read_timeout);
+    http::async_read(stream_, buffer_, *parser_, [self = shared_from_this()](beast::error_code e, std::size_t) {
+      if (e) return self->on_read_error(e);
+      self->on_request();
+    });
+  }
+
+  void on_read_error(beast::error_code ec) {
+    if (closed_) return;
     if (ec == http::error::end_of_stream || ec == beast::error::timeout ||
         ec == asio::error::connection_reset || ec == asio::error::operation_aborted) {
       return close();
@@ -80,22 +126,19 @@ class HttpSession : public std::enable_shared_from_this<HttpSession> {
     if (ec == http::error::header_limit) {
       return write_simple(431, err_body(431, "headers_too_large", "request headers over the limit"), false);
     }
-    if (ec) return write_simple(400, err_body(400, "bad_request", ec.message()), false);
+    write_simple(400, err_body(400, "bad_request", ec.message()), false);
+  }
 
+  void on_request() {
     auto& req = parser_->get();
-    started_ = Clock::now();
-    version_ = req.version();
     keep_alive_ = req.keep_alive();
     ApiRequest r;
     r.method = std::string(req.method_string());
     r.target = std::string(req.target());
-    const auto auth = req[http::field::authorization];
-    if (auth.size() > 7 && (auth.substr(0, 7) == "Bearer " || auth.substr(0, 7) == "bearer ")) {
-      r.token = std::string(auth.substr(7));
-    }
+    r.token = bearer_token(req.base());
     r.body = std::move(req.body());
     is_metrics_ = r.target == "/metrics";
-    const std::string_view path = std::string_view(r.target).substr(0, r.target.find('?'));
+    const std::string_view path = path_of(r.target);
     if (path == "/api/v1/events" && r.method == "GET") return start_sse(r.token);
     if ((r.method == "GET" || r.method == "HEAD") && ctx_->web && ctx_->web->enabled() &&
         is_static_path(path)) {
@@ -341,7 +384,8 @@ namespace rp = api::robot;
 class RobotSession : public RobotLink, public std::enable_shared_from_this<RobotSession> {
  public:
   RobotSession(tcp::socket&& s, std::shared_ptr<ListenerCtx> ctx)
-      : stream_(std::move(s)), ctx_(ctx), slot_(ctx) {}
+      : stream_(std::move(s)), ctx_(ctx), slot_(ctx),
+        handshake_deadline_(Clock::now() + ctx->limits.handshake_timeout) {}
   ~RobotSession() override = default;
 
   void run() {
@@ -362,7 +406,9 @@ class RobotSession : public RobotLink, public std::enable_shared_from_this<Robot
   void do_read() {
     if (phase_ == Phase::closed) return;
     if (ctx_->stopping) return end("server shutting down", false);
-    stream_.expires_after(phase_ == Phase::ready ? ctx_->limits.heartbeat_timeout : ctx_->limits.auth_timeout);
+    // One deadline for the whole handshake, however its bytes trickle in.
+    if (phase_ == Phase::ready) stream_.expires_after(ctx_->limits.heartbeat_timeout);
+    else stream_.expires_at(handshake_deadline_);
     stream_.async_read_some(asio::buffer(rbuf_), [self = shared_from_this()](beast::error_code ec, std::size_t n) {
       self->on_read(ec, n);
     });
@@ -494,6 +540,7 @@ class RobotSession : public RobotLink, public std::enable_shared_from_this<Robot
   beast::tcp_stream stream_;
   std::shared_ptr<ListenerCtx> ctx_;
   ConnSlot slot_;
+  Clock::time_point handshake_deadline_;
   std::array<char, 8192> rbuf_{};
   api::FrameDecoder decoder_;
   Phase phase_ = Phase::hello;

@@ -23,13 +23,14 @@ struct NetLimits {
   std::size_t max_connections = 1024;      ///< per listener
   std::size_t body_limit = 64 * 1024;      ///< HTTP body / TCP line bytes
   std::size_t header_limit = 8 * 1024;
-  std::chrono::milliseconds read_timeout{30000};   ///< idle keep-alive / line read
+  std::chrono::milliseconds header_timeout{10000};  ///< HTTP headers, from connect or the previous response
+  std::chrono::milliseconds read_timeout{30000};    ///< HTTP body after its headers / TCP line
   std::chrono::milliseconds write_timeout{30000};
   std::size_t sse_queue = 4096;            ///< events buffered per slow SSE client
   std::chrono::milliseconds sse_ping{15000};
   std::chrono::milliseconds heartbeat_interval{500};
   std::chrono::milliseconds heartbeat_timeout{2000};
-  std::chrono::milliseconds auth_timeout{5000};
+  std::chrono::milliseconds handshake_timeout{5000};  ///< robots: connect to auth_result, in all
   std::size_t robot_write_queue = 256;     ///< frames queued per robot
 };
 

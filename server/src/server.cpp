@@ -97,6 +97,8 @@ BoundPorts Server::start() {
   lim.max_connections = m.opt.max_connections;
   lim.body_limit = m.opt.body_limit;
   lim.read_timeout = m.opt.read_timeout;
+  lim.header_timeout = m.opt.header_timeout;
+  lim.handshake_timeout = m.opt.handshake_timeout;
   lim.heartbeat_interval = m.opt.heartbeat_interval;
   lim.heartbeat_timeout = m.opt.heartbeat_timeout;
   const auto addr = asio::ip::make_address(m.opt.bind);

@@ -418,9 +418,9 @@ TEST_F(Rest, Hardening_BodyLimitIs413) {
 
 // ---- hardening that needs its own server settings
 
-TEST(Hardening, IdleConnectionIsClosedAfterTheReadTimeout) {
+TEST(Hardening, IdleConnectionIsClosedAfterTheHeaderTimeout) {
   TempDir d;
-  ServerProc srv(d.path, {"--read-timeout-ms", "300"});
+  ServerProc srv(d.path, {"--header-timeout-ms", "300"});
   Conn c(srv.http());
   c.send_all("GET /healthz HTTP/1.1\r\nHost: x\r\n");  // never finishes the headers
   const auto t0 = std::chrono::steady_clock::now();

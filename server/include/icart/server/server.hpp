@@ -24,7 +24,9 @@ struct ServerOptions {
   int threads = 2;                     ///< network I/O threads
   std::size_t max_connections = 1024;  ///< per listener
   std::size_t body_limit = 64 * 1024;
-  std::chrono::milliseconds read_timeout{30000};
+  std::chrono::milliseconds header_timeout{10000};     ///< HTTP headers, from connect or the previous response
+  std::chrono::milliseconds handshake_timeout{5000};   ///< robots: connect to authenticated
+  std::chrono::milliseconds read_timeout{30000};       ///< HTTP body after its headers, TCP line
   std::chrono::milliseconds heartbeat_interval{500};
   std::chrono::milliseconds heartbeat_timeout{2000};
   double plan_time_limit_s = 10.0;
