@@ -131,7 +131,8 @@ int main(int argc, char** argv) {
     token.erase(token.find_last_not_of("\r\n") + 1);
     int out_fd = -1;
     srv = spawn({server, "--garage", garage, "--db", db, "--http", "0", "--tcp", "0", "--robots", "0",
-                 "--log-level", "warn", "--max-connections", "4096"},
+                 "--log-level", "warn", "--max-connections", "4096",
+                 "--max-connections-per-address", "4096"},
                 &out_fd, (dir / "server.log").string());
     std::string line;
     while (line.find('\n') == std::string::npos) {

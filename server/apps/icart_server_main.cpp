@@ -86,7 +86,23 @@ int main(int argc, char** argv) {
   app.add_option("--tcp", o.tcp_port, "plain TCP NDJSON job port (0 = any)")->capture_default_str();
   app.add_option("--robots", o.robots_port, "robot gateway port (0 = any)")->capture_default_str();
   app.add_option("--threads", o.threads, "network I/O threads")->capture_default_str();
-  app.add_option("--max-connections", o.max_connections, "per listener")->capture_default_str();
+  app.add_option("--max-connections", o.max_connections, "per listener, the reserve included")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_option("--max-connections-per-address", o.max_connections_per_address,
+                 "per listener and client address")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_option("--reserved-connections", o.reserved_connections,
+                 "the HTTP listener's last slots: while they are in use only /healthz and requests with a valid "
+                 "token are served")
+      ->capture_default_str();
+  app.add_option("--max-sse-streams", o.max_sse_streams, "event streams in all")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_option("--max-sse-per-token", o.max_sse_per_token, "event streams of one token")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
   app.add_option("--body-limit", o.body_limit, "max request body / line bytes")->capture_default_str();
   app.add_option("--header-timeout-ms", header_timeout_ms,
                  "an HTTP request's headers must arrive within this of the connection's start or the previous "

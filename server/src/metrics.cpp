@@ -16,6 +16,15 @@ const char* to_string(RobotRefusal r) noexcept {
   return "unknown";
 }
 
+const char* listener_name(std::size_t listener) noexcept {
+  switch (listener) {
+    case kListenerHttp: return "http";
+    case kListenerTcp: return "tcp";
+    case kListenerRobots: return "robots";
+  }
+  return "unknown";
+}
+
 std::string Metrics::render(db::Store& store) const {
   std::ostringstream o;
   auto counter = [&](const char* name, const char* help, std::uint64_t v) {
@@ -34,6 +43,32 @@ std::string Metrics::render(db::Store& store) const {
   gauge("icart_http_connections", "Open HTTP connections.", http_open);
   counter("icart_http_connections_rejected_total", "Connections refused at the limit.",
           http_rejected_conn);
+  auto per_listener = [&](const char* name, const char* type, const char* help, const PerListener& v) {
+    o << "# HELP " << name << ' ' << help << "\n# TYPE " << name << ' ' << type << '\n';
+    for (std::size_t i = 0; i < kListeners; ++i) {
+      o << name << "{listener=\"" << listener_name(i) << "\"} " << v[i] << '\n';
+    }
+  };
+  per_listener("icart_connections", "gauge", "Open connections, by listener.", conn_open);
+  per_listener("icart_connections_accepted_total", "counter", "Connections accepted, by listener.",
+               conn_accepted);
+  per_listener("icart_connections_evicted_total", "counter",
+               "Waiting connections closed at the cap to make room for a newcomer.", conn_evicted);
+  o << "# HELP icart_connections_refused_total Connections refused at accept, by listener and reason.\n"
+       "# TYPE icart_connections_refused_total counter\n";
+  for (std::size_t i = 0; i < kListeners; ++i) {
+    o << "icart_connections_refused_total{listener=\"" << listener_name(i) << "\",reason=\"per_address\"} "
+      << conn_refused_address[i] << '\n'
+      << "icart_connections_refused_total{listener=\"" << listener_name(i) << "\",reason=\"full\"} "
+      << conn_refused_full[i] << '\n';
+  }
+  counter("icart_http_reserve_refused_total",
+          "Requests refused while the HTTP listener was in its reserve (not /healthz, no valid token).",
+          reserve_refused);
+  o << "# HELP icart_sse_refused_total Event streams refused, by limit.\n"
+       "# TYPE icart_sse_refused_total counter\n"
+    << "icart_sse_refused_total{limit=\"total\"} " << sse_refused_total << '\n'
+    << "icart_sse_refused_total{limit=\"per_token\"} " << sse_refused_token << '\n';
   counter("icart_tcp_requests_total", "Requests on the plain TCP job interface.", tcp_requests);
   counter("icart_jobs_submitted_total", "Jobs acknowledged (committed).", jobs_submitted);
   counter("icart_jobs_rejected_total", "Job submissions refused.", jobs_rejected);

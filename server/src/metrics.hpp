@@ -22,6 +22,10 @@ enum class RobotRefusal : std::size_t {
 inline constexpr std::size_t kRobotRefusals = 4;
 const char* to_string(RobotRefusal r) noexcept;
 
+/// The listeners, as the connection counters are indexed.
+inline constexpr std::size_t kListenerHttp = 0, kListenerTcp = 1, kListenerRobots = 2, kListeners = 3;
+const char* listener_name(std::size_t listener) noexcept;
+
 struct Metrics {
   static constexpr std::array<double, 10> kBucketsMs = {0.5, 1, 2, 5, 10, 20, 50, 100, 500, 2000};
 
@@ -30,6 +34,11 @@ struct Metrics {
   std::atomic<std::uint64_t> http_open{0};
   std::atomic<std::uint64_t> http_rejected_conn{0};
   std::atomic<std::uint64_t> tcp_requests{0};
+  using PerListener = std::array<std::atomic<std::uint64_t>, kListeners>;
+  PerListener conn_open{}, conn_accepted{}, conn_evicted{};  ///< by listener
+  PerListener conn_refused_address{}, conn_refused_full{};  ///< over the per-address limit / at the cap
+  std::atomic<std::uint64_t> reserve_refused{0};  ///< HTTP requests refused in the reserve
+  std::atomic<std::uint64_t> sse_refused_total{0}, sse_refused_token{0};  ///< over the stream limits
   std::atomic<std::uint64_t> jobs_submitted{0};
   std::atomic<std::uint64_t> jobs_rejected{0};
   std::atomic<std::uint64_t> commit_batches{0};

@@ -10,8 +10,11 @@
 #include <boost/beast/http.hpp>
 #include <spdlog/spdlog.h>
 
+#include <sys/resource.h>
+
 #include <array>
 #include <deque>
+#include <utility>
 
 #include "icart/api/crypto.hpp"
 #include "icart/api/framing.hpp"
@@ -29,15 +32,41 @@ std::string err_body(int status, const char* code, const std::string& msg, const
   return api::encode(api::ApiError{status, code, field, msg});
 }
 
-/// Counts a session against its listener's limit for its lifetime.
-struct ConnSlot {
-  std::shared_ptr<ListenerCtx> ctx;
-  explicit ConnSlot(std::shared_ptr<ListenerCtx> c) : ctx(std::move(c)) {
-    ++ctx->open;
+/// A session's place in its listener's table (counted at accept) for the
+/// session's lifetime, and its mark while it waits and may be evicted. Used on
+/// the session's strand only.
+class ConnSlot {
+ public:
+  ConnSlot(std::shared_ptr<ListenerCtx> c, std::string address) : ctx_(std::move(c)), address_(std::move(address)) {
+    ++ctx_->metrics.conn_open[ctx_->listener];
   }
-  ~ConnSlot() { --ctx->open; }
+  ~ConnSlot() {
+    stop_waiting();
+    ctx_->conns.release(address_);
+    --ctx_->metrics.conn_open[ctx_->listener];
+  }
   ConnSlot(const ConnSlot&) = delete;
   ConnSlot& operator=(const ConnSlot&) = delete;
+
+  void start_waiting(std::weak_ptr<Evictable> session) {
+    stop_waiting();
+    key_ = ctx_->conns.wait(std::move(session));
+  }
+  void stop_waiting() {
+    if (key_ != 0) ctx_->conns.unwait(std::exchange(key_, 0));
+  }
+  /// Whether an eviction under `key` still applies: the session has waited
+  /// ever since (the table has already dropped its mark).
+  bool take_eviction(std::uint64_t key) {
+    if (key == 0 || key != key_) return false;
+    key_ = 0;
+    return true;
+  }
+
+ private:
+  std::shared_ptr<ListenerCtx> ctx_;
+  std::string address_;
+  std::uint64_t key_ = 0;
 };
 
 /// Request smuggling: a proxy in front may frame a body differently from us.
@@ -69,20 +98,28 @@ std::string_view path_of(std::string_view target) { return target.substr(0, targ
 
 // ================================================================ HTTP
 
-class HttpSession : public std::enable_shared_from_this<HttpSession> {
+class HttpSession : public Evictable, public std::enable_shared_from_this<HttpSession> {
  public:
-  HttpSession(tcp::socket&& s, std::shared_ptr<ListenerCtx> ctx)
-      : stream_(std::move(s)), ctx_(ctx), slot_(ctx) {
+  HttpSession(tcp::socket&& s, std::shared_ptr<ListenerCtx> ctx, std::string address)
+      : stream_(std::move(s)), ctx_(ctx), slot_(ctx, std::move(address)) {
     ++ctx_->metrics.http_open;
   }
-  ~HttpSession() {
+  ~HttpSession() override {
     --ctx_->metrics.http_open;
     if (sub_) ctx_->hub.unsubscribe(sub_);
-    if (sse_) --ctx_->metrics.sse_clients;
+    if (sse_) {
+      --ctx_->metrics.sse_clients;
+      ctx_->sse->close(sse_token_);
+    }
   }
 
   void run() {
     asio::dispatch(stream_.get_executor(), [self = shared_from_this()] { self->do_read(); });
+  }
+  void evict(std::uint64_t key) override {
+    asio::post(stream_.get_executor(), [self = shared_from_this(), key] {
+      if (self->slot_.take_eviction(key)) self->close();
+    });
   }
 
  private:
@@ -94,6 +131,7 @@ class HttpSession : public std::enable_shared_from_this<HttpSession> {
     parser_.emplace();
     parser_->body_limit(ctx_->limits.body_limit);
     parser_->header_limit(static_cast<std::uint32_t>(ctx_->limits.header_limit));
+    slot_.start_waiting(weak_from_this());
     stream_.expires_after(ctx_->limits.header_timeout);
     http::async_read_header(stream_, buffer_, *parser_, [self = shared_from_this()](beast::error_code ec, std::size_t) {
       self->on_header(ec);
@@ -101,17 +139,36 @@ class HttpSession : public std::enable_shared_from_this<HttpSession> {
   }
 
   void on_header(beast::error_code ec) {
+    slot_.stop_waiting();
     if (ec) return on_read_error(ec);
     const auto& h = parser_->get().base();
     started_ = Clock::now();
     version_ = h.version();
     if (auto refusal = framing_refusal(h)) return write_simple(400, std::move(*refusal), false);
+    if (!may_be_served(path_of(h.target()), bearer_token(h))) {
+      ++ctx_->metrics.reserve_refused;
+      return write_simple(503, err_body(503, "too_many_connections",
+                                        "the server is near its connection limit: only /healthz and "
+                                        "requests with a valid token are served; retry later"),
+                          false);
+    }
     if (parser_->is_done()) return on_request();
     stream_.expires_after(ctx_->limits.read_timeout);
     http::async_read(stream_, buffer_, *parser_, [self = shared_from_this()](beast::error_code e, std::size_t) {
       if (e) return self->on_read_error(e);
       self->on_request();
     });
+  }
+
+  /// In the listener's reserve (its last slots) only /healthz and requests
+  /// with a valid token are served, and no event stream (it would keep the
+  /// slot for good).
+  bool may_be_served(std::string_view path, const std::string& token) {
+    const auto& l = ctx_->limits;
+    if (ctx_->conns.open() <= l.max_connections - l.reserved_connections) return true;
+    if (path == "/healthz") return true;
+    if (path == "/api/v1/events") return false;
+    return !token.empty() && !ctx_->router.check(token, Role::viewer);
   }
 
   void on_read_error(beast::error_code ec) {
@@ -219,6 +276,19 @@ class HttpSession : public std::enable_shared_from_this<HttpSession> {
     if (auto bad = ctx_->router.check(token, Role::viewer)) {
       return write_simple(bad->first, std::move(bad->second), false);
     }
+    switch (ctx_->sse->open(token)) {
+      case SseTable::Admission::too_many:
+        ++ctx_->metrics.sse_refused_total;
+        return write_simple(503, err_body(503, "too_many_streams", "every event stream the server keeps is open; retry later"),
+                            false);
+      case SseTable::Admission::too_many_for_token:
+        ++ctx_->metrics.sse_refused_token;
+        return write_simple(429, err_body(429, "too_many_streams_for_token",
+                                          "this token has as many event streams open as one token may"),
+                            false);
+      case SseTable::Admission::admitted: break;
+    }
+    sse_token_ = token;
     ctx_->metrics.observe_status(200);
     sse_ = true;
     ++ctx_->metrics.sse_clients;
@@ -290,6 +360,7 @@ class HttpSession : public std::enable_shared_from_this<HttpSession> {
   bool is_metrics_ = false;
   Clock::time_point started_{};
   bool sse_ = false;
+  std::string sse_token_;  ///< counted in the stream table while sse_
   bool closed_ = false;
   std::uint64_t sub_ = 0;
   std::deque<std::shared_ptr<const std::string>> queue_;
@@ -298,24 +369,31 @@ class HttpSession : public std::enable_shared_from_this<HttpSession> {
 
 // ================================================================ line (NDJSON)
 
-class LineSession : public std::enable_shared_from_this<LineSession> {
+class LineSession : public Evictable, public std::enable_shared_from_this<LineSession> {
  public:
-  LineSession(tcp::socket&& s, std::shared_ptr<ListenerCtx> ctx)
-      : stream_(std::move(s)), ctx_(ctx), slot_(ctx), buf_(), dyn_(buf_, ctx->limits.body_limit) {}
+  LineSession(tcp::socket&& s, std::shared_ptr<ListenerCtx> ctx, std::string address)
+      : stream_(std::move(s)), ctx_(ctx), slot_(ctx, std::move(address)), buf_(), dyn_(buf_, ctx->limits.body_limit) {}
 
   void run() {
     asio::dispatch(stream_.get_executor(), [self = shared_from_this()] { self->do_read(); });
+  }
+  void evict(std::uint64_t key) override {
+    asio::post(stream_.get_executor(), [self = shared_from_this(), key] {
+      if (self->slot_.take_eviction(key)) self->close();
+    });
   }
 
  private:
   void do_read() {
     if (ctx_->stopping) return close();
+    slot_.start_waiting(weak_from_this());
     stream_.expires_after(ctx_->limits.read_timeout);
     asio::async_read_until(stream_, dyn_, '\n', [self = shared_from_this()](beast::error_code ec, std::size_t n) {
       self->on_line(ec, n);
     });
   }
   void on_line(beast::error_code ec, std::size_t n) {
+    slot_.stop_waiting();
     if (ec == asio::error::not_found) {  // line over the limit
       return reply("null", 413, err_body(413, "line_too_long", "request line over the limit"), true);
     }
@@ -381,15 +459,24 @@ class LineSession : public std::enable_shared_from_this<LineSession> {
 
 namespace rp = api::robot;
 
-class RobotSession : public RobotLink, public std::enable_shared_from_this<RobotSession> {
+class RobotSession : public RobotLink, public Evictable, public std::enable_shared_from_this<RobotSession> {
  public:
-  RobotSession(tcp::socket&& s, std::shared_ptr<ListenerCtx> ctx)
-      : stream_(std::move(s)), ctx_(ctx), slot_(ctx),
+  RobotSession(tcp::socket&& s, std::shared_ptr<ListenerCtx> ctx, std::string address)
+      : stream_(std::move(s)), ctx_(ctx), slot_(ctx, std::move(address)),
         handshake_deadline_(Clock::now() + ctx->limits.handshake_timeout) {}
   ~RobotSession() override = default;
 
+  /// Until it has authenticated, a session may be evicted.
   void run() {
-    asio::dispatch(stream_.get_executor(), [self = shared_from_this()] { self->do_read(); });
+    asio::dispatch(stream_.get_executor(), [self = shared_from_this()] {
+      self->slot_.start_waiting(self->weak_from_this());
+      self->do_read();
+    });
+  }
+  void evict(std::uint64_t key) override {
+    asio::post(stream_.get_executor(), [self = shared_from_this(), key] {
+      if (self->slot_.take_eviction(key)) self->end("evicted before authenticating: the robot port is full", false);
+    });
   }
 
   void send(const rp::Message& m) override {
@@ -473,6 +560,7 @@ class RobotSession : public RobotLink, public std::enable_shared_from_this<Robot
           return false;
         }
         phase_ = Phase::ready;
+        slot_.stop_waiting();
         // The engine learns of this session before the robot can act on its
         // auth result: a robot that reconnects at once (a new session for the
         // same id) must reach the engine after this one, or the engine takes
@@ -553,9 +641,85 @@ class RobotSession : public RobotLink, public std::enable_shared_from_this<Robot
 
 }  // namespace
 
+ConnTable::Admission ConnTable::admit(const std::string& address) {
+  std::weak_ptr<Evictable> victim;
+  std::uint64_t victim_key = 0;
+  {
+    std::lock_guard lk(mu_);
+    const auto it = by_address_.find(address);
+    if (it != by_address_.end() && it->second >= per_address_) return Admission::over_address_limit;
+    if (open_ >= max_) {
+      if (waiting_.empty()) return Admission::full;
+      const auto oldest = waiting_.begin();
+      victim_key = oldest->first;
+      victim = std::move(oldest->second);
+      waiting_.erase(oldest);
+    }
+    ++by_address_[address];
+    ++open_;
+  }
+  if (victim_key == 0) return Admission::admitted;
+  // Outside the lock: the last reference may go here, and its slot's release
+  // takes the lock.
+  if (auto v = victim.lock()) v->evict(victim_key);
+  return Admission::admitted_by_eviction;
+}
+
+void ConnTable::release(const std::string& address) {
+  std::lock_guard lk(mu_);
+  --open_;
+  const auto it = by_address_.find(address);
+  if (it != by_address_.end() && --it->second == 0) by_address_.erase(it);
+}
+
+std::uint64_t ConnTable::wait(std::weak_ptr<Evictable> connection) {
+  std::lock_guard lk(mu_);
+  const std::uint64_t key = next_key_++;
+  waiting_.emplace(key, std::move(connection));
+  return key;
+}
+
+void ConnTable::unwait(std::uint64_t key) {
+  std::lock_guard lk(mu_);
+  waiting_.erase(key);
+}
+
+std::size_t ConnTable::open() const {
+  std::lock_guard lk(mu_);
+  return open_;
+}
+
+SseTable::Admission SseTable::open(const std::string& token) {
+  std::lock_guard lk(mu_);
+  if (open_ >= max_) return Admission::too_many;
+  auto& n = by_token_[token];
+  if (n >= per_token_) return Admission::too_many_for_token;
+  ++n;
+  ++open_;
+  return Admission::admitted;
+}
+
+void SseTable::close(const std::string& token) {
+  std::lock_guard lk(mu_);
+  --open_;
+  const auto it = by_token_.find(token);
+  if (it != by_token_.end() && --it->second == 0) by_token_.erase(it);
+}
+
+std::size_t raise_open_file_limit() {
+  rlimit lim{};
+  if (::getrlimit(RLIMIT_NOFILE, &lim) != 0) return 0;
+  if (lim.rlim_cur < lim.rlim_max) {
+    const rlimit raised{lim.rlim_max, lim.rlim_max};
+    if (::setrlimit(RLIMIT_NOFILE, &raised) == 0) lim = raised;
+  }
+  return lim.rlim_cur == RLIM_INFINITY ? SIZE_MAX : static_cast<std::size_t>(lim.rlim_cur);
+}
+
 Listener::Listener(asio::io_context& io, Kind kind, const tcp::endpoint& ep,
                    std::shared_ptr<ListenerCtx> ctx)
-    : io_(io), kind_(kind), acceptor_(asio::make_strand(io)), ctx_(std::move(ctx)) {
+    : io_(io), kind_(kind), acceptor_(asio::make_strand(io)), ctx_(std::move(ctx)),
+      retry_(acceptor_.get_executor()) {
   acceptor_.open(ep.protocol());
   acceptor_.set_option(asio::socket_base::reuse_address(true));
   acceptor_.bind(ep);
@@ -570,43 +734,77 @@ void Listener::stop() {
   asio::post(acceptor_.get_executor(), [this] {
     beast::error_code ec;
     acceptor_.close(ec);
+    retry_.cancel();
   });
 }
 
 void Listener::do_accept() {
   acceptor_.async_accept(asio::make_strand(io_), [this](beast::error_code ec, tcp::socket s) {
     if (ec == asio::error::operation_aborted || !acceptor_.is_open()) return;
-    if (!ec) {
-      s.set_option(tcp::no_delay(true), ec);
-      if (ctx_->open >= ctx_->limits.max_connections) {
-        ++ctx_->metrics.http_rejected_conn;
-        // Over the limit: a short answer where the protocol has one, then close.
-        if (kind_ == Kind::http) {
-          static const std::string busy = [] {
-            const std::string body =
-                "{\"error\":{\"code\":\"too_many_connections\",\"field\":\"\",\"message\":\"retry later\"}}";
-            return "HTTP/1.1 503 Service Unavailable\r\nContent-Type: application/json\r\n"
-                   "Connection: close\r\nContent-Length: " +
-                   std::to_string(body.size()) + "\r\n\r\n" + body;
-          }();
-          beast::error_code wec;
-          s.non_blocking(true, wec);
-          s.write_some(asio::buffer(busy), wec);
-        }
-        beast::error_code cec;
-        s.close(cec);
-      } else if (kind_ == Kind::http) {
-        std::make_shared<HttpSession>(std::move(s), ctx_)->run();
-      } else if (kind_ == Kind::line) {
-        std::make_shared<LineSession>(std::move(s), ctx_)->run();
-      } else {
-        std::make_shared<RobotSession>(std::move(s), ctx_)->run();
-      }
-    } else {
+    if (ec) {
+      // Out of file descriptors, most likely: wait for some to close rather
+      // than spin on the failing accept.
       spdlog::warn("accept: {}", ec.message());
+      retry_.expires_after(std::chrono::milliseconds(100));
+      return retry_.async_wait([this](beast::error_code e) {
+        if (!e && acceptor_.is_open()) do_accept();
+      });
     }
+    on_accept(std::move(s));
     do_accept();
   });
+}
+
+void Listener::on_accept(tcp::socket s) {
+  beast::error_code ec;
+  const auto peer = s.remote_endpoint(ec);
+  if (ec) return;  // gone already
+  s.set_option(tcp::no_delay(true), ec);
+  std::string address = peer.address().to_string();
+  auto& m = ctx_->metrics;
+  const std::size_t i = ctx_->listener;
+  switch (ctx_->conns.admit(address)) {
+    case ConnTable::Admission::over_address_limit:
+      ++m.conn_refused_address[i];
+      return refuse(s, 429, "too_many_connections_from_address",
+                    "this address has as many connections open as one address may");
+    case ConnTable::Admission::full:
+      ++m.conn_refused_full[i];
+      return refuse(s, 503, "too_many_connections", "retry later");
+    case ConnTable::Admission::admitted_by_eviction: ++m.conn_evicted[i]; break;
+    case ConnTable::Admission::admitted: break;
+  }
+  ++m.conn_accepted[i];
+  start_session(std::move(s), std::move(address));
+}
+
+/// A short answer where the protocol has one (HTTP), then close. Whatever
+/// the client sent already is read first, so that the close is not a reset
+/// that could destroy the answer before the client reads it.
+void Listener::refuse(tcp::socket& s, int status, const char* code, const char* message) {
+  beast::error_code ec;
+  s.non_blocking(true, ec);
+  if (kind_ == Kind::http) {
+    ++ctx_->metrics.http_rejected_conn;
+    const std::string body = err_body(status, code, message);
+    const std::string text = "HTTP/1.1 " + std::to_string(status) +
+                             (status == 429 ? " Too Many Requests" : " Service Unavailable") +
+                             "\r\nContent-Type: application/json\r\nConnection: close\r\nContent-Length: " +
+                             std::to_string(body.size()) + "\r\n\r\n" + body;
+    s.write_some(asio::buffer(text), ec);
+  }
+  std::array<char, 4096> sink{};
+  s.read_some(asio::buffer(sink), ec);
+  s.shutdown(tcp::socket::shutdown_both, ec);
+  s.close(ec);
+}
+
+void Listener::start_session(tcp::socket s, std::string address) {
+  switch (kind_) {
+    case Kind::http: return std::make_shared<HttpSession>(std::move(s), ctx_, std::move(address))->run();
+    case Kind::line: return std::make_shared<LineSession>(std::move(s), ctx_, std::move(address))->run();
+    case Kind::robots: return std::make_shared<RobotSession>(std::move(s), ctx_, std::move(address))->run();
+  }
 }
 
 }  // namespace icart::server

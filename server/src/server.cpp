@@ -58,9 +58,64 @@ struct Server::Impl {
   std::vector<std::shared_ptr<ListenerCtx>> ctxs;
 };
 
+namespace {
+
+/// Files the process keeps open besides its connections: the database's
+/// connections and their WAL and shm files, the log, the listeners, epoll and
+/// the I/O threads' event fds, with room for the connections that eviction
+/// lets in before the evicted ones have closed (docs/server.md "Hardening").
+constexpr std::size_t kFilesBesideConnections = 64;
+
+void check_connection_options(const ServerOptions& o) {
+  auto positive = [](std::size_t v, const char* name) {
+    if (v == 0) throw std::runtime_error(std::string(name) + " must be at least 1");
+  };
+  positive(o.max_connections, "--max-connections");
+  positive(o.max_connections_per_address, "--max-connections-per-address");
+  positive(o.max_sse_streams, "--max-sse-streams");
+  positive(o.max_sse_per_token, "--max-sse-per-token");
+  if (o.reserved_connections >= o.max_connections) {
+    throw std::runtime_error("--reserved-connections (" + std::to_string(o.reserved_connections) +
+                             ") must be below --max-connections (" + std::to_string(o.max_connections) + ")");
+  }
+  if (o.header_timeout.count() <= 0 || o.handshake_timeout.count() <= 0 || o.read_timeout.count() <= 0) {
+    throw std::runtime_error("--header-timeout-ms, --handshake-timeout-ms and --read-timeout-ms must be positive");
+  }
+}
+
+NetLimits net_limits(const ServerOptions& o) {
+  NetLimits lim;
+  lim.max_connections = o.max_connections;
+  lim.max_per_address = o.max_connections_per_address;
+  lim.reserved_connections = o.reserved_connections;
+  lim.max_sse_streams = o.max_sse_streams;
+  lim.max_sse_per_token = o.max_sse_per_token;
+  lim.body_limit = o.body_limit;
+  lim.header_timeout = o.header_timeout;
+  lim.read_timeout = o.read_timeout;
+  lim.handshake_timeout = o.handshake_timeout;
+  lim.heartbeat_interval = o.heartbeat_interval;
+  lim.heartbeat_timeout = o.heartbeat_timeout;
+  return lim;
+}
+
+/// Three listeners of max_connections each need their file descriptors.
+void ensure_open_file_limit(std::size_t max_connections) {
+  const std::size_t limit = raise_open_file_limit();
+  const std::size_t needed = kListeners * max_connections + kFilesBesideConnections;
+  if (limit < needed) {
+    spdlog::warn("open file limit {} is below the {} that {} listeners of {} connections need: accepts past it "
+                 "fail (and are tried again every 100 ms)",
+                 limit, needed, kListeners, max_connections);
+  }
+}
+
+}  // namespace
+
 Server::Server(ServerOptions options, PlannerFactory planner) : impl_(std::make_unique<Impl>()) {
   auto& m = *impl_;
   m.opt = std::move(options);
+  check_connection_options(m.opt);
   m.garage = load_garage(m.opt.garage_file);
   m.store = std::make_unique<db::Store>(m.opt.db_path);
   m.store->sync_garage(m.garage.name, m.garage.slots, m.garage.bays);
@@ -92,18 +147,14 @@ Server::~Server() {
 
 BoundPorts Server::start() {
   auto& m = *impl_;
+  ensure_open_file_limit(m.opt.max_connections);
   m.engine->start();
-  NetLimits lim;
-  lim.max_connections = m.opt.max_connections;
-  lim.body_limit = m.opt.body_limit;
-  lim.read_timeout = m.opt.read_timeout;
-  lim.header_timeout = m.opt.header_timeout;
-  lim.handshake_timeout = m.opt.handshake_timeout;
-  lim.heartbeat_interval = m.opt.heartbeat_interval;
-  lim.heartbeat_timeout = m.opt.heartbeat_timeout;
+  const NetLimits lim = net_limits(m.opt);
+  auto streams = std::make_shared<SseTable>(lim.max_sse_streams, lim.max_sse_per_token);
   const auto addr = asio::ip::make_address(m.opt.bind);
   auto make = [&](Listener::Kind k, unsigned short port) {
-    auto ctx = std::make_shared<ListenerCtx>(*m.router, m.hub, m.metrics, *m.engine, *m.store, lim);
+    auto ctx = std::make_shared<ListenerCtx>(*m.router, m.hub, m.metrics, *m.engine, *m.store, lim,
+                                             static_cast<std::size_t>(k), streams);
     if (k == Listener::Kind::http) ctx->web = m.web;
     if (k == Listener::Kind::robots) ctx->telemetry = m.telemetry;
     m.ctxs.push_back(ctx);

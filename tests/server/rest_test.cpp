@@ -429,12 +429,19 @@ TEST(Hardening, IdleConnectionIsClosedAfterTheHeaderTimeout) {
   EXPECT_LT(std::chrono::steady_clock::now() - t0, 4s);
 }
 
-TEST(Hardening, ConnectionsOverTheLimitAreRefused) {
+// Idle connections would make room (the oldest waiting one is evicted):
+// event streams do not.
+TEST(Hardening, ConnectionsOverTheLimitAreRefusedWhenNoneWaits) {
   TempDir d;
-  ServerProc srv(d.path, {"--max-connections", "3"});
+  const std::string viewer = make_token(d.path / "garage.db", "viewer");
+  ServerProc srv(d.path, {"--max-connections", "3", "--reserved-connections", "0"});
   std::vector<std::unique_ptr<Conn>> held;
-  for (int i = 0; i < 3; ++i) held.push_back(std::make_unique<Conn>(srv.http()));
-  std::this_thread::sleep_for(200ms);
+  for (int i = 0; i < 3; ++i) {
+    held.push_back(std::make_unique<Conn>(srv.http()));
+    held.back()->send_all(request_text("GET", "/api/v1/events", viewer, ""));
+    ASSERT_TRUE(held.back()->read_until(
+        [](const std::string& b) { return b.find(": connected") != std::string::npos; }, 5s));
+  }
   Conn extra(srv.http());
   extra.send_all(request_text("GET", "/healthz", "", ""));
   auto r = read_response(extra, 3s);

@@ -22,7 +22,12 @@ struct ServerOptions {
   unsigned short tcp_port = 8081;
   unsigned short robots_port = 8082;
   int threads = 2;                     ///< network I/O threads
-  std::size_t max_connections = 1024;  ///< per listener
+  /// Connection budgets and deadlines (docs/server.md "Hardening").
+  std::size_t max_connections = 1024;             ///< per listener, the reserve included
+  std::size_t max_connections_per_address = 64;   ///< per listener and client address
+  std::size_t reserved_connections = 64;          ///< HTTP: the last slots, for /healthz and valid tokens
+  std::size_t max_sse_streams = 256;              ///< event streams in all
+  std::size_t max_sse_per_token = 16;             ///< event streams of one token
   std::size_t body_limit = 64 * 1024;
   std::chrono::milliseconds header_timeout{10000};     ///< HTTP headers, from connect or the previous response
   std::chrono::milliseconds handshake_timeout{5000};   ///< robots: connect to authenticated
