@@ -380,7 +380,7 @@ std::size_t responses_in(const std::string& s) {
   return n;
 }
 
-TEST(Framing, TransferEncodingOtherThanExactlyChunkedIsRefusedAndTheConnectionClosed) {
+TEST(HttpFraming, TransferEncodingOtherThanExactlyChunkedIsRefusedAndTheConnectionClosed) {
   TempDir d;
   const std::string op = make_token(d.path / "garage.db", "operator");
   ServerProc srv(d.path);
@@ -405,7 +405,7 @@ TEST(Framing, TransferEncodingOtherThanExactlyChunkedIsRefusedAndTheConnectionCl
   }
 }
 
-TEST(Framing, ContentLengthTogetherWithTransferEncodingIsRefused) {
+TEST(HttpFraming, ContentLengthTogetherWithTransferEncodingIsRefused) {
   TempDir d;
   ServerProc srv(d.path);
   const std::string smuggled = "GET /healthz HTTP/1.1\r\nHost: x\r\n\r\n";
@@ -420,7 +420,7 @@ TEST(Framing, ContentLengthTogetherWithTransferEncodingIsRefused) {
   }
 }
 
-TEST(Framing, AChunkedBodyIsTaken) {
+TEST(HttpFraming, AChunkedBodyIsTaken) {
   TempDir d;
   const std::string op = make_token(d.path / "garage.db", "operator");
   ServerProc srv(d.path);
