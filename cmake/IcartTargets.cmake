@@ -64,13 +64,13 @@ function(icart_add_executable name)
   add_dependencies(icart-programs ${name})
 endfunction()
 
-# icart_add_gtest(<name> SOURCES ... DEPS ... [LABELS ...] [TIMEOUT s]):
+# icart_add_gtest(<name> SOURCES ... DEPS ... [LABELS ...] [TIMEOUT s] [RESOURCE_LOCK r]):
 # a GoogleTest binary registered with ctest, one ctest entry per test case.
 # Every label also gets a build target, icart-tests-<label>, that builds the
 # binaries carrying it (and what they depend on): a build of one set of
 # tests, as ctest -L <label> runs them (scripts/sanitize.sh uses it).
 function(icart_add_gtest name)
-  cmake_parse_arguments(A "" "TIMEOUT" "SOURCES;DEPS;LABELS" ${ARGN})
+  cmake_parse_arguments(A "" "TIMEOUT;RESOURCE_LOCK" "SOURCES;DEPS;LABELS" ${ARGN})
   add_executable(${name} ${A_SOURCES})
   target_link_libraries(${name} PRIVATE ${A_DEPS} GTest::gtest GTest::gtest_main GTest::gmock)
   icart_target_options(${name})
@@ -100,10 +100,14 @@ function(icart_add_gtest name)
   # one (the tests lost their second label, TIMEOUT and environment). The
   # labels are set afterwards, from the list of discovered tests, by a
   # script ctest includes after gtest's own.
+  set(lock)
+  if(A_RESOURCE_LOCK)
+    set(lock RESOURCE_LOCK ${A_RESOURCE_LOCK})
+  endif()
   gtest_discover_tests(${name}
     WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}
     TEST_LIST ${name}_TESTS
-    PROPERTIES TIMEOUT ${A_TIMEOUT}
+    PROPERTIES TIMEOUT ${A_TIMEOUT} ${lock}
                # One variable each, for the same reason.
                ENVIRONMENT "ICART_SOURCE_DIR=${CMAKE_SOURCE_DIR}"
                ENVIRONMENT_MODIFICATION "ICART_BIN_DIR=set:${CMAKE_BINARY_DIR}/bin"

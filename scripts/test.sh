@@ -45,14 +45,8 @@ fi
 # Short, bounded fuzzing of the frame decoder and the JSON request parsing
 # (clang, ASan + UBSan); longer by hand with scripts/fuzz.sh SECONDS.
 "$root/scripts/fuzz.sh" "${ICART_FUZZ_SECONDS:-30}" || status=1
-# A failed test is run again, up to twice (and the failures stay in the
-# log): the whole-system tests still fail now and then (README, Known
-# problems), and the 3-pair, 30-job test failed 2 of its 6 runs on
-# 2026-12-17 (contacts between pairs, or with a car at a transport's
-# start). Remove the retries once it is reliable. The sanitized run retries
-# the same way (its GarageJob.ParkThenRetrieve... failed twice in a row in
-# one fresh-clone run, "link lost" in a transport, and passed in two
-# others); a sanitizer report fails it even if a retry passes.
+# A failed test is run again, up to twice (its failure stays in the log);
+# docs/testing.md lists the tests that need it and what is known of why.
 # The whole-garage tests keep their run directories (DB with the jobs and
 # the transports' telemetry, every process's log) in build/test-runs, so
 # that a failure in CI can be read afterwards (4-5 MB per 3-pair run).

@@ -30,5 +30,7 @@ set_tests_properties(browser.static_files PROPERTIES LABELS browser TIMEOUT 120
 add_test(NAME browser.dashboard
   COMMAND ${ICART_NODE} --test --test-reporter=spec --test-timeout=600000 ${CMAKE_CURRENT_SOURCE_DIR}/dashboard.test.mjs
   WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
-set_tests_properties(browser.dashboard PROPERTIES LABELS browser TIMEOUT 660
+# One whole garage at a time (tests/e2e/CMakeLists.txt): its page's
+# screenshot timed out at 30 s while two e2e garages loaded both cores.
+set_tests_properties(browser.dashboard PROPERTIES LABELS browser TIMEOUT 660 RESOURCE_LOCK whole_garage
   FIXTURES_REQUIRED icart_browser_deps ENVIRONMENT "${ICART_BROWSER_ENV}")

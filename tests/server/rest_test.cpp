@@ -354,18 +354,21 @@ TEST_F(Rest, TextThatIsNotUtf8_Is400NamingTheFieldAndChangesNothing) {
   EXPECT_EQ(get("/healthz").status, 200);
 }
 
+/// One line on the TCP port and its answer (discarded: null JSON if none).
+json tcp_call(Conn& c, const std::string& line) {
+  c.send_all(line + "\n");
+  EXPECT_TRUE(c.read_until([](const std::string& b) { return b.find('\n') != std::string::npos; }, 5s)) << line;
+  const std::size_t nl = c.buffer().find('\n');
+  const json r = json::parse(c.buffer().substr(0, nl), nullptr, false);
+  c.buffer().erase(0, nl == std::string::npos ? nl : nl + 1);
+  return r;
+}
+
 // On the TCP port such a line is answered with an error line, and the
 // connection goes on answering the lines after it.
 TEST_F(Rest, Tcp_ALineThatIsNotUtf8IsAnsweredAndTheConnectionStaysOpen) {
   Conn c(srv_->tcp());
-  auto call = [&](const std::string& line) {
-    c.send_all(line + "\n");
-    EXPECT_TRUE(c.read_until([](const std::string& b) { return b.find('\n') != std::string::npos; }, 5s)) << line;
-    const std::size_t nl = c.buffer().find('\n');
-    const json r = json::parse(c.buffer().substr(0, nl), nullptr, false);
-    c.buffer().erase(0, nl == std::string::npos ? nl : nl + 1);
-    return r;
-  };
+  auto call = [&](const std::string& line) { return tcp_call(c, line); };
   const auto raw = call("{\"id\":1,\"method\":\"GET\",\"path\":\"/api/v1/\xFF\"}");
   EXPECT_EQ(raw["status"], 400) << raw.dump();
   EXPECT_EQ(raw["body"]["error"]["code"], "malformed_json");
@@ -386,14 +389,7 @@ TEST_F(Rest, Tcp_ALineThatIsNotUtf8IsAnsweredAndTheConnectionStaysOpen) {
 // which request the error answers; a line that is no JSON object has none.
 TEST_F(Rest, Tcp_ARefusedLineEchoesItsId) {
   Conn c(srv_->tcp());
-  auto call = [&](const std::string& line) {
-    c.send_all(line + "\n");
-    EXPECT_TRUE(c.read_until([](const std::string& b) { return b.find('\n') != std::string::npos; }, 5s)) << line;
-    const std::size_t nl = c.buffer().find('\n');
-    const json r = json::parse(c.buffer().substr(0, nl), nullptr, false);
-    c.buffer().erase(0, nl == std::string::npos ? nl : nl + 1);
-    return r;
-  };
+  auto call = [&](const std::string& line) { return tcp_call(c, line); };
   const auto method = call(R"({"id":"m-1","method":"DELETE","path":"/healthz"})");
   EXPECT_EQ(method["status"], 400) << method.dump();
   EXPECT_EQ(method["id"], "m-1");
