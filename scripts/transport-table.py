@@ -2,10 +2,11 @@
 """Turns icart-bench-transport --json output into the transport envelope's
 tables, and writes them between the markers
 <!-- transport-envelope:begin --> and <!-- transport-envelope:end --> of each
-file given with --into (README.md, docs/benchmarks.md).
+file given with --into (docs/benchmarks.md). scripts/bench-table.py writes
+the same table through tables() below, with every other benchmark's.
 
   build/bin/icart-bench-transport --json > out/transport.json
-  scripts/transport-table.py out/transport.json --into README.md docs/benchmarks.md
+  scripts/transport-table.py out/transport.json --into docs/benchmarks.md
 """
 import argparse
 import json
