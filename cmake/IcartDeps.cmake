@@ -7,6 +7,9 @@ find_package(CLI11 REQUIRED)
 find_package(SQLite3 REQUIRED)
 find_package(Boost 1.74 REQUIRED)
 find_package(fcl REQUIRED)
+# libcrypto for SHA-256/HMAC (api/); found here, where every module that
+# links icart::api (PRIVATE, but a static library) can see the target.
+find_package(OpenSSL 3.0 REQUIRED COMPONENTS Crypto)
 
 # OMPL 1.5.2 on Debian ships no imported target and a broken ompl.pc
 # (../shared/notes/ompl-fcl-on-debian12.md): wrap the config variables.

@@ -6,7 +6,7 @@ set -euo pipefail
 PKGS=(
   build-essential cmake ninja-build pkg-config git
   libeigen3-dev libompl-dev libfcl-dev libboost-dev
-  libsqlite3-dev sqlite3 nlohmann-json3-dev libspdlog-dev libcli11-dev
+  libsqlite3-dev sqlite3 libssl-dev nlohmann-json3-dev libspdlog-dev libcli11-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   clang libclang-rt-14-dev
   chromium
