@@ -1,125 +1,132 @@
 #include "icart/api/crypto.hpp"
 
+#include <openssl/crypto.h>
+#include <openssl/err.h>
+#include <openssl/evp.h>
+#include <openssl/hmac.h>
 #include <sys/random.h>
 
 #include <cerrno>
+#include <climits>
 #include <cstring>
 #include <stdexcept>
+#include <utility>
 
 namespace icart::api {
 namespace {
-constexpr std::array<std::uint32_t, 64> kK = {
-    0x428a2f98, 0x71374491, 0xb5c0fbcf, 0xe9b5dba5, 0x3956c25b, 0x59f111f1, 0x923f82a4,
-    0xab1c5ed5, 0xd807aa98, 0x12835b01, 0x243185be, 0x550c7dc3, 0x72be5d74, 0x80deb1fe,
-    0x9bdc06a7, 0xc19bf174, 0xe49b69c1, 0xefbe4786, 0x0fc19dc6, 0x240ca1cc, 0x2de92c6f,
-    0x4a7484aa, 0x5cb0a9dc, 0x76f988da, 0x983e5152, 0xa831c66d, 0xb00327c8, 0xbf597fc7,
-    0xc6e00bf3, 0xd5a79147, 0x06ca6351, 0x14292967, 0x27b70a85, 0x2e1b2138, 0x4d2c6dfc,
-    0x53380d13, 0x650a7354, 0x766a0abb, 0x81c2c92e, 0x92722c85, 0xa2bfe8a1, 0xa81a664b,
-    0xc24b8b70, 0xc76c51a3, 0xd192e819, 0xd6990624, 0xf40e3585, 0x106aa070, 0x19a4c116,
-    0x1e376c08, 0x2748774c, 0x34b0bcb5, 0x391c0cb3, 0x4ed8aa4a, 0x5b9cca4f, 0x682e6ff3,
-    0x748f82ee, 0x78a5636f, 0x84c87814, 0x8cc70208, 0x90befffa, 0xa4506ceb, 0xbef9a3f7,
-    0xc67178f2};
 
-constexpr std::uint32_t rotr(std::uint32_t x, int n) { return (x >> n) | (x << (32 - n)); }
-}  // namespace
-
-Sha256::Sha256() { reset(); }
-
-void Sha256::reset() {
-  h_ = {0x6a09e667, 0xbb67ae85, 0x3c6ef372, 0xa54ff53a,
-        0x510e527f, 0x9b05688c, 0x1f83d9ab, 0x5be0cd19};
-  fill_ = 0;
-  total_ = 0;
+// OpenSSL's error queue as text, emptied, for an exception's message.
+[[noreturn]] void throw_openssl_error(const char* what) {
+  std::string msg = std::string("crypto: ") + what + " failed";
+  const unsigned long code = ERR_get_error();
+  if (code != 0) {
+    char text[256];
+    ERR_error_string_n(code, text, sizeof text);
+    msg += ": ";
+    msg += text;
+  }
+  ERR_clear_error();
+  throw std::runtime_error(msg);
 }
 
-void Sha256::block(const std::uint8_t* p) {
-  std::array<std::uint32_t, 64> w{};
-  for (int i = 0; i < 16; ++i) {
-    w[i] = (std::uint32_t{p[4 * i]} << 24) | (std::uint32_t{p[4 * i + 1]} << 16) |
-           (std::uint32_t{p[4 * i + 2]} << 8) | std::uint32_t{p[4 * i + 3]};
+// OpenSSL 3.0's one-shot HMAC() fails on a null key even of length 0 (an
+// empty std::string_view may have a null data()); this is a valid address
+// for every zero-length input.
+const unsigned char kNothing = 0;
+const unsigned char* nonnull_bytes(std::string_view s) {
+  return s.empty() ? &kNothing : reinterpret_cast<const unsigned char*>(s.data());
+}
+
+}  // namespace
+
+struct Sha256::Impl {
+  Impl() : ctx(EVP_MD_CTX_new()) {
+    if (ctx == nullptr) throw_openssl_error("EVP_MD_CTX_new");
   }
-  for (int i = 16; i < 64; ++i) {
-    const std::uint32_t s0 = rotr(w[i - 15], 7) ^ rotr(w[i - 15], 18) ^ (w[i - 15] >> 3);
-    const std::uint32_t s1 = rotr(w[i - 2], 17) ^ rotr(w[i - 2], 19) ^ (w[i - 2] >> 10);
-    w[i] = w[i - 16] + s0 + w[i - 7] + s1;
+  ~Impl() { EVP_MD_CTX_free(ctx); }
+  Impl(const Impl&) = delete;
+  Impl& operator=(const Impl&) = delete;
+
+  void init() {
+    if (EVP_DigestInit_ex(ctx, EVP_sha256(), nullptr) != 1) {
+      throw_openssl_error("EVP_DigestInit_ex(SHA-256)");
+    }
   }
-  std::uint32_t a = h_[0], b = h_[1], c = h_[2], d = h_[3], e = h_[4], f = h_[5], g = h_[6],
-                h = h_[7];
-  for (int i = 0; i < 64; ++i) {
-    const std::uint32_t S1 = rotr(e, 6) ^ rotr(e, 11) ^ rotr(e, 25);
-    const std::uint32_t ch = (e & f) ^ (~e & g);
-    const std::uint32_t t1 = h + S1 + ch + kK[i] + w[i];
-    const std::uint32_t S0 = rotr(a, 2) ^ rotr(a, 13) ^ rotr(a, 22);
-    const std::uint32_t maj = (a & b) ^ (a & c) ^ (b & c);
-    const std::uint32_t t2 = S0 + maj;
-    h = g; g = f; f = e; e = d + t1; d = c; c = b; b = a; a = t1 + t2;
+
+  EVP_MD_CTX* ctx;
+};
+
+Sha256::Sha256() { reset(); }
+Sha256::~Sha256() = default;
+Sha256::Sha256(Sha256&& other) noexcept = default;
+Sha256& Sha256::operator=(Sha256&& other) noexcept = default;
+
+Sha256::Sha256(const Sha256& other) : impl_(std::make_unique<Impl>()) {
+  if (other.impl_ == nullptr) {
+    impl_->init();
+  } else if (EVP_MD_CTX_copy_ex(impl_->ctx, other.impl_->ctx) != 1) {
+    throw_openssl_error("EVP_MD_CTX_copy_ex");
   }
-  h_[0] += a; h_[1] += b; h_[2] += c; h_[3] += d;
-  h_[4] += e; h_[5] += f; h_[6] += g; h_[7] += h;
+}
+
+Sha256& Sha256::operator=(const Sha256& other) {
+  if (this != &other) {
+    Sha256 copy(other);
+    impl_ = std::move(copy.impl_);
+  }
+  return *this;
+}
+
+Sha256::Impl& Sha256::impl() {
+  if (impl_ == nullptr) {  // moved from
+    impl_ = std::make_unique<Impl>();
+    impl_->init();
+  }
+  return *impl_;
+}
+
+void Sha256::reset() {
+  if (impl_ == nullptr) impl_ = std::make_unique<Impl>();
+  impl_->init();
 }
 
 void Sha256::update(const void* data, std::size_t n) {
-  const auto* p = static_cast<const std::uint8_t*>(data);
-  total_ += n;
-  while (n > 0) {
-    const std::size_t take = std::min(n, buf_.size() - fill_);
-    std::memcpy(buf_.data() + fill_, p, take);
-    fill_ += take;
-    p += take;
-    n -= take;
-    if (fill_ == buf_.size()) {
-      block(buf_.data());
-      fill_ = 0;
-    }
-  }
+  if (n == 0) return;
+  if (EVP_DigestUpdate(impl().ctx, data, n) != 1) throw_openssl_error("EVP_DigestUpdate");
 }
 
 Digest256 Sha256::finish() {
-  const std::uint64_t bits = total_ * 8;
-  const std::uint8_t pad = 0x80;
-  update(&pad, 1);
-  const std::uint8_t zero = 0;
-  while (fill_ != 56) update(&zero, 1);
-  std::uint8_t len[8];
-  for (int i = 0; i < 8; ++i) len[i] = static_cast<std::uint8_t>(bits >> (56 - 8 * i));
-  update(len, 8);
   Digest256 out{};
-  for (int i = 0; i < 8; ++i) {
-    out[4 * i] = static_cast<std::uint8_t>(h_[i] >> 24);
-    out[4 * i + 1] = static_cast<std::uint8_t>(h_[i] >> 16);
-    out[4 * i + 2] = static_cast<std::uint8_t>(h_[i] >> 8);
-    out[4 * i + 3] = static_cast<std::uint8_t>(h_[i]);
+  unsigned int len = 0;
+  if (EVP_DigestFinal_ex(impl().ctx, out.data(), &len) != 1 || len != out.size()) {
+    throw_openssl_error("EVP_DigestFinal_ex");
   }
+  impl_->init();
   return out;
 }
 
 Digest256 sha256(std::string_view data) {
-  Sha256 h;
-  h.update(data);
-  return h.finish();
+  Digest256 out{};
+  unsigned int len = 0;
+  if (EVP_Digest(nonnull_bytes(data), data.size(), out.data(), &len, EVP_sha256(), nullptr) != 1 ||
+      len != out.size()) {
+    throw_openssl_error("EVP_Digest(SHA-256)");
+  }
+  return out;
 }
 
 Digest256 hmac_sha256(std::string_view key, std::string_view message) {
-  std::array<std::uint8_t, 64> k{};
-  if (key.size() > 64) {
-    const Digest256 d = sha256(key);
-    std::memcpy(k.data(), d.data(), d.size());
-  } else {
-    std::memcpy(k.data(), key.data(), key.size());
+  if (key.size() > static_cast<std::size_t>(INT_MAX)) {
+    throw std::invalid_argument("crypto: HMAC key longer than INT_MAX bytes");
   }
-  std::array<std::uint8_t, 64> ipad{}, opad{};
-  for (std::size_t i = 0; i < 64; ++i) {
-    ipad[i] = static_cast<std::uint8_t>(k[i] ^ 0x36);
-    opad[i] = static_cast<std::uint8_t>(k[i] ^ 0x5c);
+  Digest256 out{};
+  unsigned int len = 0;
+  if (HMAC(EVP_sha256(), nonnull_bytes(key), static_cast<int>(key.size()), nonnull_bytes(message),
+           message.size(), out.data(), &len) == nullptr ||
+      len != out.size()) {
+    throw_openssl_error("HMAC(SHA-256)");
   }
-  Sha256 inner;
-  inner.update(ipad.data(), ipad.size());
-  inner.update(message);
-  const Digest256 ih = inner.finish();
-  Sha256 outer;
-  outer.update(opad.data(), opad.size());
-  outer.update(ih.data(), ih.size());
-  return outer.finish();
+  return out;
 }
 
 std::string to_hex(const std::uint8_t* p, std::size_t n) {
@@ -139,12 +146,7 @@ std::string hmac_sha256_hex(std::string_view key, std::string_view message) {
 
 bool constant_time_equal(std::string_view a, std::string_view b) {
   if (a.size() != b.size()) return false;
-  unsigned char diff = 0;
-  for (std::size_t i = 0; i < a.size(); ++i) {
-    diff = static_cast<unsigned char>(diff | (static_cast<unsigned char>(a[i]) ^
-                                              static_cast<unsigned char>(b[i])));
-  }
-  return diff == 0;
+  return a.empty() || CRYPTO_memcmp(a.data(), b.data(), a.size()) == 0;
 }
 
 std::string random_hex(std::size_t n_bytes) {

@@ -1,10 +1,11 @@
 #pragma once
-// SHA-256 (FIPS 180-4) and HMAC-SHA256 (RFC 2104), written here so that the
-// project needs no crypto library. Used for robot challenge-response and for
-// storing API tokens hashed. Not constant-time beyond what the algorithms
-// are; use constant_time_equal to compare MACs.
+// SHA-256 and HMAC-SHA256, computed by OpenSSL's libcrypto (linked PRIVATE to
+// icart::api; this header names no OpenSSL type). Used for robot
+// challenge-response and for storing API tokens hashed; compare MACs with
+// constant_time_equal.
 #include <array>
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <string_view>
 
@@ -12,22 +13,29 @@ namespace icart::api {
 
 using Digest256 = std::array<std::uint8_t, 32>;
 
-/// Streaming SHA-256.
+/// Streaming SHA-256 (an OpenSSL digest context). Copying copies the state
+/// hashed so far; a moved-from object starts a new digest.
 class Sha256 {
  public:
   Sha256();
+  ~Sha256();
+  Sha256(const Sha256& other);
+  Sha256& operator=(const Sha256& other);
+  Sha256(Sha256&& other) noexcept;
+  Sha256& operator=(Sha256&& other) noexcept;
+
   void update(const void* data, std::size_t n);
   void update(std::string_view s) { update(s.data(), s.size()); }
-  Digest256 finish();  ///< the object must be reset() before reuse
+  /// The digest of what was hashed; the object then starts a new digest
+  /// (as after reset()).
+  Digest256 finish();
 
   void reset();
 
  private:
-  void block(const std::uint8_t* p);
-  std::array<std::uint32_t, 8> h_{};
-  std::array<std::uint8_t, 64> buf_{};
-  std::size_t fill_ = 0;
-  std::uint64_t total_ = 0;
+  struct Impl;
+  Impl& impl();
+  std::unique_ptr<Impl> impl_;
 };
 
 Digest256 sha256(std::string_view data);
@@ -36,9 +44,12 @@ std::string to_hex(const std::uint8_t* p, std::size_t n);
 inline std::string to_hex(const Digest256& d) { return to_hex(d.data(), d.size()); }
 std::string sha256_hex(std::string_view data);
 std::string hmac_sha256_hex(std::string_view key, std::string_view message);
-/// Compares without early exit (length is not hidden).
+/// Whether a and b are equal. Inputs of different lengths are unequal,
+/// whatever their content (length is not hidden); inputs of one length are
+/// compared by CRYPTO_memcmp, in time independent of where they differ.
 bool constant_time_equal(std::string_view a, std::string_view b);
-/// n bytes from the OS random source (getrandom / /dev/urandom), hex encoded.
+/// n bytes from the kernel's random source (getrandom(2), blocking only until
+/// it is seeded at boot), hex encoded; throws std::runtime_error if it fails.
 std::string random_hex(std::size_t n_bytes);
 
 }  // namespace icart::api
