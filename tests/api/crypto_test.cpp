@@ -2,6 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include <string>
+#include <utility>
+
 using namespace icart::api;
 
 TEST(Sha256, NistVectors) {
@@ -41,4 +44,67 @@ TEST(Crypto, ConstantTimeEqualAndRandom) {
   const auto a = random_hex(32), b = random_hex(32);
   EXPECT_EQ(a.size(), 64u);
   EXPECT_NE(a, b);
+}
+
+TEST(Crypto, ConstantTimeEqualLengthsAndPositions) {
+  const std::string mac = sha256_hex("message");  // 64 hex digits
+  EXPECT_TRUE(constant_time_equal(mac, std::string(mac)));
+  EXPECT_TRUE(constant_time_equal("", ""));
+  EXPECT_TRUE(constant_time_equal(std::string_view{}, ""));
+  // Different lengths: unequal, a prefix included.
+  EXPECT_FALSE(constant_time_equal(mac, mac.substr(0, 63)));
+  EXPECT_FALSE(constant_time_equal(mac.substr(0, 63), mac));
+  EXPECT_FALSE(constant_time_equal(mac, mac + "0"));
+  EXPECT_FALSE(constant_time_equal("", "a"));
+  // Same length, differing in the first or the last byte only.
+  std::string first = mac, last = mac;
+  first.front() = first.front() == '0' ? '1' : '0';
+  last.back() = last.back() == '0' ? '1' : '0';
+  EXPECT_FALSE(constant_time_equal(mac, first));
+  EXPECT_FALSE(constant_time_equal(mac, last));
+  // Bytes past a NUL count.
+  EXPECT_FALSE(constant_time_equal(std::string("a\0b", 3), std::string("a\0c", 3)));
+  EXPECT_TRUE(constant_time_equal(std::string("a\0b", 3), std::string("a\0b", 3)));
+}
+
+TEST(HmacSha256, EmptyKeyAndMessage) {
+  // A default std::string_view has a null data(), which OpenSSL's HMAC()
+  // rejects as a key; the empty key is still a key.
+  EXPECT_EQ(hmac_sha256_hex(std::string_view{}, std::string_view{}),
+            "b613679a0814d9ec772f95d778c35fc5ff1697c493715653c6c712144292c5ad");
+  EXPECT_EQ(hmac_sha256_hex("", ""), hmac_sha256_hex(std::string_view{}, std::string_view{}));
+  EXPECT_EQ(sha256_hex(std::string_view{}), sha256_hex(""));
+}
+
+TEST(Sha256, CopyMoveAndReuse) {
+  Sha256 a;
+  a.update("ab");
+  Sha256 b = a;  // copies the state hashed so far
+  a.update("c");
+  b.update("d");
+  EXPECT_EQ(to_hex(a.finish()), sha256_hex("abc"));
+  EXPECT_EQ(to_hex(b.finish()), sha256_hex("abd"));
+  // finish() starts a new digest.
+  a.update("abc");
+  EXPECT_EQ(to_hex(a.finish()), sha256_hex("abc"));
+  a.update("x");
+  a.reset();
+  EXPECT_EQ(to_hex(a.finish()), sha256_hex(""));
+  // Assignment copies; a moved-from object starts afresh.
+  b.update("ab");
+  a = b;
+  a.update("c");
+  EXPECT_EQ(to_hex(a.finish()), sha256_hex("abc"));
+  Sha256 c = std::move(b);
+  c.update("c");
+  EXPECT_EQ(to_hex(c.finish()), sha256_hex("abc"));
+  b.update("abc");  // NOLINT(bugprone-use-after-move): defined, a new digest
+  EXPECT_EQ(to_hex(b.finish()), sha256_hex("abc"));
+}
+
+TEST(Crypto, RandomHexSizes) {
+  EXPECT_EQ(random_hex(0), "");
+  const std::string r = random_hex(1000);
+  EXPECT_EQ(r.size(), 2000u);
+  EXPECT_EQ(r.find_first_not_of("0123456789abcdef"), std::string::npos);
 }
