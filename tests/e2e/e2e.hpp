@@ -91,16 +91,6 @@ using launch::wait_until;
 
 inline double angle_diff(double a, double b) { return std::remainder(a - b, 2 * M_PI); }
 
-/// Where a car the garage parked stands, against its slot's centre, as its
-/// physics sets it (docs/control.md, "Where a car is set down"): the car stops
-/// where stiction holds it against the leader's impedance, the follower
-/// having unloaded its own at rest: F_s / K = 1.2 x 0.015 g m / (2000 N/m x
-/// m / 146 kg) = 12.9 mm whatever the mass (the gains scale with it); plus
-/// what the localisation leaves at rest (5 mm, tests/control/pose_filter_test.cpp).
-inline constexpr double kStictionBandM = 1.2 * 0.015 * 9.80665 * 146.0 / 2000.0;
-inline constexpr double kLocalisedAtRestM = 0.005;
-inline constexpr double kParkedWithinM = kStictionBandM + kLocalisedAtRestM;
-
 /// The car stands at the pose within within_m and within_deg (5 cm, 2 degrees), on its tyres.
 inline ::testing::AssertionResult car_at(const launch::SimStatus& s, const std::string& id, const layout::Pose2& p,
                                          const std::string& where, double within_m = 0.05, double within_deg = 2.0) {

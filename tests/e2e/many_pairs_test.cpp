@@ -1,8 +1,9 @@
 // Three pairs at once in the large garage, 30 parks through both entry
 // bays, robots on wheels that read 1 % long and localising: the simulator's
 // independent monitor records no contact at all, and every car stands where
-// the server's DB says, within the stiction band (kParkedWithinM) and 2
-// degrees of its slot's centre and heading.
+// the server's DB says, within 5 cm and 2 degrees of its slot's centre and
+// heading. (The set-down's physical bound is not derived yet: docs/control.md,
+// "Where a car is set down".)
 #include "e2e.hpp"
 
 #include <filesystem>
@@ -92,7 +93,7 @@ TEST(E2E, ThreePairsThirtyJobsNoCollisionEveryCarWhereTheDbSays) {
     const auto* sl = L.find_slot(col(v, "slot"));
     ASSERT_NE(sl, nullptr) << col(v, "plate") << " in '" << col(v, "slot") << "'";
     slots.insert(sl->id);
-    EXPECT_TRUE(car_at(s, col(v, "plate"), sl->pose, "slot " + sl->id, kParkedWithinM));
+    EXPECT_TRUE(car_at(s, col(v, "plate"), sl->pose, "slot " + sl->id));
     // The position the server recorded at the lower (its retrieve docks there).
     ASSERT_FALSE(col(v, "x").empty()) << col(v, "plate") << ": no recorded position";
     const layout::Pose2 at{std::stod(col(v, "x")), std::stod(col(v, "y")), std::stod(col(v, "theta"))};

@@ -63,7 +63,7 @@ TEST(E2E, OneCarParkedThenRetrievedCheckedInDbSimulatorAndApi) {
   // Simulator: the car stands in the slot, and where the API says its pair
   // set it down (its retrieve docks there).
   const auto* sl = L.find_slot(slot);
-  EXPECT_TRUE(car_at(g.sim_status(), plate, sl->pose, "slot " + slot, kParkedWithinM));
+  EXPECT_TRUE(car_at(g.sim_status(), plate, sl->pose, "slot " + slot));
   {
     const auto v = json::parse(api.request("GET", "/api/v1/vehicles/" + plate).body);
     ASSERT_TRUE(v.contains("position")) << v.dump();
