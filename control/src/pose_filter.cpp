@@ -10,19 +10,27 @@ Vec3 PoseCorrection::apply(const Vec3& p) const noexcept {
   return {xy.x(), xy.y(), wrapAngle(p.z() + angle)};
 }
 
+PoseCorrection PoseCorrection::after(const PoseCorrection& first) const noexcept {
+  return {wrapAngle(angle + first.angle), rotate(angle, first.offset) + offset};
+}
+
+PoseCorrection PoseCorrection::inverse() const noexcept { return {-angle, -rotate(-angle, offset)}; }
+
 PoseFilter::PoseFilter(const PoseFilterParams& params) noexcept : p_(params) { reset(0.0, Vec3::Zero()); }
 
 void PoseFilter::reset(double t, const Vec3& odometry) noexcept {
   count_ = 0;
   newest_ = 0;
   pending_ = {};
+  frame_ = {};
   var_m_ = p_.initial_sigma_m * p_.initial_sigma_m;
   var_rad_ = p_.initial_sigma_rad * p_.initial_sigma_rad;
   driven_m_ = turned_rad_ = since_s_ = 0.0;
   record(t, odometry);
 }
 
-void PoseFilter::record(double t, const Vec3& odometry) noexcept {
+void PoseFilter::record(double t, const Vec3& corrected) noexcept {
+  const Vec3 odometry = frame_.identity() ? corrected : frame_.inverse().apply(corrected);
   if (count_ > 0) {
     const Entry& last = history_[newest_];
     driven_m_ += std::hypot(odometry.x() - last.pose.x(), odometry.y() - last.pose.y());
@@ -38,7 +46,7 @@ bool PoseFilter::odometry_at(double t, Vec3& out) const noexcept {
   for (std::size_t k = 0; k < count_; ++k) {
     const Entry& e = history_[(newest_ + kHistory - k) % kHistory];
     if (e.t <= t + 1e-9) {
-      out = e.pose;
+      out = frame_.apply(e.pose);
       return true;
     }
   }
@@ -83,10 +91,7 @@ bool PoseFilter::fuse(double measured_t, const Vec3& fix) noexcept {
 }
 
 void PoseFilter::applied() noexcept {
-  for (std::size_t k = 0; k < count_; ++k) {
-    Entry& e = history_[(newest_ + kHistory - k) % kHistory];
-    e.pose = pending_.apply(e.pose);
-  }
+  frame_ = pending_.after(frame_);
   pending_ = {};
 }
 
@@ -102,10 +107,7 @@ PoseCorrection PoseFilter::take(double fraction, const Vec3& odometry) noexcept 
   const double rest = pending_.angle - q.angle;
   pending_.offset = pending_.offset + rotate(pending_.angle, o) - rotate(rest, o + a * d);
   pending_.angle = rest;
-  for (std::size_t k = 0; k < count_; ++k) {
-    Entry& e = history_[(newest_ + kHistory - k) % kHistory];
-    e.pose = q.apply(e.pose);
-  }
+  frame_ = q.after(frame_);
   return q;
 }
 

@@ -52,6 +52,9 @@ struct PoseCorrection {
   Vec2 offset = Vec2::Zero();
   Vec3 apply(const Vec3& p) const noexcept;
   bool identity() const noexcept { return angle == 0.0 && offset.x() == 0.0 && offset.y() == 0.0; }
+  /// This correction after `first`.
+  PoseCorrection after(const PoseCorrection& first) const noexcept;
+  PoseCorrection inverse() const noexcept;
 };
 
 class PoseFilter {
@@ -93,12 +96,16 @@ class PoseFilter {
     double t = 0.0;
     Vec3 pose = Vec3::Zero();
   };
-  /// The recorded odometry at t (the newest entry not after it); false if none.
+  /// The recorded odometry at t (the newest entry not after it), in the
+  /// frame of the corrections applied so far; false if none.
   bool odometry_at(double t, Vec3& out) const noexcept;
   void grow_variances() noexcept;
 
   PoseFilterParams p_;
+  /// Odometry as recorded, before the corrections applied since (frame_):
+  /// applying one moves no entry, so a period's cost stays constant.
   std::array<Entry, kHistory> history_{};
+  PoseCorrection frame_;
   std::size_t newest_ = 0, count_ = 0;
   PoseCorrection pending_;
   double var_m_ = 0.0, var_rad_ = 0.0;
