@@ -64,13 +64,15 @@ function(icart_add_executable name)
   add_dependencies(icart-programs ${name})
 endfunction()
 
-# icart_add_gtest(<name> SOURCES ... DEPS ... [LABELS ...] [TIMEOUT s] [RESOURCE_LOCK r]):
+# icart_add_gtest(<name> SOURCES ... DEPS ... [LABELS ...] [TIMEOUT s] [RESOURCE_LOCK r]
+#                 [FLAKY test ...]): FLAKY names test cases that also get the
+# label `flaky`: they run apart and do not gate CI (docs/testing.md).
 # a GoogleTest binary registered with ctest, one ctest entry per test case.
 # Every label also gets a build target, icart-tests-<label>, that builds the
 # binaries carrying it (and what they depend on): a build of one set of
 # tests, as ctest -L <label> runs them (scripts/sanitize.sh uses it).
 function(icart_add_gtest name)
-  cmake_parse_arguments(A "" "TIMEOUT;RESOURCE_LOCK" "SOURCES;DEPS;LABELS" ${ARGN})
+  cmake_parse_arguments(A "" "TIMEOUT;RESOURCE_LOCK" "SOURCES;DEPS;LABELS;FLAKY" ${ARGN})
   add_executable(${name} ${A_SOURCES})
   target_link_libraries(${name} PRIVATE ${A_DEPS} GTest::gtest GTest::gtest_main GTest::gmock)
   icart_target_options(${name})
@@ -118,6 +120,13 @@ function(icart_add_gtest name)
       "if(${name}_TESTS)\n"
       "  set_tests_properties(\${${name}_TESTS} PROPERTIES LABELS \"${A_LABELS}\")\n"
       "endif()\n")
+    foreach(test IN LISTS A_FLAKY)
+      file(APPEND ${labels_file}
+        "list(FIND ${name}_TESTS \"${test}\" at)\n"
+        "if(NOT at EQUAL -1)\n"
+        "  set_tests_properties(${test} PROPERTIES LABELS \"${A_LABELS};flaky\")\n"
+        "endif()\n")
+    endforeach()
     set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES ${labels_file})
   endif()
 endfunction()

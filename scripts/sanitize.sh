@@ -72,7 +72,11 @@ cd "$bdir"
 status=0
 # gtest_discover_tests leaves a <binary>_NOT_BUILT entry, without labels,
 # for each test binary that was not built (those of the excluded labels).
-ctest -j2 --output-on-failure --timeout 900 ${exclude_re:+-LE "^($exclude_re)\$"} -E '_NOT_BUILT$' "$@" || status=$?
+ctest -j2 --output-on-failure --timeout 900 -LE "^(${exclude_re:+$exclude_re|}flaky)\$" -E '_NOT_BUILT$' "$@" || status=$?
+# The quarantined (flaky) tests of what was built run apart: a failure is
+# reported and does not fail the run; a sanitizer report from them does (below).
+ctest -j2 --output-on-failure --timeout 900 -L '^flaky$' ${exclude_re:+-LE "^($exclude_re)\$"} -E '_NOT_BUILT$' "$@" ||
+  echo "sanitize: a quarantined (flaky) test failed; it does not fail the run (docs/testing.md)"
 if compgen -G "$reports/*" >/dev/null; then
   echo "sanitize: sanitizer reports (also in $reports):" >&2
   for f in "$reports"/*; do echo "== $f" >&2; cat "$f" >&2; done

@@ -45,16 +45,23 @@ fi
 # Short, bounded fuzzing of the frame decoder and the JSON request parsing
 # (clang, ASan + UBSan); longer by hand with scripts/fuzz.sh SECONDS.
 "$root/scripts/fuzz.sh" "${ICART_FUZZ_SECONDS:-30}" || status=1
-# A failed test is run again, up to twice (its failure stays in the log);
-# docs/testing.md lists the tests that need it and what is known of why.
+# Every test runs once; none is rerun. The tests labelled flaky
+# (docs/testing.md: each with its measured failure record) run apart after
+# the others, and their failures are reported without failing the run.
 # The whole-garage tests keep their run directories (DB with the jobs and
 # the transports' telemetry, every process's log) in build/test-runs, so
 # that a failure in CI can be read afterwards (4-5 MB per 3-pair run).
 rm -rf "$root/build/test-runs"
 mkdir -p "$root/build/test-runs"
 (cd "$root/build" && TMPDIR=$root/build/test-runs ICART_E2E_KEEP=1 \
-  ctest -j2 --output-on-failure --timeout 900 --repeat until-pass:3 "${select[@]}") || status=1
+  ctest -j2 --output-on-failure --timeout 900 "${select[@]}" -LE '^flaky$') || status=1
+# The quarantined ones of this build (integration runs sanitized, below).
+quarantine=(-L '^flaky$')
+[[ ${ICART_CI_SANITIZE:-1} == 1 ]] && quarantine+=(-LE '^integration$')
+(cd "$root/build" && TMPDIR=$root/build/test-runs ICART_E2E_KEEP=1 \
+  ctest -j2 --output-on-failure --timeout 900 "${quarantine[@]}") ||
+  echo "test.sh: a quarantined (flaky) test failed; it does not fail the run (docs/testing.md)"
 if [[ ${ICART_CI_SANITIZE:-1} == 1 ]]; then
-  ICART_ASAN_DIR=$root/build-asan "$root/scripts/sanitize.sh" --repeat until-pass:3 || status=1
+  ICART_ASAN_DIR=$root/build-asan "$root/scripts/sanitize.sh" || status=1
 fi
 exit "$status"

@@ -32,5 +32,5 @@ add_test(NAME browser.dashboard
   WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
 # One whole garage at a time (tests/e2e/CMakeLists.txt): its page's
 # screenshot timed out at 30 s while two e2e garages loaded both cores.
-set_tests_properties(browser.dashboard PROPERTIES LABELS browser TIMEOUT 660 RESOURCE_LOCK whole_garage
+set_tests_properties(browser.dashboard PROPERTIES LABELS "browser;flaky" TIMEOUT 660 RESOURCE_LOCK whole_garage
   FIXTURES_REQUIRED icart_browser_deps ENVIRONMENT "${ICART_BROWSER_ENV}")

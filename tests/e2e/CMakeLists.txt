@@ -6,6 +6,7 @@
 icart_add_gtest(test_e2e
   SOURCES park_retrieve_test.cpp many_pairs_test.cpp faults_test.cpp
   DEPS icart::launch icart::layout SQLite::SQLite3 nlohmann_json::nlohmann_json
-  LABELS e2e TIMEOUT 900 RESOURCE_LOCK whole_garage)
+  LABELS e2e TIMEOUT 900 RESOURCE_LOCK whole_garage
+  FLAKY E2E.ThreePairsThirtyJobsNoCollisionEveryCarWhereTheDbSays)
 add_dependencies(test_e2e icart-server icart-sim icart-agent)
 target_compile_options(test_e2e PRIVATE -Wno-null-dereference)

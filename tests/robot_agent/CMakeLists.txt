@@ -16,7 +16,8 @@ icart_add_gtest(test_agent_server
 add_dependencies(test_agent_server icart-sim icart-agent)
 icart_add_gtest(test_garage_job
   SOURCES garage_job_test.cpp
-  DEPS icart::launch icart::sim icart::layout nlohmann_json::nlohmann_json LABELS integration TIMEOUT 900)
+  DEPS icart::launch icart::sim icart::layout nlohmann_json::nlohmann_json LABELS integration TIMEOUT 900
+  FLAKY GarageJob.ParkThenRetrieveThroughServerSimulatorAndAgents)
 add_dependencies(test_garage_job icart-sim icart-agent)
 # The garage executor on the simulated garage, stepped in process (lockstep, deterministic).
 icart_add_gtest(test_garage_executor
